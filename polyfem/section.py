@@ -1,0 +1,166 @@
+"""Cross-sections of a filament: area, second moment, diameter, shear coefficient.
+
+Lengths in um, areas in um^2, second moments in um^4.
+
+The shear correction factor k_s defaults to Cowper's formula (Cowper 1966,
+J. Appl. Mech. 33:335; THEORY.md section 4), which depends on the Poisson
+ratio of the material; it can be overridden with ``shear_coefficient``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+from .errors import ParameterError, check_real
+
+__all__ = ["CrossSection", "HollowCircle", "SolidCircle", "cowper_hollow_circle",
+           "make_section", "SECTION_SHAPES"]
+
+
+def cowper_hollow_circle(poisson_ratio: float, inner_radius: float,
+                         outer_radius: float) -> float:
+    """Cowper's shear correction factor of a hollow circular tube.
+
+    k_s = 6(1+nu)(1+m^2)^2 / [(7+6nu)(1+m^2)^2 + (20+12nu) m^2],  m = r_i/r_o
+    (Cowper 1966, Table 1; THEORY.md section 4). m = 0 gives the solid disc.
+
+    >>> round(cowper_hollow_circle(0.3, 0.0075, 0.0125), 5)
+    0.58238
+    >>> round(cowper_hollow_circle(0.3, 0.0, 1.0), 4)
+    0.8864
+    """
+    nu = poisson_ratio
+    m2 = (inner_radius / outer_radius) ** 2
+    a = (1.0 + m2) ** 2
+    return 6.0 * (1.0 + nu) * a / ((7.0 + 6.0 * nu) * a + (20.0 + 12.0 * nu) * m2)
+
+
+@dataclass(frozen=True)
+class CrossSection:
+    """Base class of a cross-section (all lengths in um).
+
+    Subclasses provide ``area`` (um^2), ``second_moment`` (um^4, about the
+    bending axis normal to the x-y plane), ``diameter`` (um, used by the
+    slender-body drag 4 pi eta / ln(L/d)) and ``cowper(nu)``.
+    """
+
+    #: Optional override of the shear correction factor k_s (dimensionless).
+    shear_coefficient: Optional[float] = None
+
+    def shear_correction_factor(self, poisson_ratio: float) -> float:
+        """k_s: the override if given, else Cowper's value at ``poisson_ratio``."""
+        if self.shear_coefficient is not None:
+            return float(self.shear_coefficient)
+        return self.cowper(poisson_ratio)
+
+    @property
+    def radius_of_gyration_squared(self) -> float:
+        """I/A in um^2 (the rotary weight of the Rayleigh drag, zeta I/A)."""
+        return self.second_moment / self.area
+
+    def _check_override(self):
+        if self.shear_coefficient is not None:
+            check_real("section.shear_coefficient", self.shear_coefficient, low=0.0,
+                       high=1.0, low_open=True)
+
+
+@dataclass(frozen=True)
+class HollowCircle(CrossSection):
+    """Hollow circular tube (the microtubule: r_o = 0.0125 um, r_i = 0.0075 um).
+
+    Parameters
+    ----------
+    outer_radius, inner_radius : float
+        Radii in um, 0 <= inner_radius < outer_radius.
+    shear_coefficient : float, optional
+        Override of Cowper's k_s.
+    """
+
+    outer_radius: float = 0.0125
+    inner_radius: float = 0.0075
+
+    def __post_init__(self):
+        check_real("section.outer_radius", self.outer_radius, low=0.0, low_open=True, unit="um")
+        check_real("section.inner_radius", self.inner_radius, low=0.0, high=self.outer_radius,
+                   high_open=True, unit="um")
+        self._check_override()
+
+    @property
+    def area(self) -> float:
+        """A = pi (r_o^2 - r_i^2), um^2."""
+        return math.pi * (self.outer_radius ** 2 - self.inner_radius ** 2)
+
+    @property
+    def second_moment(self) -> float:
+        """I = pi (r_o^4 - r_i^4)/4, um^4 (seed paper eq. for I)."""
+        return math.pi * (self.outer_radius ** 4 - self.inner_radius ** 4) / 4.0
+
+    @property
+    def diameter(self) -> float:
+        """Outer diameter 2 r_o, um."""
+        return 2.0 * self.outer_radius
+
+    def cowper(self, poisson_ratio: float) -> float:
+        """Cowper's k_s for the tube."""
+        return cowper_hollow_circle(poisson_ratio, self.inner_radius, self.outer_radius)
+
+
+@dataclass(frozen=True)
+class SolidCircle(CrossSection):
+    """Solid circular section of radius ``radius`` (um)."""
+
+    radius: float = 0.0125
+
+    def __post_init__(self):
+        check_real("section.radius", self.radius, low=0.0, low_open=True, unit="um")
+        self._check_override()
+
+    @property
+    def area(self) -> float:
+        """A = pi r^2, um^2."""
+        return math.pi * self.radius ** 2
+
+    @property
+    def second_moment(self) -> float:
+        """I = pi r^4/4, um^4."""
+        return math.pi * self.radius ** 4 / 4.0
+
+    @property
+    def diameter(self) -> float:
+        """2 r, um."""
+        return 2.0 * self.radius
+
+    def cowper(self, poisson_ratio: float) -> float:
+        """Cowper's k_s for the solid disc, 6(1+nu)/(7+6nu)."""
+        return cowper_hollow_circle(poisson_ratio, 0.0, 1.0)
+
+
+SECTION_SHAPES = ("hollow-circle", "circle")
+
+
+def make_section(shape: str = "hollow-circle", **kwargs) -> CrossSection:
+    """Build a section from a shape name and its radii (um).
+
+    ``shape`` is ``"hollow-circle"`` (``outer_radius``, ``inner_radius``) or
+    ``"circle"`` (``radius``, or ``outer_radius`` as a synonym);
+    ``shear_coefficient`` is optional.
+    """
+    if shape == "hollow-circle":
+        allowed = {"outer_radius", "inner_radius", "shear_coefficient"}
+        cls = HollowCircle
+    elif shape == "circle":
+        if "outer_radius" in kwargs and "radius" not in kwargs:
+            kwargs = dict(kwargs)
+            kwargs["radius"] = kwargs.pop("outer_radius")
+        allowed = {"radius", "shear_coefficient"}
+        cls = SolidCircle
+    else:
+        raise ParameterError(
+            f"section.shape must be one of {', '.join(repr(s) for s in SECTION_SHAPES)}; got {shape!r}")
+    unknown = set(kwargs) - allowed
+    if unknown:
+        raise ParameterError(
+            f"unknown section parameter(s) {sorted(unknown)} for shape {shape!r}; "
+            f"valid: {sorted(allowed)}")
+    return cls(**kwargs)
