@@ -62,17 +62,19 @@ def test_grafted_tip_msd_tends_to_twice_the_tip_variance_and_relaxes_with_tau_1(
     t = np.array([0.01, 0.3, 2.0]) * tau[0]
     tips2 = np.array([mode_shape("grafted", n, length, length) ** 2 for n in range(1, 401)])
     direct = 2 * kT * ((1 - np.exp(-np.outer(t, 1 / tau))) @ (tips2 / (kappa * q**4)))
+    # tip_msd adds the relaxed modes beyond 400 exactly; the direct sum lacks them
     np.testing.assert_allclose(tip_msd(t, length, kappa, zeta, kT, n_modes=400), direct,
-                               rtol=1e-8)
+                               rtol=1e-7)
     assert tip_msd(1e6 * tau[0], length, kappa, zeta, kT) == pytest.approx(
         2 * tip_variance(length, kappa / kT), rel=1e-7)
 
 
-def _linear_timoshenko_cantilever_compliance(length, elements, ei, shear):
-    """Static tip compliance of N 2-node linear Timoshenko elements, one-point shear.
+def _linear_timoshenko_cantilever_stiffness(length, elements, ei, shear):
+    """Stiffness of N 2-node linear Timoshenko elements, one-point shear, node 0 clamped.
 
     DOFs (v, psi) per node; bending EI (psi2 - psi1)^2/(2l); shear
-    k l gamma^2/2 with gamma = (v2 - v1)/l - (psi1 + psi2)/2; node 0 clamped.
+    k l gamma^2/2 with gamma = (v2 - v1)/l - (psi1 + psi2)/2.  Returned on the
+    free DOFs (v_1, psi_1, ..., v_N, psi_N).
     """
     l = length / elements
     ndof = 2 * (elements + 1)
@@ -82,8 +84,39 @@ def _linear_timoshenko_cantilever_compliance(length, elements, ei, shear):
     for e in range(elements):
         idx = slice(2 * e, 2 * e + 4)
         k[idx, idx] += ei * l * np.outer(b_bend, b_bend) + shear * l * np.outer(b_shear, b_shear)
-    free = k[2:, 2:]
-    return np.linalg.inv(free)[-2, -2]
+    return k[2:, 2:]
+
+
+def _linear_timoshenko_cantilever_compliance(length, elements, ei, shear):
+    """Static tip compliance (unit tip force) of the cantilever above."""
+    return np.linalg.inv(_linear_timoshenko_cantilever_stiffness(length, elements, ei, shear))[
+        -2, -2]
+
+
+def test_timoshenko_tip_msd_matches_a_fine_element_model_with_quasi_static_rotations():
+    # chi = 6 microtubule at 10 um: k_sGA L^2/EI = 1.1, shear dominates the tip
+    mt = paper_microtubule(10.0, 6)
+    length, ei, shear, zeta, kT = 10.0, mt.bending_stiffness, mt.shear_stiffness, \
+        mt.drag_coefficient, mt.kT
+    elements = 200
+    k = _linear_timoshenko_cantilever_stiffness(length, elements, ei, shear)
+    v, psi = np.arange(0, k.shape[0], 2), np.arange(1, k.shape[0], 2)
+    schur = k[np.ix_(v, v)] - k[np.ix_(v, psi)] @ np.linalg.solve(k[np.ix_(psi, psi)],
+                                                                   k[np.ix_(psi, v)])
+    drag = np.full(elements, zeta * length / elements)
+    drag[-1] *= 0.5
+    lam, phi = np.linalg.eigh(schur / np.sqrt(np.outer(drag, drag)))
+    tip = phi[-1] / np.sqrt(drag[-1])                 # C-orthonormal tip components
+    tau1 = zeta * length**4 / ei / 12.362
+    # (below ~1e-2 tau_1 the 200-element model itself is not mesh-converged)
+    t = tau1 * np.array([1e-2, 0.05, 0.5, 5.0, 1e3])
+    fe = 2 * kT * ((1 - np.exp(-np.outer(t, lam))) @ (tip**2 / lam))
+    exact = tip_msd(t, length, ei, zeta, kT, shear_stiffness=shear, n_modes=200)
+    np.testing.assert_allclose(exact, fe, rtol=2e-3)
+    assert exact[-1] == pytest.approx(2 * timoshenko_tip_variance(length, ei, shear, kT),
+                                      rel=1e-9)
+    # the Euler-Bernoulli curve is far off: the test resolves the shear
+    assert tip_msd(t[2], length, ei, zeta, kT) < 0.6 * exact[2]
 
 
 @pytest.mark.parametrize("elements", [1, 2, 5, 20])

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import quad
+from scipy.linalg import eigh
 
 from polyfem.errors import ParameterError
 from polyfem.theory import (
@@ -163,9 +164,7 @@ def test_hinged_timoshenko_correction_matches_energy_minimisation(anisotropy, co
     assert tim / eb - 1.0 == pytest.approx(correction, rel=0.03)
 
 
-def test_shear_is_refused_for_free_and_grafted_modes():
-    with pytest.raises(ParameterError, match="shear_stiffness"):
-        relaxation_time("grafted", 1, 1.0, 1.0, 1.0, shear_stiffness=1.0)
+def test_shear_is_refused_with_the_papers_convention():
     with pytest.raises(ParameterError, match="paper"):
         longest_relaxation_time("hinged", 1.0, 1.0, 1.0, shear_stiffness=1.0, convention="paper")
 
@@ -207,3 +206,61 @@ def test_section5_time_scales(column, length):
         table["hinged_paper"][column], rel=rel)
     assert longest_relaxation_time("free", *args) == pytest.approx(
         table["free_exact"][column], rel=rel)
+
+
+def _timoshenko_fe_relaxation_times(boundary, elements, length, kappa, shear, zeta, n):
+    """Independent check: N linear one-point Timoshenko elements, rotations condensed.
+
+    Drag zeta h on each deflection DOF (lumped; h/2 at the ends), none on the
+    rotations (quasi-static); the Schur complement over the rotations is the
+    stiffness seen by y.  Returns the n slowest non-rigid relaxation times.
+    """
+    h = length / elements
+    ndof = 2 * (elements + 1)
+    k = np.zeros((ndof, ndof))
+    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / h
+    b_shear = np.array([-1.0 / h, -0.5, 1.0 / h, -0.5])
+    for e in range(elements):
+        idx = slice(2 * e, 2 * e + 4)
+        k[idx, idx] += kappa * h * np.outer(b_bend, b_bend) + shear * h * np.outer(b_shear, b_shear)
+    v = np.arange(0, ndof, 2)
+    psi = np.arange(1, ndof, 2)
+    drag = np.full(elements + 1, zeta * h)
+    drag[[0, -1]] *= 0.5
+    if boundary == "grafted":            # clamp node 0: drop v_0 and psi_0
+        v, psi, drag = v[1:], psi[1:], drag[1:]
+    schur = k[np.ix_(v, v)] - k[np.ix_(v, psi)] @ np.linalg.solve(k[np.ix_(psi, psi)],
+                                                                   k[np.ix_(psi, v)])
+    rigid = 2 if boundary == "free" else 0    # translation and rigid rotation
+    lam = eigh(schur, np.diag(drag), eigvals_only=True, subset_by_index=[0, rigid + n - 1])
+    return 1.0 / lam[rigid:]
+
+
+@pytest.mark.parametrize("boundary", ["grafted", "free"])
+@pytest.mark.parametrize("shear_ratio", [0.3, 3.0, 100.0])
+def test_timoshenko_relaxation_times_match_a_fine_element_model(boundary, shear_ratio):
+    # shear_ratio = k_sGA L^2 / kappa: from shear-dominated to nearly Euler-Bernoulli
+    length, kappa, zeta = 2.0, 1.5, 0.4
+    shear = shear_ratio * kappa / length**2
+    fe = _timoshenko_fe_relaxation_times(boundary, 200, length, kappa, shear, zeta, 3)
+    for n in (1, 2, 3):
+        tau = relaxation_time(boundary, n, length, kappa, zeta, shear_stiffness=shear)
+        assert tau == pytest.approx(fe[n - 1], rel=1e-3)
+        assert tau > relaxation_time(boundary, n, length, kappa, zeta)   # shear slows modes
+
+
+def test_timoshenko_relaxation_times_tend_to_euler_bernoulli_for_stiff_shear():
+    for boundary in ("grafted", "free", "hinged"):
+        for n in (1, 5, 30):
+            ratio = relaxation_time(boundary, n, 1.0, 1.0, 1.0, shear_stiffness=1e12) / \
+                relaxation_time(boundary, n, 1.0, 1.0, 1.0)
+            assert ratio == pytest.approx(1.0, rel=1e-8)
+
+
+def test_timoshenko_grafted_modes_tend_to_the_shear_beam_for_soft_shear():
+    # k_sGA << kappa/L^2: y'' = -(lam/k_sGA) y with y(0) = y'(L) = 0, q = (n - 1/2) pi/L
+    shear = 1e-6
+    for n in (1, 2, 3):
+        q = (n - 0.5) * math.pi
+        tau = relaxation_time("grafted", n, 1.0, 1.0, 1.0, shear_stiffness=shear)
+        assert tau * shear * q * q == pytest.approx(1.0, rel=1e-4)

@@ -23,7 +23,7 @@ import numpy as np
 
 from polyfem.errors import ParameterError, check_integer, check_real
 from polyfem.theory._series import ExpPolynomial
-from polyfem.theory.modes import _dimensionless_roots
+from polyfem.theory.modes import _dimensionless_roots, _timoshenko_modes
 
 __all__ = [
     "TipMoments",
@@ -118,12 +118,20 @@ def tip_variance(length, persistence_length):
     return _length(length) ** 3 / (3.0 * _lp(persistence_length))
 
 
-def tip_msd(t, length, bending_stiffness, drag_coefficient, kT, n_modes=100):
-    """Transverse tip MSD <[y(L, t) - y(L, 0)]^2> of a grafted EB filament, um^2.
+def tip_msd(t, length, bending_stiffness, drag_coefficient, kT, n_modes=100,
+            shear_stiffness=None):
+    """Transverse tip MSD <[y(L, t) - y(L, 0)]^2> of a grafted filament, um^2.
 
-    (8 L^3/lp) sum_n (q_n L)^-4 [1 - exp(-t/tau_n)], tau_n = zeta/(kappa q_n^4),
-    with the exact clamped-free q_n (THEORY.md section 3.1).  Tends to
-    2 L^3/(3 lp); mode 1 carries 97.07 % of it.
+    2 kT sum_n phi_n(L)^2/lam_n [1 - exp(-lam_n t/zeta)] over the bending
+    modes.  Euler-Bernoulli: lam_n = kappa q_n^4 with the exact clamped-free
+    q_n and phi_n(L)^2 = 4/L, i.e. (8 L^3/lp) sum (q_n L)^-4 (1 - e^{-t/tau_n})
+    (THEORY.md section 3.1); mode 1 carries 97.07 % of the plateau.  With
+    ``shear_stiffness``: the quasi-static Timoshenko modes of
+    :func:`polyfem.theory.modes.relaxation_time` (drag on y only), whose
+    phi_n(L)^2 are computed from the normalised mode shapes.  The plateau is
+    2 kT [L^3/(3EI) + L/(k_sGA)]; the modes beyond ``n_modes`` enter through
+    their exact total weight (plateau minus the kept sum) times
+    1 - exp(-lam_{N+1} t/zeta): exact once relaxed, a lower bound before.
 
     Parameters
     ----------
@@ -138,7 +146,9 @@ def tip_msd(t, length, bending_stiffness, drag_coefficient, kT, n_modes=100):
     kT : float
         pN um.
     n_modes : int, optional
-        Modes kept (default 100; truncation below 1e-7 of the plateau).
+        Modes summed explicitly (default 100; at most 400 with shear).
+    shear_stiffness : float, optional
+        k_s G A, pN.
 
     Returns
     -------
@@ -147,22 +157,33 @@ def tip_msd(t, length, bending_stiffness, drag_coefficient, kT, n_modes=100):
 
     Examples
     --------
-    >>> float(tip_msd(1e9, 1.0, 3.0, 1.0, 1.0).round(7))
-    0.2222222
+    >>> float(tip_msd(1e9, 1.0, 3.0, 1.0, 1.0).round(12))
+    0.222222222222
+    >>> float(tip_msd(1e9, 1.0, 3.0, 1.0, 1.0, shear_stiffness=1.0).round(12))
+    2.222222222222
     """
     length = _length(length)
     kappa = _stiff("bending_stiffness", bending_stiffness, "pN um^2")
     zeta = _stiff("drag_coefficient", drag_coefficient, "pN s/um^2")
     kT = _kT(kT)
-    n_modes = check_integer("n_modes", n_modes, low=1, high=_MAX_ELEMENTS)
     t = np.asarray(t, dtype=float)
     if np.any(t < 0) or not np.all(np.isfinite(t)):
         raise ParameterError("t must be finite and >= 0 s")
-    x = _dimensionless_roots("grafted", n_modes)
-    tau_l = zeta * length**4 / kappa
-    lp = kappa / kT
-    decay = -np.expm1(-np.multiply.outer(t / tau_l, x**4))
-    return 8.0 * length**3 / lp * (decay @ x**-4.0)
+    if shear_stiffness is None:
+        n_modes = check_integer("n_modes", n_modes, low=1, high=_MAX_ELEMENTS)
+        lam = _dimensionless_roots("grafted", n_modes + 1) ** 4
+        tip2 = np.full(n_modes + 1, 4.0)
+        total = 1.0 / 3.0
+    else:
+        n_modes = check_integer("n_modes", n_modes, low=1, high=399)
+        shear = _stiff("shear_stiffness", shear_stiffness, "pN") * length**2 / kappa
+        lam, tip2 = _timoshenko_modes("grafted", n_modes + 1, shear)
+        total = 1.0 / 3.0 + 1.0 / shear
+    x = t / (zeta * length**4 / kappa)
+    weight = tip2[:-1] / lam[:-1]
+    msd = -np.expm1(-np.multiply.outer(x, lam[:-1])) @ weight
+    msd = msd + (total - weight.sum()) * -np.expm1(-lam[-1] * x)
+    return 2.0 * kT * length**3 / kappa * msd
 
 
 def linear_element_factor(elements):

@@ -247,6 +247,93 @@ def _check_mechanics(length, bending_stiffness, drag_coefficient):
     return length, bending_stiffness, drag_coefficient
 
 
+def _timoshenko_exponents(lam, shear):
+    """alpha, beta of y'''' + a y'' - lam y = 0 with a = lam/shear (L = kappa = 1)."""
+    a = lam / shear
+    root = np.sqrt(a * a + 4.0 * lam)
+    # alpha^2 = (root - a)/2, written without cancellation for large a
+    alpha = np.sqrt(2.0 * lam / (root + a))
+    beta = np.sqrt(0.5 * (root + a))
+    return alpha, beta
+
+
+def _timoshenko_basis(alpha, beta, s, k):
+    """k-th derivatives of e^{alpha(s-1)}, e^{-alpha s}, cos(beta s), sin(beta s)."""
+    alpha, beta, s = np.broadcast_arrays(alpha, beta, s)
+    return np.stack([alpha**k * np.exp(alpha * (s - 1.0)),
+                     (-alpha) ** k * np.exp(-alpha * s),
+                     beta**k * np.cos(beta * s + k * math.pi / 2),
+                     beta**k * np.sin(beta * s + k * math.pi / 2)], axis=-1)
+
+
+def _timoshenko_conditions(boundary, lam, shear):
+    """End conditions (rows) applied to the basis (columns): shape lam.shape + (4, 4).
+
+    Each column is scaled to unit norm; positive scalings keep the sign of the
+    determinant, and the scales are returned to recover the mode shape.
+    """
+    alpha, beta = _timoshenko_exponents(lam, shear)
+    a = (lam / shear)[..., None]
+
+    def at(s):
+        d = [_timoshenko_basis(alpha, beta, s, k) for k in range(4)]
+        return {"y": d[0],
+                "psi": (1.0 + a / shear) * d[1] + d[3] / shear,
+                "moment": d[2] + a * d[0],
+                "shear": d[3] + a * d[1]}
+
+    start, end = at(0.0), at(1.0)
+    if boundary == "grafted":
+        rows = [start["y"], start["psi"], end["moment"], end["shear"]]
+    else:
+        rows = [start["moment"], start["shear"], end["moment"], end["shear"]]
+    m = np.stack(rows, axis=-2)
+    scale = np.linalg.norm(m, axis=-2, keepdims=True)
+    return m / scale, scale[..., 0, :]
+
+
+@functools.lru_cache(maxsize=32)
+def _timoshenko_modes(boundary: str, n_modes: int, shear: float):
+    """Quasi-static-rotation Timoshenko modes at L = kappa = 1, shear = k_sGA L^2/kappa.
+
+    Returns (lam_n = zeta L^4/(kappa tau_n), L phi_n(L)^2) for n = 1..n_modes,
+    phi_n normalised in L2.  The eigenvalues lie below the Euler-Bernoulli
+    ones (shear only adds compliance); they are bracketed on a logarithmic
+    grid of ratio e^0.001 and refined with Brent's method.
+    """
+    if boundary == "hinged":
+        q2 = (np.arange(1, n_modes + 1) * math.pi) ** 2
+        return q2 * q2 / (1.0 + q2 / shear), np.zeros(n_modes)
+    eb = _dimensionless_roots(boundary, n_modes) ** 4
+    low = 0.1 * eb[0] / (1.0 + math.sqrt(eb[0]) / shear)
+    grid = np.exp(np.arange(math.log(low), math.log(1.05 * eb[-1]), 1e-3))
+    det = np.linalg.det(_timoshenko_conditions(boundary, grid, shear)[0])
+    change = np.nonzero(np.sign(det[:-1]) != np.sign(det[1:]))[0][:n_modes]
+    if len(change) < n_modes:
+        raise RuntimeError(f"found {len(change)} of {n_modes} Timoshenko modes")
+
+    def det_at(lam):
+        return float(np.linalg.det(_timoshenko_conditions(boundary, np.array(lam), shear)[0]))
+
+    lams = np.array([brentq(det_at, grid[i], grid[i + 1], xtol=1e-300, rtol=1e-14)
+                     for i in change])
+    xg, wg = np.polynomial.legendre.leggauss(16)
+    tips = np.empty(n_modes)
+    for i, lam in enumerate(lams):
+        alpha, beta = _timoshenko_exponents(lam, shear)
+        m, scale = _timoshenko_conditions(boundary, np.array(lam), shear)
+        coeff = np.linalg.svd(m)[2][-1] / scale       # null vector, unscaled basis
+        panels = max(8, int(3 * beta / math.pi) + 1)
+        edges = np.linspace(0.0, 1.0, panels + 1)
+        half = 0.5 * np.diff(edges)
+        s = (edges[:-1, None] + half[:, None] * (xg + 1.0)).ravel()
+        w = (half[:, None] * wg).ravel()
+        y = _timoshenko_basis(alpha, beta, s, 0) @ coeff
+        tip = _timoshenko_basis(alpha, beta, 1.0, 0) @ coeff
+        tips[i] = tip * tip / np.sum(w * y * y)
+    return lams, tips
+
+
 def relaxation_time(boundary, n, length, bending_stiffness, drag_coefficient,
                     shear_stiffness=None):
     """Relaxation time tau_n of bending mode n, s.
@@ -256,18 +343,23 @@ def relaxation_time(boundary, n, length, bending_stiffness, drag_coefficient,
     decays as exp(-t/tau_n); quantities quadratic in the amplitudes (R, delta)
     decay as exp(-2t/tau_n).
 
-    With ``shear_stiffness`` (Timoshenko beam, drag on y only, the rotation
-    quasi-static) the hinged sine modes stay exact and
-    tau_n = zeta [1/(kappa q_n^4) + 1/(k_sGA q_n^2)] (THEORY.md section 1,
-    Timoshenko correction).  For free and grafted ends the Timoshenko modes
-    are no longer the EB modes, so a shear stiffness raises ParameterError
-    there rather than returning an approximation.
+    With ``shear_stiffness`` the filament is a Timoshenko beam with drag on y
+    only and the rotation psi quasi-static (THEORY.md section 1, Timoshenko
+    correction).  Hinged: the sine modes stay exact and
+    tau_n = zeta [1/(kappa q_n^4) + 1/(k_sGA q_n^2)].  Free and grafted (derived
+    here): with lam = zeta/tau_n the modes obey
+    y'''' + (lam/k_sGA) y'' - (lam/kappa) y = 0, with rotation
+    psi = (1 + kappa lam/k_sGA^2) y' + (kappa/k_sGA) y''', bending moment
+    kappa (y'' + lam y/k_sGA) and shear force -kappa (y''' + lam y'/k_sGA);
+    tau_n follows from the zero of the 4x4 determinant of the end conditions
+    (y = psi = 0 at a clamp, moment = shear force = 0 at a free end), found
+    numerically to a relative accuracy of about 1e-12.
 
     Parameters
     ----------
     boundary : {"free", "hinged", "grafted"}
     n : int
-        Mode number, n >= 1.
+        Mode number, n >= 1 (n <= 400 with shear).
     length : float
         Contour length L, um.
     bending_stiffness : float
@@ -275,7 +367,7 @@ def relaxation_time(boundary, n, length, bending_stiffness, drag_coefficient,
     drag_coefficient : float
         Transverse drag per unit length zeta, pN s/um^2.
     shear_stiffness : float, optional
-        k_s G A, pN (hinged only).
+        k_s G A, pN.
 
     Returns
     -------
@@ -289,20 +381,20 @@ def relaxation_time(boundary, n, length, bending_stiffness, drag_coefficient,
     1.0
     >>> round(relaxation_time("hinged", 1, 1.0, 1.0, 1.0, shear_stiffness=np.pi**2) / tau, 12)
     2.0
+    >>> stiff = relaxation_time("grafted", 2, 1.0, 1.0, 1.0, shear_stiffness=1e9)
+    >>> round(stiff / relaxation_time("grafted", 2, 1.0, 1.0, 1.0), 6)
+    1.0
     """
     boundary = _check_boundary(boundary)
     n = _check_mode_index(n)
     length, kappa, zeta = _check_mechanics(length, bending_stiffness, drag_coefficient)
-    q = wavenumbers(boundary, n, length)[-1]
-    compliance = 1.0 / (kappa * q**4)
-    if shear_stiffness is not None:
-        shear = check_real("shear_stiffness", shear_stiffness, low=0, low_open=True, unit="pN")
-        if boundary != "hinged":
-            raise ParameterError(
-                "shear_stiffness is supported for boundary 'hinged' only (the sine modes stay "
-                f"exact there); got boundary {boundary!r}")
-        compliance += 1.0 / (shear * q**2)
-    return float(zeta * compliance)
+    if shear_stiffness is None:
+        q = wavenumbers(boundary, n, length)[-1]
+        return float(zeta / (kappa * q**4))
+    shear = check_real("shear_stiffness", shear_stiffness, low=0, low_open=True, unit="pN")
+    n = check_integer("n", n, low=1, high=400)
+    lam = _timoshenko_modes(boundary, n, shear * length**2 / kappa)[0][-1]
+    return float(zeta * length**4 / (kappa * lam))
 
 
 def longest_relaxation_time(boundary, length, bending_stiffness, drag_coefficient,
@@ -319,8 +411,8 @@ def longest_relaxation_time(boundary, length, bending_stiffness, drag_coefficien
     drag_coefficient : float
         Drag per unit length zeta, pN s/um^2.
     shear_stiffness : float, optional
-        k_s G A, pN; only with ``convention="exact"`` and hinged ends (see
-        :func:`relaxation_time`).
+        k_s G A, pN; only with ``convention="exact"`` (quasi-static Timoshenko
+        modes, see :func:`relaxation_time`).
     convention : {"exact", "paper"}
         "exact": tau_1 = zeta/(kappa q_1^4) with the exact q_1 (THEORY.md
         section 1).  "paper": the seed paper's tau_c = zeta/(kappa q1*^4) with
