@@ -8,6 +8,9 @@ from scipy.linalg import solve_discrete_lyapunov
 from polyfem.errors import ParameterError
 from polyfem.theory import (
     held_force_stationary_variance,
+    linear_stationary_covariance,
+    modal_thermal_energies,
+    paper_microtubule,
     theta_method_amplification,
     theta_method_stationary_covariance,
     theta_method_stationary_variance,
@@ -127,3 +130,72 @@ def test_fe_covariance_rejects_singular_stiffness_and_unstable_schemes():
         theta_method_stationary_covariance(k, c, 1e3, 0.0, 1.0)
     with pytest.raises(ParameterError, match="square"):
         theta_method_stationary_covariance(k[:3], c, 1.0, 1.0, 1.0)
+
+
+def _grafted_deflection_system(anisotropy, length=10.0, elements=20):
+    """Grafted microtubule of N linear one-point Timoshenko elements, rotations condensed.
+
+    Returns the Schur complement K_s on the deflections v_1..v_N, the
+    consistent and lumped drag matrices, the element-constant-load noise
+    intensity (kT zeta Le/2)[[1, 1], [1, 1]] per element, and kT.
+    """
+    mt = paper_microtubule(length, anisotropy)
+    l, zeta, kT = length / elements, mt.drag_coefficient, mt.kT
+    ndof = 2 * (elements + 1)
+    k = np.zeros((ndof, ndof))
+    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / l
+    b_shear = np.array([-1.0 / l, -0.5, 1.0 / l, -0.5])
+    for e in range(elements):
+        idx = slice(2 * e, 2 * e + 4)
+        k[idx, idx] += (mt.bending_stiffness * l * np.outer(b_bend, b_bend)
+                        + mt.shear_stiffness * l * np.outer(b_shear, b_shear))
+    v, psi = np.arange(2, ndof, 2), np.arange(3, ndof, 2)
+    schur = k[np.ix_(v, v)] - k[np.ix_(v, psi)] @ np.linalg.solve(k[np.ix_(psi, psi)],
+                                                                   k[np.ix_(psi, v)])
+    n = elements + 1
+    consistent, lumped, element_load = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for e in range(elements):
+        idx = slice(e, e + 2)
+        consistent[idx, idx] += zeta * l / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
+        lumped[idx, idx] += zeta * l / 2 * np.eye(2)
+        element_load[idx, idx] += kT * zeta * l / 2 * np.ones((2, 2))
+    return schur, consistent[1:, 1:], lumped[1:, 1:], element_load[1:, 1:], kT
+
+
+# THEORY.md section 6: (tip variance / kT K^-1, kT ratio of the highest mode or None)
+_NOISE_TABLE = {
+    "isotropic": {("consistent", "matched"): (1.00000, 1.0), ("lumped", "matched"): (1.00000, 1.0),
+                  ("consistent", "lumped"): (1.0031, 2.9),
+                  ("consistent", "element"): (0.9985, 0.046),
+                  ("lumped", "element"): (0.9955, None)},
+    6: {("consistent", "matched"): (1.00000, 1.0), ("lumped", "matched"): (1.00000, 1.0),
+        ("consistent", "lumped"): (1.023, 3.0), ("consistent", "element"): (0.9887, 0.005),
+        ("lumped", "element"): (0.9798, None)},
+}
+
+
+@pytest.mark.parametrize("anisotropy", list(_NOISE_TABLE))
+def test_noise_not_matched_to_the_drag_gives_the_tabulated_tip_variance_errors(anisotropy):
+    schur, consistent, lumped, element_load, kT = _grafted_deflection_system(anisotropy)
+    drags = {"consistent": consistent, "lumped": lumped}
+    noises = {"matched": None, "lumped": 2 * kT * lumped, "element": element_load}
+    reference = kT * np.linalg.inv(schur)[-1, -1]
+    for (drag_name, noise_name), (tip_ratio, top_ratio) in _NOISE_TABLE[anisotropy].items():
+        drag = drags[drag_name]
+        noise = 2 * kT * drag if noise_name == "matched" else noises[noise_name]
+        cov = linear_stationary_covariance(schur, drag, noise)
+        digits = len(repr(tip_ratio).split(".")[1]) if tip_ratio != 1.0 else 5
+        assert round(cov[-1, -1] / reference, digits) == pytest.approx(tip_ratio), \
+            (drag_name, noise_name)
+        if top_ratio is not None:
+            top = modal_thermal_energies(schur, drag, cov)[-1] / kT
+            top_digits = len(repr(top_ratio).split(".")[1])
+            assert round(top, max(top_digits, 1)) == pytest.approx(top_ratio, abs=1e-12)
+
+
+def test_matched_noise_gives_kt_k_inverse_and_equipartition_in_every_mode():
+    schur, consistent, lumped, _, kT = _grafted_deflection_system(6)
+    for drag in (consistent, lumped):
+        cov = linear_stationary_covariance(schur, drag, 2 * kT * drag)
+        np.testing.assert_allclose(cov, kT * np.linalg.inv(schur), rtol=1e-8)
+        np.testing.assert_allclose(modal_thermal_energies(schur, drag, cov), kT, rtol=1e-8)

@@ -43,6 +43,8 @@ from polyfem.theory.grafted import (
 )
 from polyfem.theory.langevin import (
     held_force_stationary_variance,
+    linear_stationary_covariance,
+    modal_thermal_energies,
     theta_method_amplification,
     theta_method_stationary_covariance,
     theta_method_stationary_variance,
@@ -122,12 +124,14 @@ __all__ = [
     "haringx_buckling_load",
     "held_force_stationary_variance",
     "linear_element_factor",
+    "linear_stationary_covariance",
     "long_time_amplitude",
     "longest_relaxation_time",
     "mean_end_to_end_series",
     "mean_quartic_end_to_end",
     "mean_shortening",
     "mean_square_end_to_end",
+    "modal_thermal_energies",
     "mode_shape",
     "paper_microtubule",
     "paper_wavenumber",

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import eigh
+from scipy.linalg import eigh, solve_continuous_lyapunov
 
 from polyfem.errors import ParameterError, check_integer, check_real
 
@@ -24,7 +24,18 @@ __all__ = [
     "theta_method_amplification",
     "held_force_stationary_variance",
     "theta_method_stationary_covariance",
+    "linear_stationary_covariance",
+    "modal_thermal_energies",
 ]
+
+
+def _square_pair(stiffness, drag):
+    k = np.asarray(stiffness, dtype=float)
+    c = np.asarray(drag, dtype=float)
+    if k.ndim != 2 or k.shape[0] != k.shape[1] or c.shape != k.shape:
+        raise ParameterError(f"stiffness and drag must be square matrices of the same shape; "
+                             f"got {k.shape} and {c.shape}")
+    return k, c
 
 
 def _theta(theta):
@@ -179,11 +190,7 @@ def theta_method_stationary_covariance(stiffness, drag, time_step, theta, kT):
     >>> bool(np.allclose(cov, np.linalg.inv(k)))
     True
     """
-    k = np.asarray(stiffness, dtype=float)
-    c = np.asarray(drag, dtype=float)
-    if k.ndim != 2 or k.shape[0] != k.shape[1] or c.shape != k.shape:
-        raise ParameterError(f"stiffness and drag must be square matrices of the same shape; "
-                             f"got {k.shape} and {c.shape}")
+    k, c = _square_pair(stiffness, drag)
     dt = check_real("time_step", time_step, low=0, low_open=True, unit="s")
     theta = _theta(theta)
     kT = check_real("kT", kT, low=0, low_open=True, unit="pN um")
@@ -202,3 +209,76 @@ def theta_method_stationary_covariance(stiffness, drag, time_step, theta, kT):
     weights = kT / (lam * (1.0 + (theta - 0.5) * h))
     cov = (phi * weights) @ phi.T
     return 0.5 * (cov + cov.T)
+
+
+def linear_stationary_covariance(stiffness, drag, noise_intensity):
+    """Exact stationary covariance of C du/dt = -K u + f with any Gaussian white noise f.
+
+    <f(t) f(t')^T> = Q delta(t - t').  With A = C^-1 K the covariance solves
+    the Lyapunov equation A S + S A^T = C^-1 Q C^-1 (continuous time, no
+    time-step error).  Fluctuation-dissipation, Q = 2 kT C, gives
+    S = kT K^-1 for any drag matrix; a noise not matched to the drag (lumped
+    noise with consistent drag, an element-constant random line load) gives
+    the deviations of the table in THEORY.md section 6.
+
+    Parameters
+    ----------
+    stiffness : array_like, shape (n, n)
+        Symmetric positive-definite K on the constrained DOFs.
+    drag : array_like, shape (n, n)
+        Symmetric positive-definite drag matrix C.
+    noise_intensity : array_like, shape (n, n)
+        Q, symmetric positive semi-definite (force^2 time).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+
+    Examples
+    --------
+    >>> k = np.array([[2.0, -1.0], [-1.0, 2.0]])
+    >>> c = np.array([[2.0, 1.0], [1.0, 2.0]]) / 6
+    >>> s = linear_stationary_covariance(k, c, 2 * 0.5 * c)
+    >>> bool(np.allclose(s, 0.5 * np.linalg.inv(k)))
+    True
+    """
+    k, c = _square_pair(stiffness, drag)
+    q = np.asarray(noise_intensity, dtype=float)
+    if q.shape != k.shape:
+        raise ParameterError(f"noise_intensity must have shape {k.shape}; got {q.shape}")
+    a = np.linalg.solve(c, k)
+    rhs = np.linalg.solve(c, np.linalg.solve(c, q).T).T
+    s = solve_continuous_lyapunov(a, rhs)
+    return 0.5 * (s + s.T)
+
+
+def modal_thermal_energies(stiffness, drag, covariance):
+    """Thermal energy lambda_i <a_i^2> of each mode of K phi = lambda C phi, pN um.
+
+    With C-orthonormal modes phi_i, u = sum a_i phi_i and a = Phi^T C u, so
+    <a_i^2> = (Phi^T C S C Phi)_ii.  Equipartition gives kT for every mode;
+    THEORY.md section 6 quotes the ratio to kT of the highest mode (2.9 for
+    lumped noise with consistent drag, 0.046 for an element-constant load).
+
+    Parameters
+    ----------
+    stiffness, drag : array_like, shape (n, n)
+        K and C as in :func:`linear_stationary_covariance`.
+    covariance : array_like, shape (n, n)
+        Stationary covariance S of u.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        Modal energies, modes in order of increasing rate lambda.
+
+    Examples
+    --------
+    >>> k = np.diag([1.0, 4.0])
+    >>> modal_thermal_energies(k, np.eye(2), 0.3 * np.linalg.inv(k)).round(12)
+    array([0.3, 0.3])
+    """
+    k, c = _square_pair(stiffness, drag)
+    lam, phi = eigh(k, c)
+    proj = phi.T @ c
+    return lam * np.einsum("ij,jk,ik->i", proj, np.asarray(covariance, dtype=float), proj)
