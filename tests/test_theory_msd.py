@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import quad
-from scipy.linalg import eigh
+from scipy.linalg import eigh_tridiagonal
 
 from polyfem.errors import ParameterError
 from polyfem.theory import (
@@ -164,12 +164,15 @@ def _axial_chain_msd(t, length, ea, zeta, kT, nodes=801):
     C-orthonormal modes.
     """
     h = length / (nodes - 1)
-    k = np.zeros((nodes, nodes))
-    for e in range(nodes - 1):
-        k[e:e + 2, e:e + 2] += ea / h * np.array([[1, -1], [-1, 1]])
+    diag = np.full(nodes, 2 * ea / h)
+    diag[[0, -1]] = ea / h
+    off = np.full(nodes - 1, -ea / h)
     c = np.full(nodes, zeta * h)
     c[[0, -1]] *= 0.5
-    lam, phi = eigh(k, np.diag(c))
+    # K phi = lambda C phi with diagonal C: symmetric tridiagonal C^-1/2 K C^-1/2
+    scale = 1 / np.sqrt(c)
+    lam, w = eigh_tridiagonal(diag * scale**2, off * scale[:-1] * scale[1:])
+    phi = w * scale[:, None]                       # C-orthonormal
     d = phi[-1] - phi[0]
     lam, d = lam[1:], d[1:]
     return 2 * kT * ((-np.expm1(-np.outer(t, lam))) @ (d * d / lam))

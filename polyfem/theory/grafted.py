@@ -528,9 +528,11 @@ def _shortening_density_dimensionless(u):
 def tip_shortening_pdf(delta, length, persistence_length):
     """Probability density of the tip shortening delta = L - x_tip, 1/um.
 
-    Numerical inversion (fixed Talbot contour, 24 nodes, relative accuracy
-    about 1e-9) of the Laplace transform [cosh(L sqrt(p/lp))]^(-1/2) of
-    THEORY.md section 3.2 (weakly bending, grafted).  Zero for delta <= 0.
+    Numerical inversion (fixed Talbot contour, 24 nodes) of the Laplace
+    transform [cosh(L sqrt(p/lp))]^(-1/2) of THEORY.md section 3.2 (weakly
+    bending, grafted); it agrees with a direct Fourier inversion to ~1e-9
+    relative near the peak and ~1e-7 in the far tail (delta = 20 <delta>).
+    Zero for delta <= 0.
 
     Parameters
     ----------

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import ellipeinc, ellipkinc
 
-from polyfem.errors import ParameterError, check_integer, check_real
+from polyfem.errors import ParameterError, check_real
 from polyfem.theory.grafted import linear_element_factor
 
 __all__ = [
