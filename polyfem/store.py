@@ -1,0 +1,854 @@
+"""HDF5 results files: scene, seed, provenance and realizations, streamed as produced.
+
+This module is the only user of h5py in polyfem.  The layout is documented in
+``docs/results.md``; in short::
+
+    /                         attrs: format, format_version, scene_text, scene_hash,
+                                     seed, provenance, created_utc, sweep, n_points, resumes
+    /summary/                 optional run-level summary (attr "json" + array datasets)
+    /points/<k>/              attrs: index, parameters (JSON), seed_spawn_key, timing (JSON)
+    /points/<k>/realizations/<index:06d>/
+                              one dataset per observable; attrs: index, complete, used, ...
+    /points/<k>/summary/      optional per-point summary
+
+A non-sweep run has exactly one point, ``/points/0``.
+
+Crash safety
+------------
+A realization is written as datasets first; the attribute ``complete=True``
+is set last and the file is flushed.  Readers and resumed runs
+(:meth:`Point.completed_indices`) count only complete groups, and
+:meth:`Point.discard_incomplete` deletes the others, so a run interrupted
+while writing (an exception, Ctrl-C) never leaves a half realization that a
+resume would count.  HDF5 itself is not journaled: a process killed by the
+operating system in the middle of an HDF5 metadata write can, rarely, leave a
+file that h5py cannot open at all.  Flushing after each realization keeps that
+window short; a run that must survive hard kills should write each session to
+a new file.
+
+Only one process may have a results file open for writing (HDF5 file
+locking enforces this); parallel ensembles send results to the parent
+process, which alone writes.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from numbers import Integral, Real
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import h5py
+import numpy as np
+
+from polyfem.errors import ParameterError, check_choice, check_integer
+from polyfem.seeding import check_seed, point_seed
+from polyfem.statistics import Estimate
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "MAX_REALIZATION_INDEX",
+    "sha256_hex",
+    "Store",
+    "Point",
+    "StoredRealization",
+]
+
+#: Value of the root attribute ``format``.
+FORMAT = "polyfem-results"
+#: Version of the layout described in docs/results.md.
+FORMAT_VERSION = 1
+#: Realization groups are named ``f"{index:06d}"``; indices stay below 10**6
+#: so that names sort numerically.
+MAX_REALIZATION_INDEX = 999_999
+
+_COMPRESSIONS = ("gzip", "lzf", None)
+_GZIP_LEVEL = 4
+#: arrays smaller than this are stored contiguous and uncompressed (filters
+#: cost more than they save on a few hundred bytes)
+_COMPRESS_MIN_BYTES = 4096
+#: target chunk size, bytes
+_CHUNK_BYTES = 1 << 20
+#: attributes managed by the store on realization groups
+_RESERVED_ATTRS = frozenset({"index", "complete", "used"})
+_HEX64 = re.compile(r"[0-9a-f]{64}")
+#: HDF5 (1.8+) dense attribute storage lifts the 64 KiB attribute limit
+_LIBVER = ("v108", "latest")
+
+
+def sha256_hex(canonical) -> str:
+    """SHA-256 hex digest of a canonical serialization (str, UTF-8 encoded, or bytes).
+
+    >>> sha256_hex("abc")
+    'ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad'
+    """
+    if isinstance(canonical, str):
+        canonical = canonical.encode("utf-8")
+    if not isinstance(canonical, (bytes, bytearray)):
+        raise ParameterError(f"canonical must be str or bytes; got {type(canonical).__name__}")
+    return hashlib.sha256(canonical).hexdigest()
+
+
+# ---------------------------------------------------------------------------
+# JSON helpers
+# ---------------------------------------------------------------------------
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
+
+
+def _dumps(obj, name: str, sort_keys: bool = False) -> str:
+    try:
+        return json.dumps(obj, sort_keys=sort_keys, default=_json_default)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be JSON-serializable; {exc}") from None
+
+
+def _loads(text):
+    if isinstance(text, bytes):
+        text = text.decode("utf-8")
+    return json.loads(text)
+
+
+def _utc_now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat()
+
+
+# ---------------------------------------------------------------------------
+# datasets
+# ---------------------------------------------------------------------------
+def _check_name(name, what: str) -> str:
+    if not isinstance(name, str) or name in ("", ".", "..") or "/" in name:
+        raise ParameterError(
+            f"{what} must be a non-empty string without '/' (not '.' or '..'); got {name!r}")
+    return name
+
+
+def _numeric_array(value, what: str) -> np.ndarray:
+    a = np.asarray(value)
+    if a.dtype.kind not in "biufc":
+        raise ParameterError(
+            f"{what} must be a number or a numeric (bool, int, float, complex) array; "
+            f"got dtype {a.dtype}")
+    return a
+
+
+def _chunk_shape(shape: tuple, itemsize: int):
+    """Chunks of about 1 MiB, cut along the first axis only."""
+    row = itemsize * int(np.prod(shape[1:], dtype=np.int64)) if len(shape) > 1 else itemsize
+    if row > _CHUNK_BYTES:
+        return True  # rows larger than a chunk: let h5py choose
+    rows = max(1, min(shape[0], _CHUNK_BYTES // max(row, 1)))
+    return (rows,) + tuple(shape[1:])
+
+
+class _Filters:
+    def __init__(self, compression):
+        self.compression = check_choice("compression", compression, _COMPRESSIONS)
+
+    def create(self, group, name: str, a: np.ndarray):
+        kwargs = {}
+        if a.ndim >= 1 and a.size > 0 and a.nbytes >= _COMPRESS_MIN_BYTES and self.compression:
+            kwargs = {"chunks": _chunk_shape(a.shape, a.dtype.itemsize),
+                      "compression": self.compression, "shuffle": True}
+            if self.compression == "gzip":
+                kwargs["compression_opts"] = _GZIP_LEVEL
+        return group.create_dataset(name, data=a, **kwargs)
+
+
+def _read_dataset(ds):
+    # 0-d datasets come back as numpy scalars (np.float64 is a float), others as arrays
+    return ds[()]
+
+
+def _attr_value(value, what: str):
+    if isinstance(value, (str, bool, np.bool_)):
+        return value
+    if isinstance(value, Integral):
+        v = int(value)
+        if not -2**63 <= v < 2**63:
+            raise ParameterError(f"{what} must fit in a 64-bit integer; got {v}")
+        return np.int64(v)
+    if isinstance(value, Real):
+        return float(value)
+    if isinstance(value, (np.ndarray, list, tuple)):
+        a = _numeric_array(value, what)
+        if a.ndim != 1:
+            raise ParameterError(f"{what} must be a scalar, a string or a 1-D numeric array; "
+                                 f"got shape {a.shape}")
+        return a
+    raise ParameterError(
+        f"{what} must be a str, bool, int, float or 1-D numeric array; got {type(value).__name__}")
+
+
+def _from_attr(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, bytes):
+        return value.decode("utf-8")
+    return value
+
+
+# ---------------------------------------------------------------------------
+# summaries: a JSON tree with arrays moved to datasets
+# ---------------------------------------------------------------------------
+def _encode_summary(obj, path: str, arrays: dict):
+    where = path or "summary"
+    if isinstance(obj, Mapping):
+        out = {}
+        for key, value in obj.items():
+            _check_name(key, f"summary key at {where!r}")
+            if key.startswith("$"):
+                raise ParameterError(
+                    f"summary keys must not start with '$'; got {key!r} at {where!r}")
+            out[key] = _encode_summary(value, f"{path}/{key}" if path else key, arrays)
+        return out
+    if isinstance(obj, (list, tuple)):
+        return [_encode_summary(v, f"{path}/{i}" if path else str(i), arrays)
+                for i, v in enumerate(obj)]
+    if isinstance(obj, Estimate):
+        return {"$estimate": {"value": float(obj.value),
+                              "standard_error": float(obj.standard_error),
+                              "effective_samples": obj.effective_samples,
+                              "autocorrelation_time": obj.autocorrelation_time}}
+    if isinstance(obj, np.ndarray):
+        if obj.ndim == 0:
+            return _encode_summary(obj[()], path, arrays)
+        arrays[path] = _numeric_array(obj, f"summary array {where!r}")
+        return {"$array": path}
+    if obj is None or isinstance(obj, (str, bool)):
+        return obj
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, Integral):
+        return int(obj)
+    if isinstance(obj, Real):
+        return float(obj)
+    raise ParameterError(
+        f"summary value at {where!r} must be a dict, list, str, number, None, Estimate or "
+        f"numpy array; got {type(obj).__name__}")
+
+
+def _decode_summary(obj, group):
+    if isinstance(obj, dict):
+        if set(obj) == {"$array"}:
+            return _read_dataset(group[obj["$array"]])
+        if set(obj) == {"$estimate"}:
+            return Estimate(**obj["$estimate"])
+        return {k: _decode_summary(v, group) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_decode_summary(v, group) for v in obj]
+    return obj
+
+
+def _write_summary(parent, summary, filters: _Filters):
+    if not isinstance(summary, Mapping):
+        raise ParameterError(f"summary must be a dict; got {type(summary).__name__}")
+    arrays: dict = {}
+    tree = _encode_summary(summary, "", arrays)
+    text = _dumps(tree, "summary")
+    if "summary" in parent:
+        del parent["summary"]
+    group = parent.create_group("summary")
+    for path, a in arrays.items():
+        filters.create(group, path, a)
+    group.attrs["json"] = text
+
+
+def _read_summary(parent):
+    if "summary" not in parent:
+        return None
+    group = parent["summary"]
+    return _decode_summary(_loads(group.attrs["json"]), group)
+
+
+# ---------------------------------------------------------------------------
+# public classes
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StoredRealization:
+    """One realization read back from a :class:`Point`.
+
+    Attributes
+    ----------
+    index : int
+        Realization index (its random stream is ``realization_seeds(seed, ...)[index]``).
+    arrays : dict of str -> numpy.ndarray or numpy scalar
+        The observables as written (dtype and shape preserved; 0-d values as
+        numpy scalars, e.g. ``numpy.float64``).
+    attrs : dict
+        Additional attributes written with it (e.g. ``elapsed_s``).
+    used : bool or None
+        Whether the last finished ensemble run used it (None: not recorded).
+    """
+
+    index: int
+    arrays: dict
+    attrs: dict
+    used: bool | None
+
+
+class Point:
+    """One parameter combination of a results file: ``/points/<k>``.
+
+    Obtained from :meth:`Store.point`; not constructed directly.
+    """
+
+    def __init__(self, store: "Store", index: int):
+        self._store = store
+        self._index = index
+
+    # -- description ------------------------------------------------------
+    @property
+    def store(self) -> "Store":
+        return self._store
+
+    @property
+    def index(self) -> int:
+        """Position k of the point in the sweep (0 for a non-sweep run)."""
+        return self._index
+
+    @property
+    def _group(self):
+        return self._store._h5()["points"][str(self._index)]
+
+    @property
+    def _realizations(self):
+        return self._group["realizations"]
+
+    @property
+    def parameters(self) -> dict:
+        """The parameters of this point (``{}`` for a non-sweep run)."""
+        return _loads(self._group.attrs["parameters"])
+
+    @property
+    def seed(self) -> np.random.SeedSequence:
+        """Random stream of the point: the root seed, or ``point_seed(root, k)`` in a sweep."""
+        if self._store.sweep:
+            return point_seed(self._store.seed, self._index)
+        return np.random.SeedSequence(self._store.seed)
+
+    def __repr__(self) -> str:
+        return f"<Point {self._index} of {self._store.path}: {self.parameters}>"
+
+    # -- realizations -------------------------------------------------------
+    def write_realization(self, index: int, arrays: Mapping, attrs: Mapping | None = None,
+                          *, overwrite: bool = False) -> None:
+        """Write realization ``index`` and mark it complete.
+
+        Parameters
+        ----------
+        index : int
+            Realization index in [0, 999999].
+        arrays : dict of str -> array_like
+            Observables (numbers or numeric arrays; units as documented by the
+            observable, um, s, pN).  Arrays of 4 KiB or more are chunked and
+            compressed.
+        attrs : dict, optional
+            Extra attributes: str, bool, int, float or 1-D numeric arrays.
+            ``index``, ``complete`` and ``used`` are reserved.
+        overwrite : bool
+            Replace a complete realization of the same index (otherwise an
+            error).  An incomplete one is always replaced.
+
+        Notes
+        -----
+        The datasets are written first, then ``complete=True``, then the file
+        is flushed: a crash before the flag leaves a group that
+        :meth:`completed_indices` ignores.
+        """
+        self._store._require_writable()
+        index = check_integer("index", index, low=0, high=MAX_REALIZATION_INDEX)
+        if not isinstance(arrays, Mapping):
+            raise ParameterError(
+                f"arrays must be a dict of name -> array; got {type(arrays).__name__}")
+        data = {}
+        for key, value in arrays.items():
+            _check_name(key, "realization array name")
+            data[key] = _numeric_array(value, f"realization {index}: {key!r}")
+        extra = {}
+        for key, value in (attrs or {}).items():
+            _check_name(key, "realization attribute name")
+            if key in _RESERVED_ATTRS:
+                raise ParameterError(
+                    f"realization attribute {key!r} is reserved "
+                    f"({', '.join(sorted(_RESERVED_ATTRS))})")
+            extra[key] = _attr_value(value, f"realization {index}: attribute {key!r}")
+        rg = self._realizations
+        name = f"{index:06d}"
+        if name in rg:
+            if rg[name].attrs.get("complete", False) and not overwrite:
+                raise ParameterError(
+                    f"realization {index} of point {self._index} is already stored in "
+                    f"{self._store.path}; pass overwrite=True to replace it")
+            del rg[name]
+        # creation order = the task's key order, so a read-back dict matches the original
+        group = rg.create_group(name, track_order=True)
+        group.attrs["index"] = np.int64(index)
+        try:
+            filters = self._store._filters
+            for key, a in data.items():
+                filters.create(group, key, a)
+            for key, value in extra.items():
+                group.attrs[key] = value
+        except BaseException:
+            del rg[name]
+            raise
+        group.attrs["complete"] = True
+        self._store.flush()
+
+    def _complete(self, name: str) -> bool:
+        return bool(self._realizations[name].attrs.get("complete", False))
+
+    def completed_indices(self) -> list[int]:
+        """Indices of the complete realizations, ascending."""
+        rg = self._realizations
+        return sorted(int(name) for name in rg if self._complete(name))
+
+    def incomplete_indices(self) -> list[int]:
+        """Indices of groups without ``complete=True`` (half-written), ascending."""
+        rg = self._realizations
+        return sorted(int(name) for name in rg if not self._complete(name))
+
+    def discard_incomplete(self) -> list[int]:
+        """Delete half-written realizations; returns their indices."""
+        bad = self.incomplete_indices()
+        if bad:
+            self._store._require_writable()
+            rg = self._realizations
+            for i in bad:
+                del rg[f"{i:06d}"]
+            self._store.flush()
+        return bad
+
+    def has_realization(self, index: int) -> bool:
+        """True if realization ``index`` is stored and complete."""
+        name = f"{int(index):06d}"
+        return name in self._realizations and self._complete(name)
+
+    def read_realization(self, index: int) -> StoredRealization:
+        """Read a complete realization (error if absent or incomplete)."""
+        index = check_integer("index", index, low=0, high=MAX_REALIZATION_INDEX)
+        if not self.has_realization(index):
+            raise ParameterError(
+                f"realization {index} of point {self._index} is not stored (complete) in "
+                f"{self._store.path}; stored: {_ranges(self.completed_indices())}")
+        group = self._realizations[f"{index:06d}"]
+        arrays = {key: _read_dataset(ds) for key, ds in group.items()}
+        attrs = {k: _from_attr(v) for k, v in group.attrs.items() if k not in _RESERVED_ATTRS}
+        used = group.attrs.get("used", None)
+        return StoredRealization(index, arrays, attrs, None if used is None else bool(used))
+
+    def iter_realizations(self, *, used_only: bool = False) -> Iterator[StoredRealization]:
+        """Complete realizations in index order (only ``used=True`` ones if ``used_only``)."""
+        for i in self.completed_indices():
+            r = self.read_realization(i)
+            if not used_only or r.used:
+                yield r
+
+    def mark_used(self, indices) -> None:
+        """Set ``used`` on every complete realization: True for ``indices``, else False."""
+        self._store._require_writable()
+        keep = {int(i) for i in indices}
+        rg = self._realizations
+        for name in rg:
+            if self._complete(name):
+                rg[name].attrs["used"] = int(name) in keep
+        self._store.flush()
+
+    def used_indices(self) -> list[int]:
+        """Indices marked ``used=True`` by the last finished ensemble run."""
+        rg = self._realizations
+        return sorted(int(n) for n in rg
+                      if self._complete(n) and bool(rg[n].attrs.get("used", False)))
+
+    # -- summaries and timing --------------------------------------------
+    def write_summary(self, summary: Mapping) -> None:
+        """Store (replacing) a summary of this point.
+
+        ``summary`` is a nested dict of numbers, strings, None, lists,
+        :class:`~polyfem.statistics.Estimate` and numpy arrays.  The scalar
+        tree goes to the JSON attribute ``summary.attrs["json"]``; each array
+        to a dataset at its key path (``{"msd": {"lag": a}}`` -> dataset
+        ``summary/msd/lag``).
+        """
+        self._store._require_writable()
+        _write_summary(self._group, summary, self._store._filters)
+        self._store.flush()
+
+    def read_summary(self) -> dict | None:
+        """The summary written by :meth:`write_summary` (None if there is none)."""
+        return _read_summary(self._group)
+
+    def write_timing(self, record: Mapping | None = None, **fields) -> None:
+        """Append one timing record (a JSON object) to the attribute ``timing``.
+
+        One record per run session, e.g. ``executor``, ``workers``, ``wall_s``
+        (s), ``realizations_computed``, ``mean_realization_s`` (s).
+        """
+        self._store._require_writable()
+        rec = dict(record or {})
+        rec.update(fields)
+        history = self.read_timing()
+        history.append(rec)
+        self._group.attrs["timing"] = _dumps(history, "timing")
+        self._store.flush()
+
+    def read_timing(self) -> list[dict]:
+        """All timing records, oldest first."""
+        text = self._group.attrs.get("timing", None)
+        return [] if text is None else _loads(text)
+
+
+class Store:
+    """An HDF5 results file (see ``docs/results.md`` for the layout).
+
+    Use :meth:`create`, :meth:`open` or :meth:`open_or_create`; the store is
+    a context manager that closes the file.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> path = os.path.join(tempfile.mkdtemp(), "out.h5")
+    >>> with Store.create(path, "L = 10 # um", sha256_hex("L=10"), 7, {}) as s:
+    ...     s.point(0).write_realization(0, {"tip_y": np.zeros(3)})
+    ...     s.point(0).completed_indices()
+    [0]
+    """
+
+    def __init__(self, file: h5py.File, path: Path, compression="gzip"):
+        # private: use create / open / open_or_create
+        self._file = file
+        self._path = path
+        self._filters = _Filters(compression)
+        self._check_format()
+
+    # -- construction ---------------------------------------------------------
+    @classmethod
+    def create(cls, path, scene_text: str, scene_hash: str, seed: int, provenance=None,
+               points=None, *, overwrite: bool = False, compression="gzip") -> "Store":
+        """Create a new results file.
+
+        Parameters
+        ----------
+        path : path-like
+            File to create.  An existing file is an error unless ``overwrite``.
+        scene_text : str
+            The scene file, verbatim.
+        scene_hash : str
+            SHA-256 hex digest (64 lowercase hex digits) of the caller's
+            canonical serialization of the scene (see :func:`sha256_hex`);
+            used to refuse mixing results of different scenes.
+        seed : int
+            Root seed in [0, 2**128).
+        provenance : dict, optional
+            JSON-serialisable provenance; default :func:`polyfem.provenance.provenance`.
+        points : list of dict, optional
+            Parameters of each sweep point.  None (default) for a non-sweep
+            run: one point ``0`` with parameters ``{}`` whose stream is the
+            root seed; with a list, point k uses ``point_seed(seed, k)``.
+        overwrite : bool
+            Replace an existing file.
+        compression : {"gzip", "lzf", None}
+            Filter for arrays of 4 KiB or more (gzip level 4 with shuffle
+            by default: readable by every HDF5 tool; lzf is faster but
+            needs h5py to read).
+        """
+        path = Path(path)
+        if not isinstance(scene_text, str):
+            raise ParameterError(f"scene_text must be a str; got {type(scene_text).__name__}")
+        scene_hash = _check_hash(scene_hash)
+        seed = check_seed(seed)
+        if provenance is None:
+            from polyfem.provenance import provenance as _provenance
+            provenance = _provenance()
+        prov_text = _dumps(provenance, "provenance")
+        sweep = points is not None
+        if points is None:
+            params = [{}]
+        else:
+            params = list(points)
+            if not params:
+                raise ParameterError("points must hold at least one parameter dict; got none")
+            for k, p in enumerate(params):
+                if not isinstance(p, Mapping):
+                    raise ParameterError(f"points[{k}] must be a dict of parameters; got {p!r}")
+        param_texts = [_dumps(dict(p), f"points[{k}]", True) for k, p in enumerate(params)]
+        _Filters(compression)
+        if path.exists() and not overwrite:
+            raise ParameterError(
+                f"{path} already exists; use Store.open(path, 'a') or Store.open_or_create to "
+                "resume it, or overwrite=True to replace it")
+        try:
+            f = h5py.File(path, "w", libver=_LIBVER)
+        except OSError as exc:
+            raise ParameterError(f"cannot create results file {path}: {exc}") from None
+        try:
+            a = f.attrs
+            a["format"] = FORMAT
+            a["format_version"] = np.int64(FORMAT_VERSION)
+            a["scene_text"] = scene_text
+            a["scene_hash"] = scene_hash
+            a["seed"] = str(seed)
+            a["provenance"] = prov_text
+            a["created_utc"] = _utc_now()
+            a["sweep"] = sweep
+            a["n_points"] = np.int64(len(params))
+            a["resumes"] = "[]"
+            pts = f.create_group("points")
+            for k, text in enumerate(param_texts):
+                g = pts.create_group(str(k))
+                g.attrs["index"] = np.int64(k)
+                g.attrs["parameters"] = text
+                key = point_seed(seed, k).spawn_key if sweep else ()
+                g.attrs["seed_spawn_key"] = np.array(key, dtype=np.int64)
+                g.create_group("realizations")
+            f.flush()
+        except BaseException:
+            f.close()
+            raise
+        return cls(f, path, compression)
+
+    @classmethod
+    def open(cls, path, mode: str = "r", *, scene_hash: str | None = None,
+             seed: int | None = None, provenance=None, compression="gzip") -> "Store":
+        """Open an existing results file.
+
+        Parameters
+        ----------
+        path : path-like
+            The file.
+        mode : {"r", "a", "r+"}
+            Read only, or read and write ("a" and "r+" are the same: the file
+            must exist).
+        scene_hash, seed : optional
+            If given, must equal the stored values, else :class:`ParameterError`
+            ("refusing to mix: ...") -- pass them when resuming.
+        provenance : dict, optional
+            In a writable mode, appended to the root attribute ``resumes``
+            (the provenance of each session that reopened the file).
+        compression : {"gzip", "lzf", None}
+            Filter for arrays written in this session.
+        """
+        path = Path(path)
+        mode = check_choice("mode", mode, ["r", "a", "r+"])
+        if not path.exists():
+            raise ParameterError(f"no results file at {path}")
+        try:
+            if mode == "r":
+                f = h5py.File(path, "r")
+            else:
+                f = h5py.File(path, "r+", libver=_LIBVER)
+        except OSError as exc:
+            raise ParameterError(f"cannot open {path} as an HDF5 results file: {exc}") from None
+        try:
+            store = cls(f, path, compression)
+            store._check_identity(scene_hash, seed)
+            if provenance is not None and mode != "r":
+                resumes = store.resumes
+                resumes.append(provenance)
+                f.attrs["resumes"] = _dumps(resumes, "provenance")
+                f.flush()
+        except BaseException:
+            f.close()
+            raise
+        return store
+
+    @classmethod
+    def open_or_create(cls, path, scene_text: str, scene_hash: str, seed: int,
+                       provenance=None, points=None, *, compression="gzip") -> "Store":
+        """Resume ``path`` if it exists (same scene, seed and points), else create it.
+
+        The checks of :meth:`open` apply, and the stored sweep points must
+        have the same parameters as ``points``.  ``provenance`` (default:
+        collected now) is recorded at creation or appended to ``resumes``.
+        """
+        path = Path(path)
+        if not path.exists():
+            return cls.create(path, scene_text, scene_hash, seed, provenance, points,
+                              compression=compression)
+        if provenance is None:
+            from polyfem.provenance import provenance as _provenance
+            provenance = _provenance()
+        store = cls.open(path, "a", scene_hash=scene_hash, seed=seed, compression=compression)
+        try:
+            wanted = None if points is None else [_dumps(dict(p), f"points[{k}]", True)
+                                                  for k, p in enumerate(points)]
+            have = [_dumps(p.parameters, "parameters", True) for p in store.points]
+            if (wanted is None) != (not store.sweep) or (wanted is not None and wanted != have):
+                raise ParameterError(
+                    f"refusing to mix: {path} holds a different set of sweep points "
+                    f"({len(have)} stored{'' if store.sweep else ', no sweep'})")
+            resumes = store.resumes
+            resumes.append(provenance)
+            store._file.attrs["resumes"] = _dumps(resumes, "provenance")
+            store.flush()
+        except BaseException:
+            store.close()
+            raise
+        return store
+
+    # -- checks -----------------------------------------------------------------
+    def _check_format(self):
+        a = self._file.attrs
+        if a.get("format", None) != FORMAT:
+            raise ParameterError(f"{self._path} is not a polyfem results file "
+                                 f"(attribute format != {FORMAT!r})")
+        version = int(a.get("format_version", -1))
+        if not 1 <= version <= FORMAT_VERSION:
+            raise ParameterError(
+                f"{self._path} has format_version {version}; this polyfem reads versions "
+                f"1 to {FORMAT_VERSION} (written by a newer polyfem?)")
+
+    def _check_identity(self, scene_hash, seed):
+        if scene_hash is not None:
+            scene_hash = _check_hash(scene_hash)
+            if scene_hash != self.scene_hash:
+                raise ParameterError(
+                    f"refusing to mix: {self._path} was produced by a different scene "
+                    f"(hash {self.scene_hash}; this scene has hash {scene_hash}); "
+                    "write to a new file")
+        if seed is not None:
+            seed = check_seed(seed)
+            if seed != self.seed:
+                raise ParameterError(
+                    f"refusing to mix: {self._path} was produced with seed {self.seed}; "
+                    f"got seed {seed}; write to a new file")
+
+    def _require_writable(self):
+        if not self._file:
+            raise ParameterError(f"results file {self._path} is closed")
+        if self._file.mode != "r+":
+            raise ParameterError(f"results file {self._path} is open read-only; "
+                                 "open it with mode 'a' to write")
+
+    def _h5(self) -> h5py.File:
+        if not self._file:
+            raise ParameterError(f"results file {self._path} is closed")
+        return self._file
+
+    # -- root attributes ----------------------------------------------------
+    @property
+    def path(self) -> Path:
+        return self._path
+
+    @property
+    def writable(self) -> bool:
+        return bool(self._file) and self._file.mode == "r+"
+
+    @property
+    def format_version(self) -> int:
+        return int(self._h5().attrs["format_version"])
+
+    @property
+    def scene_text(self) -> str:
+        return _from_attr(self._h5().attrs["scene_text"])
+
+    @property
+    def scene_hash(self) -> str:
+        return _from_attr(self._h5().attrs["scene_hash"])
+
+    @property
+    def seed(self) -> int:
+        """Root seed (stored as a decimal string: it may exceed 64 bits)."""
+        return int(_from_attr(self._h5().attrs["seed"]))
+
+    @property
+    def provenance(self) -> dict:
+        """Provenance recorded at creation."""
+        return _loads(self._h5().attrs["provenance"])
+
+    @property
+    def resumes(self) -> list:
+        """Provenance of each later session that reopened the file for writing."""
+        return _loads(self._h5().attrs.get("resumes", "[]"))
+
+    @property
+    def created_utc(self) -> str:
+        return _from_attr(self._h5().attrs["created_utc"])
+
+    @property
+    def sweep(self) -> bool:
+        return bool(self._h5().attrs["sweep"])
+
+    # -- points -------------------------------------------------------------------
+    def __len__(self) -> int:
+        return int(self._h5().attrs["n_points"])
+
+    def point(self, k: int = 0) -> Point:
+        """Point ``k`` (default 0, the only point of a non-sweep run)."""
+        k = check_integer("point", k, low=0, high=len(self) - 1)
+        return Point(self, k)
+
+    @property
+    def points(self) -> tuple:
+        return tuple(Point(self, k) for k in range(len(self)))
+
+    def __iter__(self):
+        return iter(self.points)
+
+    # -- run-level summary ----------------------------------------------------
+    def write_summary(self, summary: Mapping) -> None:
+        """Store (replacing) a run-level summary at ``/summary``.
+
+        Same encoding as :meth:`Point.write_summary`.
+        """
+        self._require_writable()
+        _write_summary(self._file, summary, self._filters)
+        self.flush()
+
+    def read_summary(self) -> dict | None:
+        return _read_summary(self._h5())
+
+    # -- file ---------------------------------------------------------------------
+    def flush(self) -> None:
+        if self._file and self._file.mode == "r+":
+            self._file.flush()
+
+    def close(self) -> None:
+        if self._file:
+            self._file.close()
+
+    @property
+    def closed(self) -> bool:
+        return not self._file
+
+    def __enter__(self) -> "Store":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self.closed else ("writable" if self.writable else "read-only")
+        return f"<Store {self._path} ({state})>"
+
+
+def _check_hash(scene_hash) -> str:
+    if not isinstance(scene_hash, str) or not _HEX64.fullmatch(scene_hash):
+        raise ParameterError(
+            "scene_hash must be a SHA-256 hex digest (64 lowercase hex digits, see "
+            f"polyfem.store.sha256_hex); got {scene_hash!r}")
+    return scene_hash
+
+
+def _ranges(indices) -> str:
+    """'0-4, 7, 9-10' for [0, 1, 2, 3, 4, 7, 9, 10]."""
+    if not indices:
+        return "none"
+    parts, start, prev = [], indices[0], indices[0]
+    for i in list(indices[1:]) + [None]:
+        if i is not None and i == prev + 1:
+            prev = i
+            continue
+        parts.append(str(start) if start == prev else f"{start}-{prev}")
+        if i is not None:
+            start = prev = i
+    return ", ".join(parts)
