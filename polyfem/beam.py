@@ -92,7 +92,7 @@ class Filament:
         self.fixed_dofs = boundary.fixed_dofs(self.centreline.n_nodes)
         self.free_mask = np.ones(self.n_dofs, dtype=bool)
         self.free_mask[self.fixed_dofs] = False
-        self._work = np.zeros(kernels.WORK_SIZE)
+        self._work = kernels.make_work()
 
     # -- sizes and reference data ----------------------------------------------------
     @property

@@ -36,6 +36,8 @@ class StaticResult:
     load_factors : accepted load factors, ending at 1.
     iterations : Newton iterations per accepted load step.
     residual_history : residual norms (pN) of the Newton iterations of the last load step.
+    correction_history : max-norms of the Newton corrections (um or rad) of that step;
+        near the solution each is ~ C times the square of the previous one.
     message : str
     """
 
@@ -44,6 +46,7 @@ class StaticResult:
     load_factors: List[float] = field(default_factory=list)
     iterations: List[int] = field(default_factory=list)
     residual_history: List[float] = field(default_factory=list)
+    correction_history: List[float] = field(default_factory=list)
     message: str = ""
 
     @property
@@ -131,13 +134,14 @@ def solve_static(filament: Filament, loads: Optional[np.ndarray] = None, *, tip_
     result = StaticResult(state=q.copy(), converged=False)
     while lam < 1.0 - 1e-14:
         target = min(1.0, lam + dlam)
-        ok, q_new, its, hist = _newton(filament, q, target * F, free, tolerance, step_tolerance,
-                                       force_scale, L, max_iterations)
+        ok, q_new, its, hist, corr = _newton(filament, q, target * F, free, tolerance,
+                                             step_tolerance, force_scale, L, max_iterations)
         if ok:
             q, lam = q_new, target
             result.load_factors.append(lam)
             result.iterations.append(its)
             result.residual_history = hist
+            result.correction_history = corr
             if its < 6:
                 dlam = dlam * 1.5
             elif its > 15:
@@ -162,39 +166,41 @@ def _newton(filament, q0, F, free, tol, step_tol, force_scale, L, max_iterations
     rotation stretches the stiff axial springs to second order and would make
     any monotone merit reject it); if the full-step sequence stalls, diverges or
     produces non-finite values, restart from q0 with a backtracking line search."""
-    ok, q, its, hist = _newton_iterations(filament, q0, F, free, tol, step_tol, force_scale, L,
-                                          max_iterations, line_search=False)
+    ok, q, its, hist, corr = _newton_iterations(filament, q0, F, free, tol, step_tol, force_scale,
+                                                L, max_iterations, line_search=False)
     if ok:
-        return ok, q, its, hist
-    ok, q, its2, hist2 = _newton_iterations(filament, q0, F, free, tol, step_tol, force_scale, L,
-                                            max_iterations, line_search=True)
-    return ok, q, its + its2, hist2
+        return ok, q, its, hist, corr
+    ok, q, its2, hist2, corr2 = _newton_iterations(filament, q0, F, free, tol, step_tol,
+                                                   force_scale, L, max_iterations, line_search=True)
+    return ok, q, its + its2, hist2, corr2
 
 
 def _newton_iterations(filament, q0, F, free, tol, step_tol, force_scale, L, max_iterations,
                        line_search):
     q = q0.copy()
     hist = []
+    corr = []
     for it in range(1, max_iterations + 1):
         e, f, band = filament.force_and_tangent_band(q)
         r = (f - F)[free]
         rn = float(np.linalg.norm(r))
         hist.append(rn)
         if not np.isfinite(rn) or (not line_search and len(hist) > 3 and rn > 1e8 * hist[0]):
-            return False, q, it, hist
+            return False, q, it, hist, corr
         if rn <= tol * force_scale:
-            return True, q, it, hist
+            return True, q, it, hist, corr
         ab, w = _banded_general(band, free)
         try:
             dq = solve_banded((w, w), ab, -r)
         except (np.linalg.LinAlgError, ValueError):
-            return False, q, it, hist
+            return False, q, it, hist, corr
         if not np.all(np.isfinite(dq)):
-            return False, q, it, hist
+            return False, q, it, hist, corr
+        corr.append(float(np.abs(dq).max()))
         if np.abs(dq).max() <= step_tol * L:
             q = q.copy()
             q[free] += dq
-            return True, q, it, hist
+            return True, q, it, hist, corr
         if not line_search:
             q = q.copy()
             q[free] += dq
@@ -213,6 +219,6 @@ def _newton_iterations(filament, q0, F, free, tol, step_tol, force_scale, L, max
                 break
             alpha *= 0.5
         else:
-            return False, q, it, hist
+            return False, q, it, hist, corr
         q = qt
-    return False, q, max_iterations, hist
+    return False, q, max_iterations, hist, corr

@@ -64,11 +64,23 @@ def _measure_derivatives(a, b, measure, g):
         g[11] = -2.0 * a * b / r4
 
 
-@njit(cache=True, nogil=True)
-def _element(q, e, l0, params, response, measure, want_tangent, fe, ke, work):
-    """Energy of element e; its force (6,) into fe and tangent (6, 6) into ke.
+def make_work():
+    """Scratch arrays of the element routine (allocate once, reuse every call):
+    (g[12], strain[3], stress[3], tangent[3,3], unused[3,6], unused[6], fz[4], kz[4,4])."""
+    return (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
+            np.zeros(6), np.zeros(4), np.zeros((4, 4)))
 
-    work: float64 scratch of length >= 64.
+
+@njit(cache=True, nogil=True)
+def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work):
+    """Energy of element e; its force and tangent in the reduced coordinates
+    z = (dx, dy, psibar, dpsi) into fz (4,) and kz (4, 4).
+
+    The element DOFs map linearly onto z (dx = x_b - x_a, dy = y_b - y_a,
+    psibar = (psi_a + psi_b)/2, dpsi = psi_b - psi_a); :func:`_scatter_force`
+    and :func:`_scatter_tangent` expand to the 6 element DOFs. Working in z
+    keeps the element at a few dozen flops (the 6 x 6 form is 4x slower).
+    work: the tuple of :func:`make_work`.
     """
     i0 = 3 * e
     dx = q[i0 + 3] - q[i0]
@@ -79,56 +91,29 @@ def _element(q, e, l0, params, response, measure, want_tangent, fe, ke, work):
     inv = 1.0 / l0
     a = (dx * c + dy * s) * inv
     b = (-dx * s + dy * c) * inv
-    kap = (q[i0 + 5] - q[i0 + 2]) * inv
 
-    g = work[0:12]
+    g = work[0]
     _measure_derivatives(a, b, measure, g)
-    strain = work[12:15]
-    stress = work[15:18]
-    tang = work[18:27].reshape((3, 3))
+    strain = work[1]
+    stress = work[2]
+    tang = work[3]
     strain[0] = g[0]
     strain[1] = g[1]
-    strain[2] = kap
+    strain[2] = (q[i0 + 5] - q[i0 + 2]) * inv
     w = response(strain, params, stress, tang)
 
-    # P = dW/d(a, b)
+    # P = dW/d(a, b); gradients in z: da = (c, s, b*l0, 0)/l0, db = (-s, c, -a*l0, 0)/l0
     pa = stress[0] * g[2] + stress[1] * g[4]
     pb = stress[0] * g[3] + stress[1] * g[5]
-
-    # gradients: da = G^T t / l0 + b h ; db = G^T n / l0 - a h ; dk = (0,0,-1,0,0,1)/l0
-    gt0 = -c * inv
-    gt1 = -s * inv
-    gn0 = s * inv
-    gn1 = -c * inv
-    ua = work[27:33]
-    ub = work[33:39]
-    uk = work[39:45]
-    ua[0] = gt0
-    ua[1] = gt1
-    ua[2] = 0.5 * b
-    ua[3] = -gt0
-    ua[4] = -gt1
-    ua[5] = 0.5 * b
-    ub[0] = gn0
-    ub[1] = gn1
-    ub[2] = -0.5 * a
-    ub[3] = -gn0
-    ub[4] = -gn1
-    ub[5] = -0.5 * a
-    uk[0] = 0.0
-    uk[1] = 0.0
-    uk[2] = -inv
-    uk[3] = 0.0
-    uk[4] = 0.0
-    uk[5] = inv
-
-    for i in range(6):
-        fe[i] = l0 * (pa * ua[i] + pb * ub[i] + stress[2] * uk[i])
+    m = stress[2]
+    fz[0] = pa * c - pb * s
+    fz[1] = pa * s + pb * c
+    fz[2] = l0 * (pa * b - pb * a)
+    fz[3] = m
 
     if want_tangent:
-        # Dt in (a, b, kappa): chain rule through g
         d00 = tang[0, 0]
-        d01 = tang[0, 1]
+        d01 = 0.5 * (tang[0, 1] + tang[1, 0])
         d11 = tang[1, 1]
         daa = (d00 * g[2] * g[2] + 2.0 * d01 * g[2] * g[4] + d11 * g[4] * g[4]
                + stress[0] * g[6] + stress[1] * g[9])
@@ -136,40 +121,123 @@ def _element(q, e, l0, params, response, measure, want_tangent, fe, ke, work):
                + stress[0] * g[7] + stress[1] * g[10])
         dbb = (d00 * g[3] * g[3] + 2.0 * d01 * g[3] * g[5] + d11 * g[5] * g[5]
                + stress[0] * g[8] + stress[1] * g[11])
-        dak = 0.5 * ((tang[0, 2] + tang[2, 0]) * g[2] + (tang[1, 2] + tang[2, 1]) * g[4])
-        dbk = 0.5 * ((tang[0, 2] + tang[2, 0]) * g[3] + (tang[1, 2] + tang[2, 1]) * g[5])
+        e02 = 0.5 * (tang[0, 2] + tang[2, 0])
+        e12 = 0.5 * (tang[1, 2] + tang[2, 1])
+        dak = e02 * g[2] + e12 * g[4]
+        dbk = e02 * g[3] + e12 * g[5]
         dkk = tang[2, 2]
-        # w = P_a G^T n / l0 - P_b G^T t / l0 (only translational entries)
-        wv = work[45:51]
-        wv[0] = pa * gn0 - pb * gt0
-        wv[1] = pa * gn1 - pb * gt1
-        wv[2] = 0.0
-        wv[3] = -wv[0]
-        wv[4] = -wv[1]
-        wv[5] = 0.0
-        c0 = pa * a + pb * b
-        for i in range(6):
-            hi = 0.5 if (i == 2 or i == 5) else 0.0
-            for j in range(6):
-                hj = 0.5 if (j == 2 or j == 5) else 0.0
-                v = (daa * ua[i] * ua[j] + dbb * ub[i] * ub[j] + dkk * uk[i] * uk[j]
-                     + dab * (ua[i] * ub[j] + ub[i] * ua[j])
-                     + dak * (ua[i] * uk[j] + uk[i] * ua[j])
-                     + dbk * (ub[i] * uk[j] + uk[i] * ub[j])
-                     + wv[i] * hj + hi * wv[j] - c0 * hi * hj)
-                ke[i, j] = l0 * v
+        # gradient vectors times l0: A = l0 da = (c, s, l0 b, 0), B = l0 db = (-s, c, -l0 a, 0),
+        # Kv = l0 dkappa = (0, 0, 0, 1)
+        a0, a1, a2 = c, s, l0 * b
+        b0, b1, b2 = -s, c, -l0 * a
+        # K_z = l0 [ Dt_pq grad p grad q^T + P_a d2a + P_b d2b ] with grad = vector / l0
+        k = 1.0 / l0
+        kz[0, 0] = k * (daa * a0 * a0 + 2.0 * dab * a0 * b0 + dbb * b0 * b0)
+        kz[0, 1] = k * (daa * a0 * a1 + dab * (a0 * b1 + b0 * a1) + dbb * b0 * b1)
+        kz[1, 1] = k * (daa * a1 * a1 + 2.0 * dab * a1 * b1 + dbb * b1 * b1)
+        # second derivatives: d2a/(dx dpsibar) = -s/l0, d2a/(dy dpsibar) = c/l0, d2a/dpsibar2 = -a
+        #                     d2b/(dx dpsibar) = -c/l0, d2b/(dy dpsibar) = -s/l0, d2b/dpsibar2 = -b
+        kz[0, 2] = (k * (daa * a0 * a2 + dab * (a0 * b2 + b0 * a2) + dbb * b0 * b2)
+                    + (-pa * s - pb * c))
+        kz[1, 2] = (k * (daa * a1 * a2 + dab * (a1 * b2 + b1 * a2) + dbb * b1 * b2)
+                    + (pa * c - pb * s))
+        kz[2, 2] = (k * (daa * a2 * a2 + 2.0 * dab * a2 * b2 + dbb * b2 * b2)
+                    - l0 * (pa * a + pb * b))
+        kz[0, 3] = k * (dak * a0 + dbk * b0)
+        kz[1, 3] = k * (dak * a1 + dbk * b1)
+        kz[2, 3] = k * (dak * a2 + dbk * b2)
+        kz[3, 3] = k * dkk
+        kz[1, 0] = kz[0, 1]
+        kz[2, 0] = kz[0, 2]
+        kz[2, 1] = kz[1, 2]
+        kz[3, 0] = kz[0, 3]
+        kz[3, 1] = kz[1, 3]
+        kz[3, 2] = kz[2, 3]
     return l0 * w
+
+
+@njit(cache=True, nogil=True)
+def _scatter_force(fz, i0, f):
+    """Add the element force (in z) to the global force at element DOF offset i0."""
+    f[i0] -= fz[0]
+    f[i0 + 1] -= fz[1]
+    f[i0 + 2] += 0.5 * fz[2] - fz[3]
+    f[i0 + 3] += fz[0]
+    f[i0 + 4] += fz[1]
+    f[i0 + 5] += 0.5 * fz[2] + fz[3]
+
+
+@njit(cache=True, nogil=True)
+def _expand_tangent(kz, ke):
+    """K_e = T^T K_z T for z = T q_e (dense 6 x 6, for the twin tests)."""
+    t = np.zeros((4, 6))
+    t[0, 0] = -1.0
+    t[0, 3] = 1.0
+    t[1, 1] = -1.0
+    t[1, 4] = 1.0
+    t[2, 2] = 0.5
+    t[2, 5] = 0.5
+    t[3, 2] = -1.0
+    t[3, 5] = 1.0
+    for i in range(6):
+        for j in range(6):
+            v = 0.0
+            for k in range(4):
+                for l in range(4):
+                    v += t[k, i] * kz[k, l] * t[l, j]
+            ke[i, j] = v
+
+
+@njit(cache=True, nogil=True)
+def _scatter_tangent(kz, i0, band):
+    """Add K_e = T^T K_z T into lower band storage at element DOF offset i0.
+
+    Columns of T: x_a = -e0, y_a = -e1, psi_a = e2/2 - e3, x_b = e0, y_b = e1,
+    psi_b = e2/2 + e3 (e_k the unit vectors of z)."""
+    # rotation rows of K_z combined: ra = K_z (e2/2 - e3), rb = K_z (e2/2 + e3)
+    ra0 = 0.5 * kz[0, 2] - kz[0, 3]
+    ra1 = 0.5 * kz[1, 2] - kz[1, 3]
+    rb0 = 0.5 * kz[0, 2] + kz[0, 3]
+    rb1 = 0.5 * kz[1, 2] + kz[1, 3]
+    raa = 0.25 * kz[2, 2] - kz[2, 3] + kz[3, 3]
+    rbb = 0.25 * kz[2, 2] + kz[2, 3] + kz[3, 3]
+    rab = 0.25 * kz[2, 2] - kz[3, 3]
+    k00 = kz[0, 0]
+    k01 = kz[0, 1]
+    k11 = kz[1, 1]
+    # local order 0 xa, 1 ya, 2 pa, 3 xb, 4 yb, 5 pb; band[i - j, i0 + j] for i >= j
+    band[0, i0] += k00
+    band[1, i0] += k01
+    band[2, i0] += -ra0
+    band[3, i0] += -k00
+    band[4, i0] += -k01
+    band[5, i0] += -rb0
+    band[0, i0 + 1] += k11
+    band[1, i0 + 1] += -ra1
+    band[2, i0 + 1] += -k01
+    band[3, i0 + 1] += -k11
+    band[4, i0 + 1] += -rb1
+    band[0, i0 + 2] += raa
+    band[1, i0 + 2] += ra0
+    band[2, i0 + 2] += ra1
+    band[3, i0 + 2] += rab
+    band[0, i0 + 3] += k00
+    band[1, i0 + 3] += k01
+    band[2, i0 + 3] += rb0
+    band[0, i0 + 4] += k11
+    band[1, i0 + 4] += rb1
+    band[0, i0 + 5] += rbb
 
 
 @njit(cache=True, nogil=True)
 def beam_energy(q, l0, params, response, measure, work):
     """Total elastic energy (pN um) of DOF vector q."""
     nel = l0.shape[0]
-    fe = work[64:70]
-    ke = work[70:106].reshape((6, 6))
+    fz = work[6]
+    kz = work[7]
     e = 0.0
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, False, fe, ke, work)
+        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work)
     return e
 
 
@@ -177,15 +245,14 @@ def beam_energy(q, l0, params, response, measure, work):
 def beam_force(q, l0, params, response, measure, f, work):
     """Energy; internal force dE/dq (pN, pN um) written into f."""
     nel = l0.shape[0]
-    fe = work[64:70]
-    ke = work[70:106].reshape((6, 6))
-    f[:] = 0.0
+    fz = work[6]
+    kz = work[7]
+    for i in range(f.shape[0]):
+        f[i] = 0.0
     e = 0.0
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, False, fe, ke, work)
-        i0 = 3 * el
-        for i in range(6):
-            f[i0 + i] += fe[i]
+        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work)
+        _scatter_force(fz, 3 * el, f)
     return e
 
 
@@ -193,18 +260,19 @@ def beam_force(q, l0, params, response, measure, f, work):
 def beam_force_tangent(q, l0, params, response, measure, f, band, work):
     """Energy; internal force into f; tangent d2E/dq2 into lower band storage."""
     nel = l0.shape[0]
-    fe = work[64:70]
-    ke = work[70:106].reshape((6, 6))
-    f[:] = 0.0
-    band[:, :] = 0.0
+    fz = work[6]
+    kz = work[7]
+    n = f.shape[0]
+    for i in range(n):
+        f[i] = 0.0
+    for k in range(band.shape[0]):
+        for j in range(n):
+            band[k, j] = 0.0
     e = 0.0
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, True, fe, ke, work)
-        i0 = 3 * el
-        for i in range(6):
-            f[i0 + i] += fe[i]
-            for j in range(i + 1):
-                band[i - j, i0 + j] += ke[i, j]
+        e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work)
+        _scatter_force(fz, 3 * el, f)
+        _scatter_tangent(kz, 3 * el, band)
     return e
 
 
@@ -212,18 +280,26 @@ def beam_force_tangent(q, l0, params, response, measure, f, band, work):
 def element_strain_gradients(q, el, l0, params, response, measure, grad, stiff, work):
     """Strain gradients B = ds/dq_e (3, 6) into grad and the law's tangent D
     (3, 3) into stiff, at element el (used by the discrete-FDT noise)."""
-    fe = work[64:70]
-    ke = work[70:106].reshape((6, 6))
-    _element(q, el, l0, params, response, measure, False, fe, ke, work)
-    g = work[0:12]
-    tang = work[18:27].reshape((3, 3))
-    ua = work[27:33]
-    ub = work[33:39]
-    uk = work[39:45]
+    fz = work[6]
+    kz = work[7]
+    _element(q, el, l0, params, response, measure, False, fz, kz, work)
+    g = work[0]
+    tang = work[3]
+    i0 = 3 * el
+    pbar = 0.5 * (q[i0 + 2] + q[i0 + 5])
+    c = math.cos(pbar)
+    s = math.sin(pbar)
+    inv = 1.0 / l0
+    a = ((q[i0 + 3] - q[i0]) * c + (q[i0 + 4] - q[i0 + 1]) * s) * inv
+    b = (-(q[i0 + 3] - q[i0]) * s + (q[i0 + 4] - q[i0 + 1]) * c) * inv
+    # d a/dq_e and d b/dq_e (rows), d kappa/dq_e
+    da = (-c * inv, -s * inv, 0.5 * b, c * inv, s * inv, 0.5 * b)
+    db = (s * inv, -c * inv, -0.5 * a, -s * inv, c * inv, -0.5 * a)
+    dk = (0.0, 0.0, -inv, 0.0, 0.0, inv)
     for i in range(6):
-        grad[0, i] = g[2] * ua[i] + g[3] * ub[i]
-        grad[1, i] = g[4] * ua[i] + g[5] * ub[i]
-        grad[2, i] = uk[i]
+        grad[0, i] = g[2] * da[i] + g[3] * db[i]
+        grad[1, i] = g[4] * da[i] + g[5] * db[i]
+        grad[2, i] = dk[i]
     for i in range(3):
         for j in range(3):
             stiff[i, j] = tang[i, j]
@@ -233,13 +309,11 @@ def element_strain_gradients(q, el, l0, params, response, measure, grad, stiff, 
 def element_strains(q, l0, params, response, measure, out, work):
     """Strains (eps, gamma, kappa) of every element into out (nel, 3)."""
     nel = l0.shape[0]
-    fe = work[64:70]
-    ke = work[70:106].reshape((6, 6))
+    fz = work[6]
+    kz = work[7]
+    strain = work[1]
     for el in range(nel):
-        _element(q, el, l0[el], params[el], response, measure, False, fe, ke, work)
-        out[el, 0] = work[12]
-        out[el, 1] = work[13]
-        out[el, 2] = work[14]
-
-
-WORK_SIZE = 128
+        _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work)
+        out[el, 0] = strain[0]
+        out[el, 1] = strain[1]
+        out[el, 2] = strain[2]

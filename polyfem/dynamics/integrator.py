@@ -1,0 +1,76 @@
+"""The implicit one-step theta method for overdamped Brownian dynamics.
+
+    C (q_{k+1} - q_k) = -h [theta f(q_{k+1}) + (1 - theta) f(q_k)] + h F + xi_k
+
+theta in [1/2, 1]: 1/2 is the midpoint/Crank-Nicolson rule (exact stationary
+variance for every linear mode, but undamped stiff and near-undamped modes:
+THEORY.md section 6 "Caution"), 1 is backward Euler (L-stable). Solver details
+and the Brownian-bridge step splitting are in :mod:`polyfem.kernels.stepper`.
+
+``equilibrium_correction`` (default True) adds the discrete
+fluctuation-dissipation term (2 theta - 1) kT h^2 K_material to the impulse
+covariance, which makes the discrete stationary distribution of every linear
+mode exactly kT K^-1 whatever lambda h (docs/model.md, "Exact discrete
+equilibrium"); without it backward Euler cools a mode of rate lambda by
+1/(1 + lambda h/2) (THEORY.md section 6).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import check_integer, check_real
+
+__all__ = ["ThetaMethod"]
+
+
+@dataclass(frozen=True)
+class ThetaMethod:
+    """Settings of the theta-method integrator.
+
+    Parameters
+    ----------
+    theta : float in [0.5, 1]
+    equilibrium_correction : bool
+        Add the discrete-FDT impulse term (exact linear equilibrium at any dt).
+    position_tolerance : float
+        Newton stops when every translational correction is below this times
+        the mean element length (dimensionless).
+    rotation_tolerance : float
+        ... and every rotational correction below this (rad).
+    max_newton : int
+        Plain Newton iterations before the safeguarded restart.
+    max_safeguarded : int
+        Safeguarded (Levenberg + Armijo) iterations before the step is split.
+    max_splits : int
+        Brownian-bridge halving depth before the run stops with an error.
+    """
+
+    theta: float = 1.0
+    equilibrium_correction: tuple = ("shear", "bending")
+    position_tolerance: float = 1e-7
+    rotation_tolerance: float = 1e-7
+    max_newton: int = 8
+    max_safeguarded: int = 60
+    max_splits: int = 12
+
+    def __post_init__(self):
+        check_real("run.theta", self.theta, low=0.5, high=1.0)
+        ec = self.equilibrium_correction
+        if isinstance(ec, str):
+            ec = (ec,)
+        ec = tuple(ec or ())
+        for c in ec:
+            if c not in ("axial", "shear", "bending"):
+                from ..errors import ParameterError
+                raise ParameterError("run.equilibrium_correction entries must be 'axial', 'shear' "
+                                     f"or 'bending'; got {c!r}")
+        object.__setattr__(self, "equilibrium_correction", ec)
+        check_real("run.position_tolerance", self.position_tolerance, low=0.0, low_open=True)
+        check_real("run.rotation_tolerance", self.rotation_tolerance, low=0.0, low_open=True)
+        check_integer("run.max_newton", self.max_newton, low=1, high=1000)
+        check_integer("run.max_safeguarded", self.max_safeguarded, low=1, high=10000)
+        check_integer("run.max_splits", self.max_splits, low=0, high=40)
+
+    @property
+    def name(self) -> str:
+        return "theta"

@@ -1,0 +1,222 @@
+"""Brownian dynamics of one filament: the built model that steps realizations.
+
+Describe, build, run: :class:`BrownianFilament` is built once from a
+:class:`~polyfem.beam.Filament`, a :class:`~polyfem.dynamics.drag.Drag`, the
+thermal energy kT (pN um) and a :class:`~polyfem.dynamics.integrator.ThetaMethod`;
+it holds the drag band, its noise factor and the kernel arguments, and
+advances any number of :class:`Realization` objects in one compiled call.
+
+Every realization owns a numpy ``Generator`` (from a ``SeedSequence``) for its
+thermal noise and a 64-bit state for bridge refinements, so its numbers do
+not depend on how realizations are batched or distributed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+from ..beam import Filament
+from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
+from ..kernels import stepper
+from .drag import Drag
+from .integrator import ThetaMethod
+
+__all__ = ["Realization", "BrownianFilament", "StepStatistics"]
+
+
+@dataclass
+class StepStatistics:
+    """Work counters of a realization (cumulative)."""
+
+    steps: int = 0
+    newton_iterations: int = 0
+    rejected_solves: int = 0
+    splits: int = 0
+    max_split_depth: int = 0
+    safeguarded_solves: int = 0
+
+    @classmethod
+    def from_counters(cls, c):
+        return cls(int(c[0]), int(c[1]), int(c[2]), int(c[3]), int(c[4]), int(c[5]))
+
+    @property
+    def newton_per_step(self) -> float:
+        return self.newton_iterations / max(self.steps, 1)
+
+
+@dataclass
+class Realization:
+    """State of one realization: DOFs q (um, um, rad), time (s) and RNG streams."""
+
+    q: np.ndarray
+    fq: np.ndarray
+    time: float
+    generator: np.random.Generator
+    bridge_state: np.uint64
+    counters: np.ndarray = field(default_factory=lambda: np.zeros(stepper.N_COUNTERS, np.int64))
+    index: int = 0
+
+    @property
+    def statistics(self) -> StepStatistics:
+        return StepStatistics.from_counters(self.counters)
+
+    def snapshot(self) -> dict:
+        """Everything needed to resume this realization bit-for-bit."""
+        return {"q": self.q.copy(), "fq": self.fq.copy(), "time": self.time,
+                "generator": self.generator.bit_generator.state,
+                "bridge_state": int(self.bridge_state), "counters": self.counters.copy(),
+                "index": self.index}
+
+    @classmethod
+    def restore(cls, snap: dict) -> "Realization":
+        bitgen = getattr(np.random, snap["generator"]["bit_generator"])()
+        bitgen.state = snap["generator"]
+        return cls(q=np.array(snap["q"], float), fq=np.array(snap["fq"], float),
+                   time=float(snap["time"]), generator=np.random.Generator(bitgen),
+                   bridge_state=np.uint64(snap["bridge_state"]),
+                   counters=np.array(snap["counters"], np.int64), index=int(snap["index"]))
+
+
+class BrownianFilament:
+    """A filament in a viscous fluid at temperature kT, ready to be stepped.
+
+    Parameters
+    ----------
+    filament : Filament
+    drag : Drag
+        Drag per unit length (pN s/um^2), rotational drag, lumped/consistent.
+    kT : float
+        Thermal energy, pN um (> 0; 0 switches the noise off for relaxation tests).
+    integrator : ThetaMethod, optional
+    loads : array (3(N+1),), optional
+        Dead loads (pN, pN um) held constant.
+    """
+
+    def __init__(self, filament: Filament, drag: Drag, kT: float,
+                 integrator: Optional[ThetaMethod] = None, loads=None):
+        self.filament = filament
+        self.drag = drag
+        self.kT = check_real("fluid.kT", kT, low=0.0, unit="pN um")
+        self.integrator = integrator or ThetaMethod()
+        n = filament.n_dofs
+        self.loads = np.zeros(n) if loads is None else np.ascontiguousarray(loads, float)
+        if self.loads.shape != (n,):
+            raise ParameterError(f"loads must have shape ({n},); got {self.loads.shape}")
+        self.drag_band = np.ascontiguousarray(drag.band(filament))
+        self.noise_band = np.ascontiguousarray(drag.noise_factor(filament))
+        self.free = np.ascontiguousarray(filament.free_mask)
+        self.mean_element_length = float(filament.element_lengths.mean())
+        self.fdt_channels = np.array([c in self.integrator.equilibrium_correction
+                                      for c in ("axial", "shear", "bending")], dtype=np.float64)
+        self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5)
+        self.noise_width = n + (3 * filament.elements if self.use_fdt else 0)
+
+    # ------------------------------------------------------------------ initial states
+    def linear_covariance(self) -> np.ndarray:
+        """kT K^-1 on the free DOFs about the straight state (zero on rigid modes)."""
+        fil = self.filament
+        k = fil.tangent_stiffness(fil.reference_state())[np.ix_(self.free, self.free)]
+        w, v = np.linalg.eigh(k)
+        keep = w > 1e-9 * w.max()
+        return self.kT * (v[:, keep] / w[keep]) @ v[:, keep].T
+
+    def new_realization(self, seed, initial: str = "straight", index: int = 0) -> Realization:
+        """A realization from ``seed`` (int, SeedSequence or Generator).
+
+        ``initial``: "straight" (the seed paper) or "equilibrium" (a draw from the
+        linearised equilibrium N(q_ref, kT K^-1), which removes most of the
+        equilibration time; rigid modes start at zero).
+        """
+        check_choice("run.initial_state", initial, ["straight", "equilibrium"])
+        if isinstance(seed, np.random.Generator):
+            gen = seed
+            bridge = np.uint64(gen.integers(0, 2 ** 63))
+        else:
+            ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+            noise_ss, bridge_ss = ss.spawn(2)
+            gen = np.random.Generator(np.random.PCG64(noise_ss))
+            bridge = np.uint64(bridge_ss.generate_state(1, np.uint64)[0])
+        q = self.filament.reference_state()
+        if initial == "equilibrium" and self.kT > 0:
+            cov = self.linear_covariance()
+            w, v = np.linalg.eigh(cov)
+            w = np.clip(w, 0, None)
+            z = gen.standard_normal(w.size)
+            q[self.free] += v @ (np.sqrt(w) * z)
+        fq = self.filament.internal_force(q)
+        return Realization(q=q, fq=fq, time=0.0, generator=gen, bridge_state=bridge, index=index)
+
+    # ------------------------------------------------------------------ stepping
+    def advance(self, realizations: Sequence[Realization], steps: int, dt: float,
+                record_every: int = 0, record_dofs: Optional[Sequence[int]] = None,
+                chunk: int = 4096):
+        """Advance every realization by ``steps`` steps of ``dt`` seconds.
+
+        Returns an array (B, steps // record_every, len(record_dofs)) of the
+        recorded DOFs after every ``record_every``-th step (empty if 0).
+        Raises :class:`ConvergenceError` if a step cannot be completed even
+        after ``max_splits`` bridge refinements; the realizations then hold
+        their last good state and the records up to there are attached to the
+        error as ``details["records"]``.
+        """
+        steps = check_integer("steps", steps, low=0)
+        dt = check_real("run.dt", dt, low=0.0, low_open=True, unit="s")
+        record_every = check_integer("record_every", record_every, low=0)
+        if record_every and steps % record_every:
+            raise ParameterError(f"steps ({steps}) must be a multiple of record_every ({record_every})")
+        rec_dofs = np.ascontiguousarray(record_dofs if record_dofs is not None else [], dtype=np.int64)
+        b = len(realizations)
+        nrec_total = steps // record_every if record_every else 0
+        out = np.zeros((b, nrec_total, rec_dofs.size))
+        if b == 0 or steps == 0:
+            return out
+        chunk = max(record_every, (chunk // record_every) * record_every) if record_every else chunk
+        q = np.stack([r.q for r in realizations])
+        fq = np.stack([r.fq for r in realizations])
+        bridge = np.array([r.bridge_state for r in realizations], dtype=np.uint64)
+        counters = np.stack([r.counters for r in realizations])
+        status = np.zeros(b, dtype=np.int64)
+        integ = self.integrator
+        fil = self.filament
+        done = 0
+        rec_pos = 0
+        try:
+            while done < steps:
+                m = min(chunk, steps - done)
+                noise = np.empty((b, m, self.noise_width))
+                for i, r in enumerate(realizations):
+                    r.generator.standard_normal(out=noise[i])
+                nrec = m // record_every if record_every else 0
+                recs = np.zeros((b, nrec, rec_dofs.size))
+                before = counters[:, 0].copy()
+                stepper.run_block(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
+                                  self.loads, self.drag_band, self.noise_band, self.free,
+                                  fil.element_lengths, fil.params, fil.law.response,
+                                  fil.measure_code, self.use_fdt, self.fdt_channels,
+                                  integ.position_tolerance * self.mean_element_length,
+                                  integ.rotation_tolerance, self.mean_element_length,
+                                  integ.max_newton, integ.max_safeguarded, integ.max_splits,
+                                  record_every, rec_dofs, recs, status)
+                if nrec:
+                    out[:, rec_pos:rec_pos + nrec] = recs
+                for i, r in enumerate(realizations):
+                    r.time += int(counters[i, 0] - before[i]) * dt
+                if np.any(status != stepper.STATUS_OK):
+                    bad = int(np.flatnonzero(status)[0])
+                    raise ConvergenceError(
+                        f"time step failed for realization {realizations[bad].index} at "
+                        f"t = {realizations[bad].time:.6g} s "
+                        f"even after {integ.max_splits} Brownian-bridge halvings of dt = {dt:.3g} s "
+                        f"(smallest substep {dt / 2 ** integ.max_splits:.3g} s); reduce run.dt or "
+                        "check the parameters", records=out[:, :rec_pos + nrec], status=status.copy())
+                rec_pos += nrec
+                done += m
+        finally:
+            for i, r in enumerate(realizations):
+                r.q = q[i].copy()
+                r.fq = fq[i].copy()
+                r.bridge_state = np.uint64(bridge[i])
+                r.counters = counters[i].copy()
+        return out

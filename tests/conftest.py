@@ -1,0 +1,23 @@
+"""Shared fixtures: the seed paper's microtubule (THEORY.md section 5)."""
+import numpy as np
+import pytest
+
+from polyfem.material import make_material
+from polyfem.section import HollowCircle
+from polyfem import units
+
+E_MT = units.MICROTUBULE_YOUNG_MODULUS
+KT = units.KBT_PAPER
+
+
+@pytest.fixture
+def tube():
+    return HollowCircle(outer_radius=units.MICROTUBULE_OUTER_RADIUS,
+                        inner_radius=units.MICROTUBULE_INNER_RADIUS)
+
+
+def microtubule_material(chi=None):
+    """Isotropic MT (chi None) or transversely isotropic with E1/G12 = 10^chi."""
+    if chi is None:
+        return make_material("isotropic", E=E_MT, nu=0.3)
+    return make_material("transversely-isotropic", E1=E_MT, nu=0.3, chi=chi)
