@@ -158,3 +158,21 @@ def test_unsolvable_static_problem_raises_instead_of_returning(tube):
     fil = Filament(5.0, 10, microtubule_material(), tube, boundary="free")
     with pytest.raises(ConvergenceError, match="did not converge"):
         solve_static(fil, tip_force=(0.0, 1.0), load_steps=1, max_iterations=10)
+
+
+@pytest.mark.parametrize("load", [1.0, 2.0, 5.0, 10.0])
+def test_large_deflection_under_tip_force_matches_the_elastica(load, tube):
+    """Cantilever under a transverse dead tip force, P L^2/EI = 1, 2, 5, 10:
+    tip displacements within 0.5 % of the elliptic-integral elastica
+    (slender isotropic beam, so extension and shear are negligible)."""
+    from polyfem.theory import elastica_tip_under_transverse_force
+
+    fil = Filament(10.0, 20, microtubule_material(), tube, boundary="grafted")
+    ei, length = fil.bending_stiffness, fil.length
+    p = load * ei / length ** 2
+    res = solve_static(fil, tip_force=(0.0, p), load_steps=max(2, int(2 * load)))
+    exact = elastica_tip_under_transverse_force(p, length, ei)
+    ux, uy = res.tip_position[0] - length, res.tip_position[1]
+    assert uy == pytest.approx(exact.y, rel=0.005)
+    assert ux == pytest.approx(exact.x - length, rel=0.005)
+    assert res.tip_rotation == pytest.approx(exact.rotation, rel=0.005)

@@ -1,8 +1,8 @@
-"""Viscous drag (Rayleigh damping) of the filament and its noise factor.
+"""Viscous drag (Rayleigh damping) of the filament and its matched noise factors.
 
 The seed paper uses Rayleigh damping C = alpha M + beta K with alpha = zeta/(rho A)
 and beta = 0, i.e. C = zeta times the "mass" form: translational drag zeta per
-unit length (pN s/um^2) on x and y, and, through the rotary inertia rho I of M,
+unit length (pN s/um^2) on x and y and, through the rotary inertia rho I of M,
 a rotational drag zeta I/A per unit length (pN s) on the section rotation.
 
 Drag coefficient (per unit length, isotropic), slender-body formula
@@ -12,16 +12,33 @@ Drag coefficient (per unit length, isotropic), slender-body formula
 
 Matrices: "lumped" (nodal quadrature, diagonal; the default, because its
 relaxation times are closer to the continuum at N = 20: tests/test_beam_modes.py)
-or "consistent" (exact integration of the P1 x P1 form). Both satisfy
-fluctuation-dissipation with the matched noise of :mod:`polyfem.dynamics.noise`.
+or "consistent" (exact integration of the P1 x P1 form).
 
-Rotational drag choices (``rotational``):
+Rotational drag per unit length (``rotational``): ``"rayleigh"`` (zeta I/A,
+the seed paper's value: the physical spin drag of the section, relaxation
+~1e-10 s), ``"none"`` (0, quasi-static rotations), a number (pN s), or
+``"thermalized"``: the rotational drag matrix tau_r K_rr, with K_rr the
+rotation-rotation block of the linear stiffness, so that every rotation
+pattern at fixed positions relaxes with the same time tau_r
+(``rotational_time``), which the time step can resolve (docs/model.md).
 
-* ``"rayleigh"``: zeta I/A, the seed paper's Rayleigh value (physical spin drag
-  of the section; relaxation ~1e-10 s, far below any practical step).
-* ``"none"``: 0, rotations quasi-static (each step puts them at their
-  conditional equilibrium given the positions).
-* a number: the rotational drag per unit length in pN s.
+Shear-rate damping (``shear_damping_time`` tau_s, s; docs/model.md section 5):
+the stiffness-proportional Rayleigh term restricted to the shear energy,
+C_s = tau_s K_shear with K_shear = sum_e l0 k_sGA b_e b_e^T and b_e the
+(linearised) shear-strain gradient. It damps the shear strain rate only
+(dissipation tau_s k_sGA gamma_dot^2 per length); rigid motions and pure
+bending (gamma = 0) are untouched. Like any positive drag with matched noise
+it leaves the equilibrium distribution unchanged; it lets the time step
+resolve the shear-rotation motion, which with the physical rotational drag
+is ~1e-10 s fast and would otherwise sit at its conditional minimum (zero
+temperature) at any practical dt, biasing shear-soft filaments (THEORY.md
+section 6, "Fast rotations").
+
+Noise: the impulse over a step h is sqrt(2 kT h) [S z + sum_e G_e z_e] with
+S S^T = C_0 (the mass-form part; S banded lower, per component) and
+G_e G_e^T = the element part (here sqrt(tau_s l0 k_sGA) b_e), z standard
+normals: covariance exactly 2 kT h C (fluctuation-dissipation for the drag
+matrix actually used).
 """
 from __future__ import annotations
 
@@ -33,7 +50,16 @@ import numpy as np
 
 from ..errors import ParameterError, check_choice, check_real
 
-__all__ = ["slender_body_drag", "Drag", "DRAG_KINDS"]
+__all__ = ["slender_body_drag", "Drag", "DRAG_KINDS", "thermal_shear_angle", "default_drag",
+           "THERMALIZE_ABOVE_SHEAR_ANGLE", "ROTATIONAL_TIME_PER_STEP"]
+
+#: "auto" rotational drag: thermalize the rotations when the rms thermal shear
+#: angle per element sqrt(kBT/(k_sGA l0)) exceeds this (rad); below it the
+#: filament is in the linear regime where cold (quasi-static) rotations leave
+#: the positions exact and the physical Rayleigh drag is kept.
+THERMALIZE_ABOVE_SHEAR_ANGLE = 0.03
+#: tau_r of the thermalized rotational drag in units of the (largest) time step.
+ROTATIONAL_TIME_PER_STEP = 10.0
 
 DRAG_KINDS = ("lumped", "consistent")
 
@@ -65,40 +91,78 @@ class Drag:
     rotational : "rayleigh", "none" or float
         Rotational drag per unit length (pN s); "rayleigh" = zeta I/A.
     kind : "lumped" or "consistent"
+        Quadrature of the mass form.
+    shear_damping_time : float
+        tau_s in s (>= 0) of the shear-rate damping tau_s K_shear (0: off).
     """
 
     coefficient: float
     rotational: Union[str, float] = "rayleigh"
     kind: str = "lumped"
+    shear_damping_time: float = 0.0
     rotational_time: float = 0.0
 
     def __post_init__(self):
         check_real("fluid.drag", self.coefficient, low=0.0, low_open=True, unit="pN s/um^2")
         check_choice("fluid.drag_matrix", self.kind, DRAG_KINDS)
         if isinstance(self.rotational, str):
-            check_choice("fluid.rotational_drag", self.rotational, ["rayleigh", "none", "resolved"])
+            check_choice("fluid.rotational_drag", self.rotational,
+                         ["rayleigh", "none", "thermalized"])
+            if self.rotational == "thermalized" and not self.rotational_time > 0:
+                raise ParameterError("fluid.rotational_time must be > 0 s with rotational drag "
+                                     f"'thermalized'; got {self.rotational_time!r}")
         else:
             check_real("fluid.rotational_drag", self.rotational, low=0.0, unit="pN s")
+        check_real("fluid.shear_damping_time", self.shear_damping_time, low=0.0, unit="s")
 
     def rotational_coefficient(self, section) -> float:
         """Rotational drag per unit length, pN s."""
-        if self.rotational == "resolved":
-            return 0.0
         if self.rotational == "rayleigh":
             return self.coefficient * section.second_moment / section.area
-        if self.rotational == "none":
+        if self.rotational in ("none", "thermalized"):
             return 0.0
         return float(self.rotational)
 
-    def matrix(self, filament):
-        """Assembled drag matrix C (scipy CSR) through the scikit-fem drag form."""
+    def mass_form_matrix(self, filament):
+        """C_0: zeta times the mass form (translations) and the rotational drag
+        (scipy CSR), assembled with the scikit-fem drag form."""
         from ..forms.timoshenko import drag_matrix
 
         c = drag_matrix(filament.centreline.mesh(), self.coefficient,
                         self.rotational_coefficient(filament.section), self.kind)
-        if self.rotational == "resolved":
-            c = c + self.rotational_time * _rotational_stiffness(filament)
-        return c.tocsr()
+        if self.rotational == "thermalized":
+            c = (c + self.rotational_time * rotational_stiffness(filament)).tocsr()
+        return c
+
+    def element_factors(self, filament) -> np.ndarray:
+        """G_e (nel, 6, m): element noise factors of the element part of C
+        (m = 1 column per element for the shear-rate damping; m = 0 if off)."""
+        nel = filament.elements
+        if self.shear_damping_time == 0.0:
+            return np.zeros((nel, 6, 0))
+        l0 = filament.element_lengths
+        ga = filament.params[:, 1]
+        # linearised shear-strain gradient b_e = d gamma/dq_e about the straight state
+        b = np.zeros((nel, 6))
+        b[:, 1] = -1.0 / l0
+        b[:, 4] = 1.0 / l0
+        b[:, 2] = -0.5
+        b[:, 5] = -0.5
+        w = np.sqrt(self.shear_damping_time * l0 * ga)
+        return (w[:, None] * b)[:, :, None].copy()
+
+    def matrix(self, filament):
+        """The full drag matrix C = C_0 + sum_e G_e G_e^T (scipy CSR)."""
+        import scipy.sparse as sp
+
+        c = self.mass_form_matrix(filament).tolil()
+        g = self.element_factors(filament)
+        for e in range(filament.elements):
+            idx = 3 * e + np.arange(6)
+            ce = g[e] @ g[e].T
+            if np.any(ce):
+                c[np.ix_(idx, idx)] = c[np.ix_(idx, idx)].toarray() + ce
+        return sp.csr_matrix(c)
 
     def band(self, filament) -> np.ndarray:
         """C in lower band storage (6, n)."""
@@ -107,15 +171,16 @@ class Drag:
         return dense_to_band(self.matrix(filament).toarray())
 
     def noise_factor(self, filament) -> np.ndarray:
-        """Lower band factor S (4, n) with S S^T = C (half-bandwidth 3).
+        """Lower band factor S (4, n) with S S^T = C_0 (half-bandwidth 3).
 
-        C couples only equal components of neighbouring nodes, so each
-        component block (tridiagonal, N+1) is factored separately; a component
-        with zero drag gets a zero factor (no noise where there is no drag).
+        C_0 couples only equal components of neighbouring nodes (K_rr of the
+        thermalized rotational drag too), so each component block
+        (tridiagonal, N+1) is factored separately; a component with zero drag
+        gets a zero factor (no noise where there is no drag).
         """
         from scipy.linalg import cholesky_banded
 
-        c = self.matrix(filament).toarray()
+        c = self.mass_form_matrix(filament).toarray()
         n = c.shape[0]
         s = np.zeros((4, n))
         for comp in range(3):
@@ -131,11 +196,44 @@ class Drag:
             s[3, idx[:-1]] = lower[1, :-1]  # L[i+1, i] sits 3 DOFs below the diagonal
         return s
 
+    def describe(self) -> str:
+        return (f"Drag(zeta={self.coefficient:.6g} pN s/um^2, rotational={self.rotational}, "
+                f"{self.kind}, shear_damping_time={self.shear_damping_time:.3g} s)")
 
-def _rotational_stiffness(filament):
-    """K_rr: the rotation-rotation block of the linear stiffness (other blocks zero)."""
+
+def rotational_stiffness(filament):
+    """K_rr (scipy CSR): the rotation-rotation block of the linear stiffness
+    (bending EI/l0 couplings and the shear k_sGA l0/4 terms), other blocks zero."""
     import scipy.sparse as sp
 
     k = filament.linear_stiffness().tocoo()
     keep = (k.row % 3 == 2) & (k.col % 3 == 2)
     return sp.coo_matrix((k.data[keep], (k.row[keep], k.col[keep])), shape=k.shape).tocsr()
+
+
+def thermal_shear_angle(filament, kT: float) -> float:
+    """rms thermal shear angle of one element, sqrt(kBT/(k_sGA l0)) (rad),
+    for the softest element (T§5: 0.26 rad at chi = 6, L = 5 um, N = 20)."""
+    ga_l0 = filament.params[:, 1] * filament.element_lengths
+    return float(np.sqrt(kT / ga_l0.min()))
+
+
+def default_drag(filament, kT: float, time_step: float, *, coefficient=None,
+                 viscosity: float = 1e-3, rotational="auto", kind: str = "lumped") -> Drag:
+    """The drag polyfem uses unless told otherwise.
+
+    ``coefficient`` defaults to the slender-body zeta = 4 pi eta/ln(L/d).
+    ``rotational="auto"`` chooses "thermalized" (tau_r = ROTATIONAL_TIME_PER_STEP
+    x time_step, time_step being the largest step of the run) when the thermal
+    shear angle exceeds THERMALIZE_ABOVE_SHEAR_ANGLE, else "rayleigh". The
+    reasons and the measured effects on equilibrium and dynamics are in
+    docs/model.md, section 6.
+    """
+    if coefficient is None:
+        coefficient = slender_body_drag(viscosity, filament.length, filament.section.diameter)
+    if rotational == "auto":
+        if kT > 0 and thermal_shear_angle(filament, kT) > THERMALIZE_ABOVE_SHEAR_ANGLE:
+            return Drag(coefficient, rotational="thermalized", kind=kind,
+                        rotational_time=ROTATIONAL_TIME_PER_STEP * time_step)
+        return Drag(coefficient, rotational="rayleigh", kind=kind)
+    return Drag(coefficient, rotational=rotational, kind=kind)

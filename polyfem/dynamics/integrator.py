@@ -7,12 +7,15 @@ variance for every linear mode, but undamped stiff and near-undamped modes:
 THEORY.md section 6 "Caution"), 1 is backward Euler (L-stable). Solver details
 and the Brownian-bridge step splitting are in :mod:`polyfem.kernels.stepper`.
 
-``equilibrium_correction`` (default True) adds the discrete
-fluctuation-dissipation term (2 theta - 1) kT h^2 K_material to the impulse
-covariance, which makes the discrete stationary distribution of every linear
-mode exactly kT K^-1 whatever lambda h (docs/model.md, "Exact discrete
-equilibrium"); without it backward Euler cools a mode of rate lambda by
-1/(1 + lambda h/2) (THEORY.md section 6).
+``equilibrium_correction`` (default: the bending channel) adds the discrete
+fluctuation-dissipation term (2 theta - 1) kT h^2 K of the named strain
+channels ("axial", "shear", "bending") to the impulse covariance, which makes
+the discrete stationary distribution of every linear mode of those channels
+exactly kT K^-1 whatever lambda h (docs/model.md section 5); without it
+backward Euler cools a mode of rate lambda by 1/(1 + lambda h/2)
+(THEORY.md section 6). Only bending is corrected by default: a resampled axial
+or shear force would act on the slow modes as a random geometric stiffness
+(measured: +2.6 +- 0.8 % on <y_tip^2> at chi = 6 with the shear channel on).
 """
 from __future__ import annotations
 
@@ -46,9 +49,9 @@ class ThetaMethod:
     """
 
     theta: float = 1.0
-    equilibrium_correction: tuple = ("shear", "bending")
-    position_tolerance: float = 1e-7
-    rotation_tolerance: float = 1e-7
+    equilibrium_correction: tuple = ("bending",)
+    position_tolerance: float = 1e-6
+    rotation_tolerance: float = 1e-6
     max_newton: int = 8
     max_safeguarded: int = 60
     max_splits: int = 12

@@ -106,12 +106,14 @@ class BrownianFilament:
             raise ParameterError(f"loads must have shape ({n},); got {self.loads.shape}")
         self.drag_band = np.ascontiguousarray(drag.band(filament))
         self.noise_band = np.ascontiguousarray(drag.noise_factor(filament))
+        self.element_factors = np.ascontiguousarray(drag.element_factors(filament))
         self.free = np.ascontiguousarray(filament.free_mask)
         self.mean_element_length = float(filament.element_lengths.mean())
         self.fdt_channels = np.array([c in self.integrator.equilibrium_correction
                                       for c in ("axial", "shear", "bending")], dtype=np.float64)
         self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5)
-        self.noise_width = n + (3 * filament.elements if self.use_fdt else 0)
+        self.noise_width = (n + filament.elements * self.element_factors.shape[2]
+                            + (3 * filament.elements if self.use_fdt else 0))
 
     # ------------------------------------------------------------------ initial states
     def linear_covariance(self) -> np.ndarray:
@@ -192,7 +194,8 @@ class BrownianFilament:
                 recs = np.zeros((b, nrec, rec_dofs.size))
                 before = counters[:, 0].copy()
                 stepper.run_block(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
-                                  self.loads, self.drag_band, self.noise_band, self.free,
+                                  self.loads, self.drag_band, self.noise_band,
+                                  self.element_factors, self.free,
                                   fil.element_lengths, fil.params, fil.law.response,
                                   fil.measure_code, self.use_fdt, self.fdt_channels,
                                   integ.position_tolerance * self.mean_element_length,

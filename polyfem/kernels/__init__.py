@@ -7,12 +7,14 @@ the two together; ``NUMBA_DISABLE_JIT=1`` runs the same code as Python.
 
 The functions re-exported here take plain contiguous float64 numpy arrays.
 """
-from .banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
-from .element import (BANDWIDTH, make_work, beam_energy, beam_force, beam_force_tangent,
+from .banded import (cholesky, cholesky_block3, cholesky_solve, cholesky_solve_block3,
+                     lower_matvec, symmetric_matvec)
+from .element import (BANDWIDTH, MEASURES, make_work, beam_energy, beam_force, beam_force_tangent,
                       element_strain_gradients, element_strains)
 
 __all__ = [
-    "BANDWIDTH", "make_work", "beam_energy", "beam_force", "beam_force_tangent",
+    "BANDWIDTH", "MEASURES", "make_work", "beam_energy", "beam_force", "beam_force_tangent",
     "element_strain_gradients", "element_strains", "cholesky", "cholesky_solve",
+    "cholesky_block3", "cholesky_solve_block3",
     "lower_matvec", "symmetric_matvec",
 ]

@@ -10,14 +10,16 @@ LAPACK lower band storage with half-bandwidth 5: ``band[i - j, j] = K[i, j]``
 for ``0 <= i - j <= 5``.
 
 The constitutive law enters as a compiled ``response(strain, params, stress,
-tangent) -> W`` and a per-element parameter table (see polyfem.material).
+tangent) -> W`` and a per-element parameter table (see polyfem.material);
+the strain measure as a compiled ``measure(a, b, g)`` (:data:`MEASURES`).
 
-Implementation note: with p = (a, b) the chord components in the section
-frame and kappa, the element force is l0 [P_a da + P_b db + M dkappa] and the
-tangent l0 [sum_ij Dt_ij u_i u_j^T + w h^T + h w^T - (P_a a + P_b b) h h^T],
-where u = (da, db, dkappa), h = dpsibar/dq_e = (0,0,1/2,0,0,1/2),
-w = P_a G^T n / l0 - P_b G^T t / l0, P = dW/dp (chain rule through the
-strain measure) and Dt the second derivative of W in (a, b, kappa).
+Implementation note: the element works in the reduced coordinates
+z = (dx, dy, psibar, dpsi), on which its energy depends alone; with
+p = (a, b) the chord components in the section frame, the force is
+f_z = l0 [P_a da/dz + P_b db/dz + M dkappa/dz] and the tangent
+K_z = l0 [sum_pq Dt_pq dp/dz dq/dz^T + P_a d2a/dz2 + P_b d2b/dz2], with
+P = dW/dp through the strain measure and Dt the second derivative of W in
+(a, b, kappa). K_e = T^T K_z T is scattered directly into the band.
 """
 from __future__ import annotations
 
@@ -30,38 +32,47 @@ BANDWIDTH = 5  # half-bandwidth of the interleaved 3-DOF chain
 
 
 @njit(cache=True, nogil=True)
-def _measure_derivatives(a, b, measure, g):
-    """Strain measure (eps, gamma) = g(a, b) and its derivatives.
+def reissner_measure(a, b, g):
+    """Geometrically exact (Reissner) strains eps = a - 1, gamma = b.
 
     Writes g[0] = eps, g[1] = gamma, g[2:4] = d eps/d(a,b), g[4:6] = d gamma/d(a,b),
     g[6:9] = d2 eps/(aa, ab, bb), g[9:12] = d2 gamma/(aa, ab, bb).
     """
-    if measure == 0:  # Reissner: eps = a - 1, gamma = b
-        g[0] = a - 1.0
-        g[1] = b
-        g[2] = 1.0
-        g[3] = 0.0
-        g[4] = 0.0
-        g[5] = 1.0
-        for k in range(6, 12):
-            g[k] = 0.0
-    else:  # chord frame: eps = |p| - 1, gamma = atan2(b, a)
-        rho2 = a * a + b * b
-        rho = math.sqrt(rho2)
-        r3 = rho2 * rho
-        r4 = rho2 * rho2
-        g[0] = rho - 1.0
-        g[1] = math.atan2(b, a)
-        g[2] = a / rho
-        g[3] = b / rho
-        g[4] = -b / rho2
-        g[5] = a / rho2
-        g[6] = b * b / r3
-        g[7] = -a * b / r3
-        g[8] = a * a / r3
-        g[9] = 2.0 * a * b / r4
-        g[10] = (b * b - a * a) / r4
-        g[11] = -2.0 * a * b / r4
+    g[0] = a - 1.0
+    g[1] = b
+    g[2] = 1.0
+    g[3] = 0.0
+    g[4] = 0.0
+    g[5] = 1.0
+    for k in range(6, 12):
+        g[k] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def chord_measure(a, b, g):
+    """Chord-frame strains eps = |p| - 1, gamma = atan2(b, a) (same layout of g)."""
+    rho2 = a * a + b * b
+    rho = math.sqrt(rho2)
+    r3 = rho2 * rho
+    r4 = rho2 * rho2
+    g[0] = rho - 1.0
+    g[1] = math.atan2(b, a)
+    g[2] = a / rho
+    g[3] = b / rho
+    g[4] = -b / rho2
+    g[5] = a / rho2
+    g[6] = b * b / r3
+    g[7] = -a * b / r3
+    g[8] = a * a / r3
+    g[9] = 2.0 * a * b / r4
+    g[10] = (b * b - a * a) / r4
+    g[11] = -2.0 * a * b / r4
+
+
+#: strain-measure name -> compiled function (passed to the kernels like the
+#: constitutive response, so each measure gets its own specialised machine code:
+#: a run-time branch on a measure code made the element 3x slower).
+MEASURES = {"reissner": reissner_measure, "chord": chord_measure}
 
 
 def make_work():
@@ -93,7 +104,7 @@ def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work):
     b = (-dx * s + dy * c) * inv
 
     g = work[0]
-    _measure_derivatives(a, b, measure, g)
+    measure(a, b, g)
     strain = work[1]
     stress = work[2]
     tang = work[3]

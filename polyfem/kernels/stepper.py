@@ -40,7 +40,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
+from .banded import (cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve,
+                     lower_matvec, symmetric_matvec)
 from .element import (beam_energy, beam_force, beam_force_tangent, element_strain_gradients,
                       make_work)
 from .rng import fill_normals
@@ -204,12 +205,14 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
         for i in range(n):
             if not math.isfinite(dq[i]):
                 finite = False
-        if not finite or _too_wild(dq, free, pos_limit, 1.0):
+        if not finite or _too_wild(dq, free, 2.0 * pos_limit, 3.0):
             break
+        norm = _scaled_norm(dq, free, pos_tol, rot_tol)
+        if it >= 2 and norm > 2.0 * previous:
+            break  # diverging: leave it to the safeguarded iteration
         _curvilinear_update(q, dq, 1.0, l0, free, qt)
         for i in range(n):
             q[i] = qt[i]
-        norm = _scaled_norm(dq, free, pos_tol, rot_tol)
         # converged, or stalled at the round-off floor just above the tolerance
         if norm <= 1.0 or (norm <= 1e3 and norm >= 0.5 * previous):
             ok = True
@@ -317,8 +320,25 @@ def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, ou
 
 
 @njit(cache=True, nogil=True)
-def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, free,
-              l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit, max_full,
+def _impulse(sband, efac, z, out):
+    """out = S z[:n] + sum_e G_e z[n + m e : n + m (e + 1)] (unit-variance impulse)."""
+    n = out.shape[0]
+    lower_matvec(sband, z[:n], out)
+    nel = efac.shape[0]
+    m = efac.shape[2]
+    if m == 0:
+        return
+    for e in range(nel):
+        i0 = 3 * e
+        for c in range(m):
+            zc = z[n + m * e + c]
+            for i in range(6):
+                out[i0 + i] += efac[e, i, c] * zc
+
+
+@njit(cache=True, nogil=True)
+def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
+              free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit, max_full,
               max_safe, max_depth, record_every, record_dofs, records, status):
     """Advance B realizations by ``noise.shape[1]`` steps of length dt.
 
@@ -326,7 +346,9 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
     counters (B, N_COUNTERS) int64 in/out; noise (B, steps, n [+ 3 nel if fdt])
     standard normals; records (B, steps // record_every, len(record_dofs)) out;
     status (B,) out. free: (n,) boolean; fext (n,); cband (6, n) drag band;
-    sband (4, n) lower noise factor with S S^T = C.
+    sband (4, n) lower noise factor and efac (nel, 6, m) element factors with
+    S S^T + sum_e G_e G_e^T = C. Noise row layout per step:
+    [n normals for S | nel m for the G_e | 3 nel for the FDT term if fdt].
     """
     nb = q.shape[0]
     n = q.shape[1]
@@ -343,7 +365,8 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
     fn = np.zeros(n)
     xi = np.zeros(n)
     tmp = np.zeros(n)
-    zb = np.zeros(max(n, 3 * nel))
+    nth = n + nel * efac.shape[2]  # normals of one thermal impulse
+    zb = np.zeros(max(nth, 3 * nel))
     grad = np.zeros((3, 6))
     stiff = np.zeros((3, 3))
     stack_xi = np.zeros((max_depth + 2, n))
@@ -357,8 +380,8 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
         fb = fq[b]
         rec = 0
         for k in range(nsteps):
-            # thermal impulse of the whole step: sqrt(2 kT dt) S z
-            lower_matvec(sband, noise[b, k, :n], xi)
+            # thermal impulse of the whole step: sqrt(2 kT dt) (S z + sum_e G_e z_e)
+            _impulse(sband, efac, noise[b, k, :nth], xi)
             amp = math.sqrt(2.0 * kT * dt)
             for i in range(n):
                 xi[i] *= amp
@@ -380,7 +403,7 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
                 if fdt and theta > 0.5:
                     if first:
                         for i in range(3 * nel):
-                            zb[i] = noise[b, k, n + i]
+                            zb[i] = noise[b, k, nth + i]
                     else:
                         fill_normals(st, zb[:3 * nel])
                     _fdt_impulse(qb, h, theta, kT, l0, params, response, measure, fdt_channels,
@@ -407,8 +430,8 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
                     failed = True
                     break
                 # Brownian bridge: W(h/2) | W(h) ~ N(W/2, 2 kT C h/4); pending halves on the stack
-                fill_normals(st, zb[:n])
-                lower_matvec(sband, zb[:n], xi)
+                fill_normals(st, zb[:nth])
+                _impulse(sband, efac, zb[:nth], xi)
                 amp_b = math.sqrt(2.0 * kT * h / 4.0)
                 for i in range(n):
                     first_half = 0.5 * stack_xi[top, i] + amp_b * xi[i]

@@ -1,0 +1,97 @@
+"""Equilibrium statistics of the Brownian dynamics at the seed paper's kBT against
+exact theory (issue 3, items 1, 4, 6, 7; THEORY.md sections 3.1, 3.3, 6).
+
+Every comparison: fixed seed, tolerance 4 standard errors from autocorrelation-aware
+(blocking) error bars, plus a power check that a factor-2 error in the noise
+(4x in <y^2>... 2x) would fail."""
+import numpy as np
+import pytest
+
+from polyfem import theory
+from polyfem.dynamics.drag import Drag, slender_body_drag
+from polyfem.statistics import mean, mean_square, variance
+
+from conftest import KT
+from simulation import grafted_relaxation_time, microtubule, normal_modes, quiet, run
+
+quiet()
+
+
+@pytest.fixture(scope="module")
+def grafted_isotropic():
+    """L = 10 um, N = 20, dt = tau_1/200, 4 x 500 tau_1 (~5 s)."""
+    fil = microtubule(10.0, 20)
+    zeta = slender_body_drag(1e-3, 10.0, fil.section.diameter)
+    tau = grafted_relaxation_time(fil, zeta)
+    dt = tau / 200
+    model, rec = run(fil, dt, 100_000, realizations=4, seed=11, record_every=20,
+                     equilibrate=400)
+    return fil, model, rec
+
+
+@pytest.fixture(scope="module")
+def grafted_chi6():
+    """chi = 6, L = 5 um, N = 20, dt = tau_1/200, 4 x 500 tau_1 (default drag:
+    rotations thermalized)."""
+    fil = microtubule(5.0, 20, chi=6)
+    zeta = slender_body_drag(1e-3, 5.0, fil.section.diameter)
+    tau = grafted_relaxation_time(fil, zeta)
+    dt = tau / 200
+    model, rec = run(fil, dt, 100_000, realizations=4, seed=12, record_every=20,
+                     equilibrate=400)
+    return fil, model, rec
+
+
+def _tip_y(fil, rec):
+    return list(rec[:, :, 3 * fil.elements + 1])
+
+
+@pytest.mark.parametrize("case", ["grafted_isotropic", "grafted_chi6"])
+def test_grafted_tip_variance_matches_timoshenko_equipartition(case, request):
+    """<y_tip^2> = kBT (L^3 (1 - 1/(4N^2))/(3 EI) + L/(k_s G A)) (T§3.1); the exact
+    discrete geometrically exact chain (T§3.3) differs from it by < 0.1 % here."""
+    fil, model, rec = request.getfixturevalue(case)
+    est = mean_square(_tip_y(fil, rec))
+    linear = theory.timoshenko_tip_variance(fil.length, fil.bending_stiffness,
+                                            fil.shear_stiffness, KT, elements=fil.elements)
+    chain = theory.reissner_chain_tip_moments(fil.length, fil.elements, fil.bending_stiffness, KT,
+                                              shear_stiffness=fil.shear_stiffness,
+                                              axial_stiffness=fil.axial_stiffness)
+    assert abs(chain.mean_square_y / linear - 1) < 2e-3  # geometric nonlinearity ~ L/lp
+    assert est.agrees_with(chain.mean_square_y, n_se=4), (est, chain.mean_square_y)
+    # power: the error bar resolves a 2x error in the noise variance (y^2 doubles)
+    assert 4 * est.standard_error < 0.25 * chain.mean_square_y
+
+
+def test_first_five_normal_modes_carry_kT_over_two(grafted_isotropic):
+    """Equipartition: <E_i> = lambda_i <a_i^2>/2 = kBT/2 for the five lowest modes
+    (mode 5 has lambda h = 16 here: exact thanks to the bending-channel
+    equilibrium correction; uncorrected backward Euler would give 1/9 of it)."""
+    fil, model, rec = grafted_isotropic
+    lam, phi, c = normal_modes(model)
+    ref = fil.reference_state()[model.free]
+    a = np.einsum("rtn,nm->rtm", rec[:, :, model.free] - ref, c @ phi[:, :5])
+    for i in range(5):
+        est = mean_square(list(a[:, :, i]))
+        energy = 0.5 * lam[i] * est.value
+        se = 0.5 * lam[i] * est.standard_error
+        assert abs(energy - KT / 2) < 4 * se, (i, energy / (KT / 2), se / (KT / 2))
+        assert 4 * se < 0.25 * KT / 2
+
+
+def test_shear_soft_tip_distribution_matches_the_exact_discrete_chain(grafted_chi6):
+    """chi = 6: mean and variance of x_tip and <y_tip^2> against the exact
+    Reissner chain of the same N (T§3.3); the chord-frame value of <x_tip>
+    (shorter by ~N kBT/(2 k_s G A) = 0.17 um) is excluded by > 100 SE."""
+    fil, model, rec = grafted_chi6
+    x = list(rec[:, :, 3 * fil.elements])
+    chain = theory.reissner_chain_tip_moments(fil.length, fil.elements, fil.bending_stiffness, KT,
+                                              shear_stiffness=fil.shear_stiffness,
+                                              axial_stiffness=fil.axial_stiffness)
+    chord = theory.corotational_chain_tip_moments(fil.length, fil.elements, fil.bending_stiffness,
+                                                  fil.shear_stiffness, KT)
+    mx = mean(x)
+    assert mx.agrees_with(chain.mean_x, n_se=4), (mx, chain.mean_x)
+    assert abs(chord.mean_x - chain.mean_x) > 100 * mx.standard_error
+    vx = variance(x)
+    assert vx.agrees_with(chain.variance_x, n_se=4), (vx, chain.variance_x)
