@@ -80,7 +80,7 @@ class Filament:
         self.boundary = boundary
         check_choice("strain_measure", strain_measure, list(STRAIN_MEASURES))
         self.strain_measure = strain_measure
-        self.measure_code = STRAIN_MEASURES[strain_measure]
+        self.measure_code = kernels.MEASURES[strain_measure]
         nel = self.centreline.elements
         self.element_lengths = np.ascontiguousarray(self.centreline.element_lengths)
         self.params = np.ascontiguousarray(np.tile(self.law.params, (nel, 1)))

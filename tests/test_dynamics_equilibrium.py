@@ -95,3 +95,19 @@ def test_shear_soft_tip_distribution_matches_the_exact_discrete_chain(grafted_ch
     assert abs(chord.mean_x - chain.mean_x) > 100 * mx.standard_error
     vx = variance(x)
     assert vx.agrees_with(chain.variance_x, n_se=4), (vx, chain.variance_x)
+
+
+def test_default_drag_thermalizes_rotations_only_when_the_shear_is_soft():
+    """Policy of THEORY.md section 6 "Fast rotations": at chi = 6 the thermal shear
+    angle per element is 0.26 rad (cold rotations bias <y^2> by ~+20 %:
+    benchmarks/rotations.py), so the default drag thermalizes the rotations; an
+    isotropic microtubule (3e-4 rad) is linear, cold rotations are exact there, and
+    the physical Rayleigh drag is kept (thermalizing it would slow mode 1 ~400x)."""
+    from polyfem.dynamics.drag import default_drag, thermal_shear_angle
+
+    soft = microtubule(5.0, 20, chi=6)
+    stiff = microtubule(5.0, 20)
+    assert thermal_shear_angle(soft, KT) == pytest.approx(0.2608, rel=1e-3)  # T§5: 0.26
+    assert default_drag(soft, KT, 1e-4).rotational == "thermalized"
+    assert default_drag(soft, KT, 1e-4).rotational_time == pytest.approx(1e-3)
+    assert default_drag(stiff, KT, 1e-4).rotational == "rayleigh"

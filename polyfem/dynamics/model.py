@@ -127,9 +127,24 @@ class BrownianFilament:
     def new_realization(self, seed, initial: str = "straight", index: int = 0) -> Realization:
         """A realization from ``seed`` (int, SeedSequence or Generator).
 
-        ``initial``: "straight" (the seed paper) or "equilibrium" (a draw from the
-        linearised equilibrium N(q_ref, kT K^-1), which removes most of the
-        equilibration time; rigid modes start at zero).
+        ``initial``:
+
+        * "straight": the reference configuration (the seed paper);
+        * "equilibrium": a draw from the equilibrium of the discrete model, which
+          removes most of the equilibration time. For free and grafted ends with
+          a linear material this is exact and valid at any deflection: the
+          geometrically exact chain's Boltzmann measure factorises into
+          independent Gaussian strains with a constant Jacobian (T§3.3), so
+          gamma_e ~ N(0, kT/(k_sGA l0)) and kappa_e ~ N(0, kT/(EI l0)) are drawn
+          and the chain is built from node 0 (node 0 and psi_0 stay at the
+          reference: the rigid-body gauge). The axial strains are left at zero,
+          where the dynamics keeps them at any practical dt (docs/model.md,
+          section 5). Other boundary conditions draw from the linearised
+          N(q_ref, kT K^-1) on the free DOFs.
+
+        A SeedSequence is not consumed: the noise and bridge streams are its
+        children with spawn keys (0,) and (1,), so the same seed always gives
+        the same realization.
         """
         check_choice("run.initial_state", initial, ["straight", "equilibrium"])
         if isinstance(seed, np.random.Generator):
@@ -137,18 +152,59 @@ class BrownianFilament:
             bridge = np.uint64(gen.integers(0, 2 ** 63))
         else:
             ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-            noise_ss, bridge_ss = ss.spawn(2)
+            noise_ss = np.random.SeedSequence(ss.entropy, spawn_key=tuple(ss.spawn_key) + (0,))
+            bridge_ss = np.random.SeedSequence(ss.entropy, spawn_key=tuple(ss.spawn_key) + (1,))
             gen = np.random.Generator(np.random.PCG64(noise_ss))
             bridge = np.uint64(bridge_ss.generate_state(1, np.uint64)[0])
         q = self.filament.reference_state()
         if initial == "equilibrium" and self.kT > 0:
-            cov = self.linear_covariance()
-            w, v = np.linalg.eigh(cov)
-            w = np.clip(w, 0, None)
-            z = gen.standard_normal(w.size)
-            q[self.free] += v @ (np.sqrt(w) * z)
+            if self.filament.boundary.kind in ("free", "grafted"):
+                q = self._strain_space_sample(gen)
+            else:
+                cov = self.linear_covariance()
+                w, v = np.linalg.eigh(cov)
+                w = np.clip(w, 0, None)
+                z = gen.standard_normal(w.size)
+                q[self.free] += v @ (np.sqrt(w) * z)
         fq = self.filament.internal_force(q)
         return Realization(q=q, fq=fq, time=0.0, generator=gen, bridge_state=bridge, index=index)
+
+    def _strain_space_sample(self, gen) -> np.ndarray:
+        fil = self.filament
+        l0 = fil.element_lengths
+        nel = fil.elements
+        gamma = gen.standard_normal(nel) * np.sqrt(self.kT / (fil.params[:, 1] * l0))
+        kappa = gen.standard_normal(nel) * np.sqrt(self.kT / (fil.params[:, 2] * l0))
+        q = fil.reference_state()
+        psi = q[2] + np.concatenate([[0.0], np.cumsum(l0 * kappa)])
+        pbar = 0.5 * (psi[1:] + psi[:-1])
+        c, s = np.cos(pbar), np.sin(pbar)
+        q[2::3] = psi
+        q[3::3] = q[0] + np.cumsum(l0 * (c - gamma * s))
+        q[4::3] = q[1] + np.cumsum(l0 * (s + gamma * c))
+        return q
+
+    #: A run stops when a realization's elastic energy exceeds this many times
+    #: the equipartition value n_free kT/2 (no loads): that is an instability
+    #: (e.g. theta = 1/2 pumping the undamped stiff modes, THEORY.md section 6),
+    #: never a physical state.
+    energy_guard = 100.0
+
+    def _check_energy(self, q, realizations, records, status):
+        if self.kT <= 0 or np.any(self.loads):
+            return
+        bound = self.energy_guard * self.free.sum() * self.kT / 2
+        for i, r in enumerate(realizations):
+            if status[i] != stepper.STATUS_OK:
+                continue
+            e = self.filament.energy(q[i])
+            if not (e <= bound):
+                raise ConvergenceError(
+                    f"realization {r.index} became unstable at t = {r.time:.6g} s: its elastic "
+                    f"energy is {e / (bound / self.energy_guard):.3g} times the equipartition value "
+                    f"n kT/2 (run.theta = {self.integrator.theta}: theta = 1/2 leaves the stiff "
+                    "axial and rotational modes undamped; use theta > 0.5, e.g. 1, or a smaller dt)",
+                    records=records, status=status.copy())
 
     # ------------------------------------------------------------------ stepping
     def advance(self, realizations: Sequence[Realization], steps: int, dt: float,
@@ -206,6 +262,7 @@ class BrownianFilament:
                     out[:, rec_pos:rec_pos + nrec] = recs
                 for i, r in enumerate(realizations):
                     r.time += int(counters[i, 0] - before[i]) * dt
+                self._check_energy(q, realizations, out[:, :rec_pos + nrec], status)
                 if np.any(status != stepper.STATUS_OK):
                     bad = int(np.flatnonzero(status)[0])
                     raise ConvergenceError(

@@ -1,0 +1,21 @@
+"""Fast subset of the stiff/extreme grid of benchmarks/stiff_cases.py (issue 3,
+item 8): every run finishes or stops with a clear error, never NaN, and the mean
+elastic energy stays inside the equipartition bound n_free kBT/2."""
+import itertools
+
+import pytest
+
+from polyfem.stress import stress_case
+
+CORNERS = list(itertools.product([None, 8], [1e-4, 10.0], [1e-6, 1.0], [0.5, 1.0]))
+
+
+@pytest.mark.parametrize("chi,length_over_lp,dt_over_tau,theta", CORNERS)
+def test_extreme_case_finishes_or_stops_cleanly_inside_equipartition(chi, length_over_lp,
+                                                                      dt_over_tau, theta):
+    r = stress_case(chi, length_over_lp, dt_over_tau, theta, steps=200)
+    assert r["finite"]
+    if r["outcome"] == "ok":
+        assert 0.0 < r["energy_ratio"] <= 1.5, r
+    else:
+        assert r["outcome"].startswith("error: ") and "dt" in r["outcome"], r
