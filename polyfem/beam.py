@@ -199,6 +199,20 @@ def band_to_dense(band) -> np.ndarray:
     return a
 
 
+def sparse_to_band(a, bandwidth=kernels.BANDWIDTH) -> np.ndarray:
+    """Lower band storage (bandwidth+1, n) of a symmetric scipy sparse matrix
+    (entries outside the band must be zero)."""
+    coo = a.tocoo()
+    n = a.shape[0]
+    k = coo.row - coo.col
+    if np.any(np.abs(k[coo.data != 0]) > bandwidth):
+        raise ValueError(f"matrix has entries outside the half-bandwidth {bandwidth}")
+    keep = k >= 0
+    band = np.zeros((bandwidth + 1, n))
+    np.add.at(band, (k[keep], coo.col[keep]), coo.data[keep])
+    return band
+
+
 def dense_to_band(a, bandwidth=kernels.BANDWIDTH) -> np.ndarray:
     """Lower band storage (bandwidth+1, n) of a symmetric matrix."""
     a = np.asarray(a)

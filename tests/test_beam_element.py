@@ -167,3 +167,25 @@ def test_banded_cholesky_kernel_equals_scipy(tube):
     bad = band.copy()
     bad[0, 7] = -1.0
     assert not kernels.cholesky(bad)
+
+
+def test_block_tridiagonal_cholesky_equals_scipy_with_reciprocal_diagonal(tube):
+    """The stepper's node-by-node factorisation: same factor as scipy's banded
+    Cholesky (diagonal stored as reciprocals) and a solve to round-off."""
+    fil = Filament(5.0, 20, microtubule_material(3), tube, boundary="grafted")
+    rng = np.random.default_rng(8)
+    _, _, band = fil.force_and_tangent_band(fil.reference_state())
+    from polyfem.dynamics.drag import Drag
+    h = Drag(2e-3, rotational=1e-5).band(fil) + 1e-4 * band
+    ref = cholesky_banded(h, lower=True)
+    ab = h.copy()
+    assert kernels.cholesky_block3(ab)
+    assert np.allclose(1.0 / ab[0], ref[0], rtol=1e-12)
+    assert np.allclose(ab[1:], ref[1:], rtol=1e-10, atol=1e-12 * np.abs(ref).max())
+    b = rng.normal(size=fil.n_dofs)
+    x = b.copy()
+    kernels.cholesky_solve_block3(ab, x)
+    assert np.allclose(band_to_dense(h) @ x, b, rtol=1e-9, atol=1e-9 * np.abs(b).max())
+    bad = h.copy()
+    bad[0, 10] = -1.0
+    assert not kernels.cholesky_block3(bad)

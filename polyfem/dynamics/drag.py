@@ -155,20 +155,21 @@ class Drag:
         """The full drag matrix C = C_0 + sum_e G_e G_e^T (scipy CSR)."""
         import scipy.sparse as sp
 
-        c = self.mass_form_matrix(filament).tolil()
+        c = self.mass_form_matrix(filament)
         g = self.element_factors(filament)
-        for e in range(filament.elements):
-            idx = 3 * e + np.arange(6)
-            ce = g[e] @ g[e].T
-            if np.any(ce):
-                c[np.ix_(idx, idx)] = c[np.ix_(idx, idx)].toarray() + ce
-        return sp.csr_matrix(c)
+        if g.shape[2] == 0:
+            return c.tocsr()
+        ce = np.einsum("eim,ejm->eij", g, g)
+        idx = 3 * np.arange(filament.elements)[:, None] + np.arange(6)[None, :]
+        rows = np.broadcast_to(idx[:, :, None], ce.shape).ravel()
+        cols = np.broadcast_to(idx[:, None, :], ce.shape).ravel()
+        return (c + sp.coo_matrix((ce.ravel(), (rows, cols)), shape=c.shape)).tocsr()
 
     def band(self, filament) -> np.ndarray:
         """C in lower band storage (6, n)."""
-        from ..beam import dense_to_band
+        from ..beam import sparse_to_band
 
-        return dense_to_band(self.matrix(filament).toarray())
+        return sparse_to_band(self.matrix(filament))
 
     def noise_factor(self, filament) -> np.ndarray:
         """Lower band factor S (4, n) with S S^T = C_0 (half-bandwidth 3).
@@ -180,17 +181,17 @@ class Drag:
         """
         from scipy.linalg import cholesky_banded
 
-        c = self.mass_form_matrix(filament).toarray()
+        c = self.mass_form_matrix(filament).tocsr()
         n = c.shape[0]
         s = np.zeros((4, n))
         for comp in range(3):
             idx = np.arange(comp, n, 3)
-            block = c[np.ix_(idx, idx)]
-            if not np.any(block):
+            block = c[idx][:, idx]
+            if block.nnz == 0 or not np.any(block.data):
                 continue
             tri = np.zeros((2, idx.size))
-            tri[0] = np.diagonal(block)
-            tri[1, :-1] = np.diagonal(block, -1)
+            tri[0] = block.diagonal()
+            tri[1, :-1] = block.diagonal(-1)
             lower = cholesky_banded(tri, lower=True)
             s[0, idx] = lower[0]
             s[3, idx[:-1]] = lower[1, :-1]  # L[i+1, i] sits 3 DOFs below the diagonal

@@ -90,60 +90,88 @@ def lower_matvec(lb, z, y):
 def cholesky_block3(ab):
     """In-place Cholesky of a block-tridiagonal matrix with 3 x 3 blocks (the
     node-to-node coupling of the 3-DOF chain) held in lower band storage (6, n),
-    n = 3 m. The factor is the same as :func:`cholesky`'s (it is unique) but is
-    computed node by node with unrolled 3 x 3 algebra, about twice as fast
-    (benchmarks/bench_kernels.py). Requires A[3i + r, 3j + c] = 0 for |i - j| > 1.
-    Returns False if A is not numerically positive definite."""
+    n = 3 m. Requires A[3i + r, 3j + c] = 0 for |i - j| > 1.
+
+    The factor is the Cholesky factor L of :func:`cholesky` (it is unique) except
+    that the diagonal holds the *reciprocals* 1/L_ii, so that
+    :func:`cholesky_solve_block3` multiplies instead of dividing: the solves are
+    latency-bound chains, and a division costs ~4 multiplications. Computed node
+    by node with unrolled 3 x 3 algebra (benchmarks/bench_kernels.py).
+    Returns False if A is not numerically positive definite.
+    """
     n = ab.shape[1]
     m = n // 3
-    # previous diagonal factor L (lower 3x3)
     for i in range(m):
         j = 3 * i
-        # S = A_ii (lower part)
-        s00 = ab[0, j]; s10 = ab[1, j]; s20 = ab[2, j]
-        s11 = ab[0, j + 1]; s21 = ab[1, j + 1]
+        s00 = ab[0, j]
+        s10 = ab[1, j]
+        s20 = ab[2, j]
+        s11 = ab[0, j + 1]
+        s21 = ab[1, j + 1]
         s22 = ab[0, j + 2]
         if i > 0:
             k = j - 3
-            # previous L_{i-1} (lower): p00 p10 p20 p11 p21 p22
-            p00 = ab[0, k]; p10 = ab[1, k]; p20 = ab[2, k]
-            p11 = ab[0, k + 1]; p21 = ab[1, k + 1]; p22 = ab[0, k + 2]
-            # B = A[j+r, k+c] = ab[3 + r - c, k + c]
-            # M = B L^{-T}: solve M L^T = B row by row: for row r: M[r,0] = B[r,0]/p00,
-            # M[r,1] = (B[r,1] - M[r,0] p10)/p11, M[r,2] = (B[r,2] - M[r,0] p20 - M[r,1] p21)/p22
-            i00 = 1.0 / p00; i11 = 1.0 / p11; i22 = 1.0 / p22
-            b00 = ab[3, k]; b01 = ab[2, k + 1]; b02 = ab[1, k + 2]
-            b10 = ab[4, k]; b11 = ab[3, k + 1]; b12 = ab[2, k + 2]
-            b20 = ab[5, k]; b21 = ab[4, k + 1]; b22 = ab[3, k + 2]
-            m00 = b00 * i00; m01 = (b01 - m00 * p10) * i11; m02 = (b02 - m00 * p20 - m01 * p21) * i22
-            m10 = b10 * i00; m11 = (b11 - m10 * p10) * i11; m12 = (b12 - m10 * p20 - m11 * p21) * i22
-            m20 = b20 * i00; m21 = (b21 - m20 * p10) * i11; m22 = (b22 - m20 * p20 - m21 * p21) * i22
-            ab[3, k] = m00; ab[2, k + 1] = m01; ab[1, k + 2] = m02
-            ab[4, k] = m10; ab[3, k + 1] = m11; ab[2, k + 2] = m12
-            ab[5, k] = m20; ab[4, k + 1] = m21; ab[3, k + 2] = m22
+            # previous diagonal block factor L_{i-1}: reciprocal diagonal, plain off-diagonals
+            i00 = ab[0, k]
+            p10 = ab[1, k]
+            p20 = ab[2, k]
+            i11 = ab[0, k + 1]
+            p21 = ab[1, k + 1]
+            i22 = ab[0, k + 2]
+            # M = B L^{-T}, B[r, c] = A[j + r, k + c] = ab[3 + r - c, k + c]
+            b00 = ab[3, k]
+            b01 = ab[2, k + 1]
+            b02 = ab[1, k + 2]
+            b10 = ab[4, k]
+            b11 = ab[3, k + 1]
+            b12 = ab[2, k + 2]
+            b20 = ab[5, k]
+            b21 = ab[4, k + 1]
+            b22 = ab[3, k + 2]
+            m00 = b00 * i00
+            m01 = (b01 - m00 * p10) * i11
+            m02 = (b02 - m00 * p20 - m01 * p21) * i22
+            m10 = b10 * i00
+            m11 = (b11 - m10 * p10) * i11
+            m12 = (b12 - m10 * p20 - m11 * p21) * i22
+            m20 = b20 * i00
+            m21 = (b21 - m20 * p10) * i11
+            m22 = (b22 - m20 * p20 - m21 * p21) * i22
+            ab[3, k] = m00
+            ab[2, k + 1] = m01
+            ab[1, k + 2] = m02
+            ab[4, k] = m10
+            ab[3, k + 1] = m11
+            ab[2, k + 2] = m12
+            ab[5, k] = m20
+            ab[4, k + 1] = m21
+            ab[3, k + 2] = m22
             s00 -= m00 * m00 + m01 * m01 + m02 * m02
             s10 -= m10 * m00 + m11 * m01 + m12 * m02
             s20 -= m20 * m00 + m21 * m01 + m22 * m02
             s11 -= m10 * m10 + m11 * m11 + m12 * m12
             s21 -= m20 * m10 + m21 * m11 + m22 * m12
             s22 -= m20 * m20 + m21 * m21 + m22 * m22
-        # Cholesky of S
         if not (s00 > 0.0):
             return False
-        l00 = math.sqrt(s00)
-        l10 = s10 / l00
-        l20 = s20 / l00
+        r00 = 1.0 / math.sqrt(s00)
+        l10 = s10 * r00
+        l20 = s20 * r00
         t = s11 - l10 * l10
         if not (t > 0.0):
             return False
-        l11 = math.sqrt(t)
-        l21 = (s21 - l20 * l10) / l11
+        r11 = 1.0 / math.sqrt(t)
+        l21 = (s21 - l20 * l10) * r11
         t = s22 - l20 * l20 - l21 * l21
         if not (t > 0.0) or not math.isfinite(t):
             return False
-        l22 = math.sqrt(t)
-        ab[0, j] = l00; ab[1, j] = l10; ab[2, j] = l20
-        ab[0, j + 1] = l11; ab[1, j + 1] = l21; ab[0, j + 2] = l22
+        r22 = 1.0 / math.sqrt(t)
+        ab[0, j] = r00
+        ab[1, j] = l10
+        ab[2, j] = l20
+        ab[0, j + 1] = r11
+        ab[1, j + 1] = l21
+        ab[0, j + 2] = r22
     return True
 
 
@@ -152,32 +180,47 @@ def cholesky_solve_block3(ab, x):
     """Solve with the factor of :func:`cholesky_block3` in place (x holds b)."""
     n = ab.shape[1]
     m = n // 3
-    y0p = 0.0; y1p = 0.0; y2p = 0.0
+    y0p = 0.0
+    y1p = 0.0
+    y2p = 0.0
     for i in range(m):
         j = 3 * i
-        b0 = x[j]; b1 = x[j + 1]; b2 = x[j + 2]
+        b0 = x[j]
+        b1 = x[j + 1]
+        b2 = x[j + 2]
         if i > 0:
             k = j - 3
             b0 -= ab[3, k] * y0p + ab[2, k + 1] * y1p + ab[1, k + 2] * y2p
             b1 -= ab[4, k] * y0p + ab[3, k + 1] * y1p + ab[2, k + 2] * y2p
             b2 -= ab[5, k] * y0p + ab[4, k + 1] * y1p + ab[3, k + 2] * y2p
-        y0 = b0 / ab[0, j]
-        y1 = (b1 - ab[1, j] * y0) / ab[0, j + 1]
-        y2 = (b2 - ab[2, j] * y0 - ab[1, j + 1] * y1) / ab[0, j + 2]
-        x[j] = y0; x[j + 1] = y1; x[j + 2] = y2
-        y0p = y0; y1p = y1; y2p = y2
-    x0n = 0.0; x1n = 0.0; x2n = 0.0
+        y0 = b0 * ab[0, j]
+        y1 = (b1 - ab[1, j] * y0) * ab[0, j + 1]
+        y2 = (b2 - ab[2, j] * y0 - ab[1, j + 1] * y1) * ab[0, j + 2]
+        x[j] = y0
+        x[j + 1] = y1
+        x[j + 2] = y2
+        y0p = y0
+        y1p = y1
+        y2p = y2
+    x0n = 0.0
+    x1n = 0.0
+    x2n = 0.0
     for i in range(m - 1, -1, -1):
         j = 3 * i
-        c0 = x[j]; c1 = x[j + 1]; c2 = x[j + 2]
+        c0 = x[j]
+        c1 = x[j + 1]
+        c2 = x[j + 2]
         if i < m - 1:
-            # subtract M_{i+1}^T x_{i+1}; M_{i+1}[r, c] at ab[3 + r - c, j + c]
+            # subtract M_{i+1}^T x_{i+1}; M_{i+1}[r, c] sits at ab[3 + r - c, j + c]
             c0 -= ab[3, j] * x0n + ab[4, j] * x1n + ab[5, j] * x2n
             c1 -= ab[2, j + 1] * x0n + ab[3, j + 1] * x1n + ab[4, j + 1] * x2n
             c2 -= ab[1, j + 2] * x0n + ab[2, j + 2] * x1n + ab[3, j + 2] * x2n
-        # L^T x = c with L lower (l00, l10, l20, l11, l21, l22)
-        x2 = c2 / ab[0, j + 2]
-        x1 = (c1 - ab[1, j + 1] * x2) / ab[0, j + 1]
-        x0 = (c0 - ab[1, j] * x1 - ab[2, j] * x2) / ab[0, j]
-        x[j] = x0; x[j + 1] = x1; x[j + 2] = x2
-        x0n = x0; x1n = x1; x2n = x2
+        x2 = c2 * ab[0, j + 2]
+        x1 = (c1 - ab[1, j + 1] * x2) * ab[0, j + 1]
+        x0 = (c0 - ab[1, j] * x1 - ab[2, j] * x2) * ab[0, j]
+        x[j] = x0
+        x[j + 1] = x1
+        x[j + 2] = x2
+        x0n = x0
+        x1n = x1
+        x2n = x2

@@ -83,10 +83,12 @@ def make_work():
 
 
 @njit(cache=True, nogil=True)
-def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work):
+def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work, c, s):
     """Energy of element e; its force and tangent in the reduced coordinates
     z = (dx, dy, psibar, dpsi) into fz (4,) and kz (4, 4).
 
+    c, s = cos and sin of the mean section rotation psibar (the caller may
+    keep them from the last curvilinear update: trigonometry is half the cost).
     The element DOFs map linearly onto z (dx = x_b - x_a, dy = y_b - y_a,
     psibar = (psi_a + psi_b)/2, dpsi = psi_b - psi_a); :func:`_scatter_force`
     and :func:`_scatter_tangent` expand to the 6 element DOFs. Working in z
@@ -96,9 +98,6 @@ def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work):
     i0 = 3 * e
     dx = q[i0 + 3] - q[i0]
     dy = q[i0 + 4] - q[i0 + 1]
-    pbar = 0.5 * (q[i0 + 2] + q[i0 + 5])
-    c = math.cos(pbar)
-    s = math.sin(pbar)
     inv = 1.0 / l0
     a = (dx * c + dy * s) * inv
     b = (-dx * s + dy * c) * inv
@@ -248,7 +247,9 @@ def beam_energy(q, l0, params, response, measure, work):
     kz = work[7]
     e = 0.0
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work)
+        pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
+                      math.cos(pbar), math.sin(pbar))
     return e
 
 
@@ -262,7 +263,9 @@ def beam_force(q, l0, params, response, measure, f, work):
         f[i] = 0.0
     e = 0.0
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work)
+        pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
+                      math.cos(pbar), math.sin(pbar))
         _scatter_force(fz, 3 * el, f)
     return e
 
@@ -281,10 +284,44 @@ def beam_force_tangent(q, l0, params, response, measure, f, band, work):
             band[k, j] = 0.0
     e = 0.0
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work)
+        pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+        e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
+                      math.cos(pbar), math.sin(pbar))
         _scatter_force(fz, 3 * el, f)
         _scatter_tangent(kz, 3 * el, band)
     return e
+
+
+@njit(cache=True, nogil=True)
+def beam_force_tangent_cs(q, cpb, spb, l0, params, response, measure, f, band, work):
+    """:func:`beam_force_tangent` with cos/sin of every element's psibar given
+    (cpb, spb: (nel,)), as kept by the stepper's curvilinear updates."""
+    nel = l0.shape[0]
+    fz = work[6]
+    kz = work[7]
+    n = f.shape[0]
+    for i in range(n):
+        f[i] = 0.0
+    for k in range(band.shape[0]):
+        for j in range(n):
+            band[k, j] = 0.0
+    e = 0.0
+    for el in range(nel):
+        e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
+                      cpb[el], spb[el])
+        _scatter_force(fz, 3 * el, f)
+        _scatter_tangent(kz, 3 * el, band)
+    return e
+
+
+@njit(cache=True, nogil=True)
+def mean_rotation_trig(q, cpb, spb):
+    """cos and sin of every element's mean section rotation into cpb, spb."""
+    nel = cpb.shape[0]
+    for e in range(nel):
+        pbar = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
+        cpb[e] = math.cos(pbar)
+        spb[e] = math.sin(pbar)
 
 
 @njit(cache=True, nogil=True)
@@ -293,7 +330,8 @@ def element_strain_gradients(q, el, l0, params, response, measure, grad, stiff, 
     (3, 3) into stiff, at element el (used by the discrete-FDT noise)."""
     fz = work[6]
     kz = work[7]
-    _element(q, el, l0, params, response, measure, False, fz, kz, work)
+    pb0 = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+    _element(q, el, l0, params, response, measure, False, fz, kz, work, math.cos(pb0), math.sin(pb0))
     g = work[0]
     tang = work[3]
     i0 = 3 * el
@@ -324,7 +362,9 @@ def element_strains(q, l0, params, response, measure, out, work):
     kz = work[7]
     strain = work[1]
     for el in range(nel):
-        _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work)
+        pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+        _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
+                 math.cos(pbar), math.sin(pbar))
         out[el, 0] = strain[0]
         out[el, 1] = strain[1]
         out[el, 2] = strain[2]

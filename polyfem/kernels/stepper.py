@@ -42,8 +42,8 @@ from numba import njit
 
 from .banded import (cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve,
                      lower_matvec, symmetric_matvec)
-from .element import (beam_energy, beam_force, beam_force_tangent, element_strain_gradients,
-                      make_work)
+from .element import (beam_energy, beam_force, beam_force_tangent, beam_force_tangent_cs,
+                      element_strain_gradients, make_work, mean_rotation_trig)
 from .rng import fill_normals
 
 N_COUNTERS = 7
@@ -122,7 +122,7 @@ def _merit(q, q0, cvec, cband, h, theta, free, l0, params, response, measure, wo
 
 
 @njit(cache=True, nogil=True)
-def _curvilinear_update(q, dq, alpha, l0, free, out):
+def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
     """out = the Newton update q + alpha dq taken along the element strains.
 
     A straight update of node positions under a finite rotation stretches the
@@ -136,6 +136,7 @@ def _curvilinear_update(q, dq, alpha, l0, free, out):
     descent slope), so quadratic convergence is kept, but the strains move
     linearly. Fixed DOFs other than node 0's are then restored (an O(dq^2)
     perturbation the next iteration removes).
+    cpb, spb: cos/sin of psibar at q (in); cout, sout: at the update (out).
     """
     n = q.shape[0]
     nel = l0.shape[0]
@@ -151,8 +152,8 @@ def _curvilinear_update(q, dq, alpha, l0, free, out):
         ddy = dq[i0 + 4] - dq[i0 + 1]
         pb = 0.5 * (q[i0 + 2] + q[i0 + 5])
         dpb = 0.5 * (dq[i0 + 2] + dq[i0 + 5])
-        c = math.cos(pb)
-        s = math.sin(pb)
+        c = cpb[e]
+        s = spb[e]
         inv = 1.0 / l0[e]
         a = (dx * c + dy * s) * inv
         b = (-dx * s + dy * c) * inv
@@ -163,6 +164,8 @@ def _curvilinear_update(q, dq, alpha, l0, free, out):
         pn = pb + alpha * dpb
         cn = math.cos(pn)
         sn = math.sin(pn)
+        cout[e] = cn
+        sout[e] = sn
         out[i0 + 3] = out[i0] + l0[e] * (an * cn - bn * sn)
         out[i0 + 4] = out[i0 + 1] + l0[e] * (an * sn + bn * cn)
     for i in range(n):
@@ -173,9 +176,10 @@ def _curvilinear_update(q, dq, alpha, l0, free, out):
 @njit(cache=True, nogil=True)
 def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, measure,
                 pos_tol, rot_tol, pos_limit, max_full, max_safe, need_force,
-                q, fq, ws, kband, hband, work):
+                q, fq, ws, kband, hband, work, c0, s0, cq, sq, ct, st):
     """One implicit step; returns (ok, iterations, used_safeguard). On success q
-    holds the new state and (if need_force) fq = f(q)."""
+    holds the new state and (if need_force) fq = f(q). c0, s0: cos/sin of the
+    elements' psibar at q0 (in); cq, sq: at the returned q (out); ct, st: scratch."""
     n = q0.shape[0]
     cvec = ws[0]
     r = ws[1]
@@ -187,13 +191,17 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
     for i in range(n):
         cvec[i] = h * (1.0 - theta) * fq0[i] - h * fext[i] - xi[i]
     iterations = 0
+    nel = l0.shape[0]
     # phase 1: plain Newton from q0
     for i in range(n):
         q[i] = q0[i]
+    for e in range(nel):
+        cq[e] = c0[e]
+        sq[e] = s0[e]
     ok = False
     previous = np.inf
     for it in range(max_full):
-        beam_force_tangent(q, l0, params, response, measure, ftmp, kband, work)
+        beam_force_tangent_cs(q, cq, sq, l0, params, response, measure, ftmp, kband, work)
         _build_system(q, q0, cvec, cband, kband, ftmp, h, theta, free, r, hband, tmpa)
         iterations += 1
         if not cholesky(hband):
@@ -210,11 +218,18 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
         norm = _scaled_norm(dq, free, pos_tol, rot_tol)
         if it >= 2 and norm > 2.0 * previous:
             break  # diverging: leave it to the safeguarded iteration
-        _curvilinear_update(q, dq, 1.0, l0, free, qt)
+        _curvilinear_update(q, dq, 1.0, l0, free, qt, cq, sq, ct, st)
         for i in range(n):
             q[i] = qt[i]
-        # converged, or stalled at the round-off floor just above the tolerance
-        if norm <= 1.0 or (norm <= 1e3 and norm >= 0.5 * previous):
+        for e in range(nel):
+            cq[e] = ct[e]
+            sq[e] = st[e]
+        # converged; or quadratic convergence predicts the next correction
+        # (~ norm^3 / previous^2) below a tenth of the tolerance, so the
+        # tangent evaluation that would only confirm it is skipped; or stalled
+        # at the round-off floor just above the tolerance
+        if (norm <= 1.0 or (it >= 1 and norm * norm * norm <= 0.1 * previous * previous)
+                or (norm <= 1e3 and norm >= 0.5 * previous)):
             ok = True
             break
         previous = norm
@@ -224,10 +239,13 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
         used_safe = True
         for i in range(n):
             q[i] = q0[i]
+        for e in range(nel):
+            cq[e] = c0[e]
+            sq[e] = s0[e]
         pi = _merit(q, q0, cvec, cband, h, theta, free, l0, params, response, measure, work,
                     tmpa, tmpb)
         for it in range(max_safe):
-            beam_force_tangent(q, l0, params, response, measure, ftmp, kband, work)
+            beam_force_tangent_cs(q, cq, sq, l0, params, response, measure, ftmp, kband, work)
             _build_system(q, q0, cvec, cband, kband, ftmp, h, theta, free, r, hband, tmpa)
             iterations += 1
             mu = 0.0
@@ -256,7 +274,7 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
             alpha = 1.0
             accepted = False
             for ls in range(40):
-                _curvilinear_update(q, dq, alpha, l0, free, qt)
+                _curvilinear_update(q, dq, alpha, l0, free, qt, cq, sq, ct, st)
                 pit = _merit(qt, q0, cvec, cband, h, theta, free, l0, params, response, measure,
                              work, tmpa, tmpb)
                 if math.isfinite(pit) and pit <= pi + 1e-4 * alpha * slope:
@@ -266,13 +284,19 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
             if not accepted:
                 # at round-off the merit cannot resolve the decrease: accept a converged step
                 if mu == 0.0 and _converged(dq, free, pos_tol, rot_tol):
-                    _curvilinear_update(q, dq, 1.0, l0, free, qt)
+                    _curvilinear_update(q, dq, 1.0, l0, free, qt, cq, sq, ct, st)
                     for i in range(n):
                         q[i] = qt[i]
+                    for e in range(nel):
+                        cq[e] = ct[e]
+                        sq[e] = st[e]
                     ok = True
                 break
             for i in range(n):
                 q[i] = qt[i]
+            for e in range(nel):
+                cq[e] = ct[e]
+                sq[e] = st[e]
             pi = pit
             if alpha == 1.0 and mu == 0.0 and _converged(dq, free, pos_tol, rot_tol):
                 ok = True
@@ -373,11 +397,18 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
     stack_h = np.zeros(max_depth + 2)
     stack_d = np.zeros(max_depth + 2, dtype=np.int64)
     st = np.zeros(1, dtype=np.uint64)
+    cpb = np.zeros(nel)
+    spb = np.zeros(nel)
+    cn = np.zeros(nel)
+    sn = np.zeros(nel)
+    ctmp = np.zeros(nel)
+    stmp = np.zeros(nel)
     for b in range(nb):
         status[b] = STATUS_OK
         st[0] = bridge_state[b]
         qb = q[b]
         fb = fq[b]
+        mean_rotation_trig(qb, cpb, spb)
         rec = 0
         for k in range(nsteps):
             # thermal impulse of the whole step: sqrt(2 kT dt) (S z + sum_e G_e z_e)
@@ -414,13 +445,16 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
                 ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fext, cband, free, l0, params,
                                             response, measure, pos_tol, rot_tol, pos_limit,
                                             max_full, max_safe, need_force, qn, fn, ws, kband,
-                                            hband, work)
+                                            hband, work, cpb, spb, cn, sn, ctmp, stmp)
                 counters[b, 1] += its
                 if safe:
                     counters[b, 5] += 1
                 if ok:
                     for i in range(n):
                         qb[i] = qn[i]
+                    for e in range(nel):
+                        cpb[e] = cn[e]
+                        spb[e] = sn[e]
                     if need_force:
                         for i in range(n):
                             fb[i] = fn[i]
