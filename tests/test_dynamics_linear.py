@@ -95,3 +95,27 @@ def test_exact_equilibrium_correction_makes_every_linear_mode_exact():
     corr = np.corrcoef(flat.T)
     off = corr[~np.eye(lam.size, dtype=bool)]
     assert np.abs(off).max() < 5.0 / np.sqrt(flat.shape[0] / 50.0)
+
+
+def test_threaded_batch_gives_bitwise_the_serial_numbers():
+    """Realizations advanced together on numba threads, one by one, or in another
+    batch order produce identical bits (each owns its noise rows and work arrays)."""
+    from polyfem.dynamics.drag import default_drag
+
+    fil = Filament(5.0, 10, microtubule_material(6), boundary="grafted")
+    dt = 1e-4
+    results = {}
+    for mode in ["serial-batch", "threads", "one-by-one"]:
+        model = BrownianFilament(fil, default_drag(fil, KT, dt), KT, ThetaMethod(),
+                                 threads=(mode == "threads"))
+        rs = [model.new_realization(np.random.SeedSequence([3, i]), initial="equilibrium")
+              for i in range(4)]
+        if mode == "one-by-one":
+            rec = np.concatenate([model.advance([r], 500, dt, record_every=5, record_dofs=[31])
+                                  for r in rs])
+        else:
+            rec = model.advance(rs, 500, dt, record_every=5, record_dofs=[31])
+        results[mode] = (rec, np.stack([r.q for r in rs]))
+    for mode in ["threads", "one-by-one"]:
+        assert np.array_equal(results[mode][0], results["serial-batch"][0])
+        assert np.array_equal(results[mode][1], results["serial-batch"][1])

@@ -12,6 +12,8 @@ not depend on how realizations are batched or distributed.
 """
 from __future__ import annotations
 
+import logging
+import math
 from dataclasses import dataclass, field
 from typing import List, Optional, Sequence
 
@@ -24,6 +26,8 @@ from .drag import Drag
 from .integrator import ThetaMethod
 
 __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -95,9 +99,11 @@ class BrownianFilament:
     """
 
     def __init__(self, filament: Filament, drag: Drag, kT: float,
-                 integrator: Optional[ThetaMethod] = None, loads=None):
+                 integrator: Optional[ThetaMethod] = None, loads=None, threads: bool = False):
         self.filament = filament
         self.drag = drag
+        #: advance batches of realizations on numba threads (same numbers as serial)
+        self.threads = bool(threads)
         self.kT = check_real("fluid.kT", kT, low=0.0, unit="pN um")
         self.integrator = integrator or ThetaMethod()
         n = filament.n_dofs
@@ -112,8 +118,15 @@ class BrownianFilament:
         self.fdt_channels = np.array([c in self.integrator.equilibrium_correction
                                       for c in ("axial", "shear", "bending")], dtype=np.float64)
         self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5)
+        self._warned = set()
         self.noise_width = (n + filament.elements * self.element_factors.shape[2]
                             + (3 * filament.elements if self.use_fdt else 0))
+
+    def thermal_kick(self, dt: float) -> float:
+        """rms thermal displacement of a node in one step, sqrt(2 kT dt/(zeta l0)),
+        in units of the shortest element length."""
+        l0 = float(self.filament.element_lengths.min())
+        return math.sqrt(2.0 * self.kT * dt / (self.drag.coefficient * l0)) / l0
 
     # ------------------------------------------------------------------ initial states
     def linear_covariance(self) -> np.ndarray:
@@ -221,6 +234,12 @@ class BrownianFilament:
         """
         steps = check_integer("steps", steps, low=0)
         dt = check_real("run.dt", dt, low=0.0, low_open=True, unit="s")
+        kick = self.thermal_kick(dt)
+        if kick > 0.5 and dt not in self._warned:
+            self._warned.add(dt)
+            log.warning("run.dt = %.3g s gives a thermal displacement of %.2f element lengths per "
+                        "step; Newton will need many iterations or step splits (aim for < 0.2: "
+                        "dt < %.3g s)", dt, kick, dt * (0.2 / kick) ** 2)
         record_every = check_integer("record_every", record_every, low=0)
         if record_every and steps % record_every:
             raise ParameterError(f"steps ({steps}) must be a multiple of record_every ({record_every})")
@@ -249,7 +268,8 @@ class BrownianFilament:
                 nrec = m // record_every if record_every else 0
                 recs = np.zeros((b, nrec, rec_dofs.size))
                 before = counters[:, 0].copy()
-                stepper.run_block(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
+                kernel = stepper.run_block_parallel if (self.threads and b > 1) else stepper.run_block
+                kernel(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
                                   self.loads, self.drag_band, self.noise_band,
                                   self.element_factors, self.free,
                                   fil.element_lengths, fil.params, fil.law.response,

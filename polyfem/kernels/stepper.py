@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .banded import (cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve,
                      lower_matvec, symmetric_matvec)
@@ -361,9 +361,9 @@ def _impulse(sband, efac, z, out):
 
 
 @njit(cache=True, nogil=True)
-def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-              free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit, max_full,
-              max_safe, max_depth, record_every, record_dofs, records, status):
+def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
+             free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
+             max_full, max_safe, max_depth, record_every, record_dofs, records, status):
     """Advance B realizations by ``noise.shape[1]`` steps of length dt.
 
     Arrays (B = batch): q, fq (B, n) in/out; bridge_state (B,) uint64 in/out;
@@ -403,7 +403,7 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
     sn = np.zeros(nel)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
-    for b in range(nb):
+    if True:
         status[b] = STATUS_OK
         st[0] = bridge_state[b]
         qb = q[b]
@@ -490,4 +490,33 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
                     records[b, rec, j] = qb[record_dofs[j]]
                 rec += 1
         bridge_state[b] = st[0]
+
+
+@njit(cache=True, nogil=True)
+def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
+              free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
+              max_full, max_safe, max_depth, record_every, record_dofs, records, status):
+    """Advance B realizations by ``noise.shape[1]`` steps of length dt, one after
+    the other (arguments: see :func:`_run_one`)."""
+    for b in range(q.shape[0]):
+        _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
+                 free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
+                 pos_limit, max_full, max_safe, max_depth, record_every, record_dofs, records,
+                 status)
+    return 0
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def run_block_parallel(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband,
+                       efac, free, l0, params, response, measure, fdt, fdt_channels, pos_tol,
+                       rot_tol, pos_limit, max_full, max_safe, max_depth, record_every,
+                       record_dofs, records, status):
+    """As :func:`run_block` with the realizations spread over threads. Each
+    realization runs exactly the same arithmetic as serially (own work arrays,
+    own noise rows), so the numbers are bitwise the same."""
+    for b in prange(q.shape[0]):
+        _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
+                 free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
+                 pos_limit, max_full, max_safe, max_depth, record_every, record_dofs, records,
+                 status)
     return 0
