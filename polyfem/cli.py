@@ -1,0 +1,336 @@
+"""The ``polyfem`` command line.
+
+::
+
+    polyfem run SCENE.toml [-o OUT.h5] [--set KEY=VALUE ...] [--executor E] [--workers N]
+                           [--no-progress] [--json]
+    polyfem run --default [-o OUT.h5]        the built-in grafted-microtubule scene
+    polyfem check SCENE.toml [--set ...]     validate and list the points (no run)
+    polyfem summary OUT.h5 [--json]          measured +- SE next to theory
+    polyfem report OUT.h5 -d DIR             PNG figures and report.md
+    polyfem materials                        installed material plugins
+
+Bad input (:class:`~polyfem.errors.ParameterError`) and unrecoverable solver
+failures (:class:`~polyfem.errors.ConvergenceError`) print one line and exit
+with status 2. The progress bar lives here only; the library never prints.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+from pathlib import Path
+from typing import List, Optional
+
+from .errors import ConvergenceError, ParameterError
+
+__all__ = ["main", "format_summary"]
+
+EXIT_ERROR = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="polyfem",
+        description="Finite-element Brownian dynamics of a semiflexible filament in 2-D.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scene into an HDF5 results file (resumable)")
+    r.add_argument("scene", nargs="?", help="scene file (TOML)")
+    r.add_argument("--default", action="store_true",
+                   help="run the built-in default scene (a grafted microtubule)")
+    r.add_argument("-o", "--output", help="results file (default: <scene name>.h5); an "
+                   "existing file of the same scene is resumed")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set ensemble.realizations=4 "
+                   "--set run.duration='\"20 tau\"' (TOML values; repeatable)")
+    r.add_argument("--executor", choices=["serial", "processes", "dask"],
+                   help="override ensemble.executor")
+    r.add_argument("--workers", type=int, help="override ensemble.workers")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    c = sub.add_parser("check", help="validate a scene and list its points without running")
+    c.add_argument("scene", nargs="?", help="scene file (TOML)")
+    c.add_argument("--default", action="store_true", help="the built-in default scene")
+    c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+
+    s = sub.add_parser("summary", help="print the measured quantities next to theory")
+    s.add_argument("results", help="results file (HDF5)")
+    s.add_argument("--json", action="store_true", help="JSON instead of the table")
+
+    rep = sub.add_parser("report", help="write PNG figures and report.md")
+    rep.add_argument("results", help="results file (HDF5)")
+    rep.add_argument("-d", "--directory", required=True, help="output directory")
+
+    sub.add_parser("materials", help="list the installed material plugins")
+    return p
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point of the ``polyfem`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = str(message).splitlines()[0]
+        if text not in seen:
+            seen.add(text)
+            print(f"polyfem: warning: {text}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        try:
+            return _dispatch(args)
+        except (ParameterError, ConvergenceError) as exc:
+            print(f"polyfem: error: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_ERROR
+        except KeyboardInterrupt:
+            print("polyfem: interrupted; finished realizations are kept, run the same command "
+                  "again to resume", file=sys.stderr)
+            return 130
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
+def _dispatch(args) -> int:
+    if args.command == "run":
+        return _cmd_run(args)
+    if args.command == "check":
+        return _cmd_check(args)
+    if args.command == "summary":
+        return _cmd_summary(args)
+    if args.command == "report":
+        return _cmd_report(args)
+    if args.command == "materials":
+        return _cmd_materials()
+    raise AssertionError(args.command)  # pragma: no cover
+
+
+def _scene_arg(args):
+    from .scene import default_scene_path
+
+    if args.default and args.scene:
+        raise ParameterError("give either a scene file or --default, not both")
+    if args.default:
+        return default_scene_path()
+    if not args.scene:
+        raise ParameterError("a scene file is required (or --default for the built-in scene)")
+    return Path(args.scene)
+
+
+def _overrides(items):
+    from .scene import parse_override
+
+    return dict(parse_override(item) for item in items)
+
+
+def _cmd_run(args) -> int:
+    from .ensemble import tqdm_progress
+    from .run import run_scene
+    from .scene import load_scene
+
+    path = _scene_arg(args)
+    scene = load_scene(path, overrides=_overrides(args.set))
+    out = Path(args.output) if args.output else Path(
+        "polyfem-default.h5" if args.default else Path(path).with_suffix(".h5").name)
+    progress = None
+    if not args.no_progress:
+        def progress(point, n_points):
+            desc = f"point {point.index + 1}/{n_points}" if n_points > 1 else "realizations"
+            if point.label:
+                desc += f" ({point.label})"
+            return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
+    summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
+                        progress=progress)
+    if args.json:
+        print(json.dumps(_jsonable(summary), indent=1))
+    else:
+        print(format_summary(summary, out))
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from .scene import load_scene
+
+    scene = load_scene(_scene_arg(args), overrides=_overrides(args.set))
+    print(f"{scene.source}: valid scene {scene.title!r}, {len(scene.points)} point(s), "
+          f"hash {scene.hash[:16]}")
+    for p in scene.points:
+        line = f"  [{p.index}] {p.label or 'no sweep'}: tau_c = {p.tau_c:.4g} s ({p.physics['tau_convention']})"
+        if p.physics["mode"] == "brownian":
+            s = p.seconds
+            line += (f", dt = {s['run.dt']:.3g} s, duration = {s['run.duration']:.3g} s "
+                     f"({p.steps()} steps), realizations = {p.values['ensemble']['realizations']}")
+        else:
+            line += ", static solve"
+        print(line)
+    return 0
+
+
+def _cmd_summary(args) -> int:
+    from .run import read_results
+
+    summary = read_results(args.results)
+    if args.json:
+        print(json.dumps(_jsonable(summary), indent=1))
+    else:
+        print(format_summary(summary, args.results))
+    return 0
+
+
+def _cmd_report(args) -> int:
+    from .report import write_report
+
+    files = write_report(args.results, args.directory)
+    for f in files:
+        print(f)
+    return 0
+
+
+def _cmd_materials() -> int:
+    from .material import available_materials, failed_materials
+
+    for name, cls in available_materials().items():
+        doc = (cls.__doc__ or "").strip().splitlines()
+        print(f"{name}  ({cls.__module__}:{cls.__name__})")
+        if doc:
+            print(f"    {doc[0]}")
+        for pname, spec in cls.parameters.items():
+            lo = "(" if (spec.low is None or spec.low_open) else "["
+            hi = ")" if (spec.high is None or spec.high_open) else "]"
+            rng = (f"{lo}{'-inf' if spec.low is None else f'{spec.low:g}'}, "
+                   f"{'inf' if spec.high is None else f'{spec.high:g}'}{hi}")
+            default = "required" if spec.default is None else f"{spec.default:g}"
+            print(f"    {pname:<18} {spec.unit or '-':<9} {default:<9} {rng:<12} "
+                  f"{spec.description}")
+    for name, why in failed_materials().items():
+        print(f"{name}  (failed to load: {why})")
+    return 0
+
+
+# ---------------------------------------------------------------------------
+# formatting
+# ---------------------------------------------------------------------------
+def _jsonable(obj):
+    """Arrays to lists, non-finite floats to null (strict JSON)."""
+    import numpy as np
+
+    from .statistics import Estimate
+
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, Estimate):
+        return {"value": _jsonable(obj.value), "se": _jsonable(obj.standard_error)}
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _pm(value, se) -> str:
+    from .statistics import Estimate
+
+    if value is None:
+        return "-"
+    if se is None or not math.isfinite(se) or se <= 0:
+        return f"{value:.6g}"
+    return str(Estimate(float(value), float(se)))
+
+
+def _table(rows) -> List[str]:
+    head = ("quantity", "measured +- SE", "theory", "z", "note")
+    body = []
+    for r in rows:
+        unit = f" ({r['unit']})" if r.get("unit") else ""
+        z = "" if r.get("z") is None else f"{r['z']:+.2f}"
+        theory = "" if r.get("theory") is None else f"{r['theory']:.6g}"
+        body.append((r["quantity"] + unit, _pm(r.get("measured"), r.get("se")), theory, z,
+                     r.get("note", "")))
+    widths = [max(len(x[i]) for x in [head] + body) for i in range(4)]
+    lines = ["  " + "  ".join(h.ljust(w) for h, w in zip(head[:4], widths)) + "  " + head[4]]
+    for b in body:
+        lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(b[:4], widths)) + "  " + b[4])
+    return lines
+
+
+def _point_block(p) -> List[str]:
+    if not p.get("finished", True) and "comparison" not in p:
+        return [f"  not finished: {p.get('realizations_stored', 0)} realization(s) stored; run "
+                "`polyfem run` with the same scene and file to finish"]
+    lines = []
+    tau = p.get("tau_c")
+    if p.get("mode") == "static":
+        st = p.get("static", {})
+        lines.append(f"  static solve: {st.get('load_steps')} load steps, "
+                     f"{st.get('newton_iterations')} Newton iterations; tip {st.get('tip_position')}"
+                     f" um, rotation {st.get('tip_rotation', float('nan')):.6g} rad")
+    else:
+        lines.append(f"  tau_c = {tau:.4g} s ({p.get('tau_convention')}; exact {p.get('tau_exact'):.4g} s, "
+                     f"paper convention {p.get('tau_paper'):.4g} s), realizations "
+                     f"{p.get('realizations')}"
+                     + (" (stopped by target error)" if p.get("stopped_by_rule") else "")
+                     + f", wall time {p.get('wall_time_s', 0.0):.1f} s")
+    note = (p.get("theory") or {}).get("note")
+    if note:
+        lines.append(f"  note: {note}")
+    rows = p.get("comparison") or []
+    if rows:
+        lines += _table(rows)
+    elif p.get("mode") != "static":
+        lines.append("  (no theory for this combination of boundary and observables)")
+    return lines
+
+
+def format_summary(summary: dict, path=None) -> str:
+    """The human-readable summary: a table "quantity | measured +- SE | theory | z"
+    per point, with tau_c, realizations and wall time."""
+    lines = [f"polyfem: {summary.get('title') or 'results'}" + (f"  [{path}]" if path else "")]
+    prov = summary.get("provenance") or {}
+    git = prov.get("git_revision")
+    lines.append(f"  scene hash {str(summary.get('scene_hash'))[:16]}, seed {summary.get('seed')}, "
+                 f"polyfem {prov.get('polyfem')}" + (f" (git {git[:10]})" if git else "")
+                 + f"; {summary.get('realizations')} realizations, wall time "
+                 f"{summary.get('wall_time_s', 0.0):.1f} s")
+    if "points" in summary:
+        for p in summary["points"]:
+            lines.append("")
+            lines.append(f"point {p.get('index')}: {p.get('label') or p.get('parameters')}")
+            lines += _point_block(p)
+        lines += _sweep_table(summary["points"])
+    else:
+        lines += _point_block(summary)
+    if not summary.get("finished", True):
+        lines.append("")
+        lines.append("  the run is not finished; run the same `polyfem run` command again to "
+                     "resume")
+    return "\n".join(lines)
+
+
+def _sweep_table(points) -> List[str]:
+    rows = [p for p in points if p.get("persistence_length") and (p.get("theory") or {}).get("tip")]
+    if not rows:
+        return []
+    lines = ["", "persistence length over the sweep (um):",
+             "  point  parameters                          lp measured +- SE     chain     "
+             "static Timoshenko  Abaqus emulation  z"]
+    for p in rows:
+        lp, tt = p["persistence_length"], p["theory"]["tip"]
+        z = (lp["value"] - tt["persistence_length_chain"]) / lp["se"] if lp.get("se") else float("nan")
+        lines.append(f"  {p['index']:<5}  {p.get('label', ''):<34}  {_pm(lp['value'], lp['se']):<20}  "
+                     f"{tt['persistence_length_chain']:<8.5g}  {tt['persistence_length_static']:<17.5g}  "
+                     f"{tt.get('persistence_length_abaqus', float('nan')):<16.4g}  {z:+.2f}")
+    return lines
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,431 @@
+"""Theory predictions for a resolved scene point, and measured-versus-theory tables.
+
+Layer L6: this module imports only :mod:`polyfem.theory` and works on plain
+parameters (a dict of numbers, :attr:`polyfem.scene.ScenePoint.physics`), so
+the predictions cannot borrow from the simulator they judge. Each prediction
+cites the THEORY.md section ("T§n") it comes from.
+
+Units: um, s, pN; kBT in pN um; stiffnesses pN (EA, k_sGA) and pN um^2 (EI).
+
+Which theory value is the *reference* (the one a z-score is taken against):
+
+* tip of a grafted filament: the exact discrete chain of the FE model
+  (:func:`polyfem.theory.reissner_chain_tip_moments`, T§3.3), with the shear
+  stiffness actually simulated and the axial strain rigid, because the stiff
+  axial modes sit at their conditional minimum at any practical time step
+  (docs/model.md section 5); their share kBT L/EA is reported separately;
+* end-to-end distance: second-order WLC results (T§2.2, T§7) with the discrete
+  chain's <R^2> (T§7), stretch reported separately;
+* end-to-end MSD: the exact mode sums (T§2.3) without the axial stretch term
+  (same reason), at the measured lags;
+* statics: the linear Timoshenko cantilever with the FE factor for small
+  loads, the elastica for larger transverse forces, the circular arc for a tip
+  moment (T§3.1, docs/model.md section 2).
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping, Optional
+
+import numpy as np
+
+from polyfem import theory
+
+__all__ = [
+    "relaxation_times", "tip_predictions", "end_to_end_predictions", "msd_predictions",
+    "static_predictions", "predictions", "comparison_rows", "z_score", "tip_y_pdf",
+    "tip_x_pdf", "MSD_REPORT_LAGS",
+]
+
+#: t / tau_c at which the comparison table reports the end-to-end MSD.
+MSD_REPORT_LAGS = (0.01, 0.1, 1.0, 10.0)
+
+
+def z_score(measured, standard_error, reference):
+    """(measured - reference) / SE, or None when it is undefined.
+
+    >>> round(z_score(1.1, 0.05, 1.0), 12)
+    2.0
+    >>> z_score(1.0, 0.0, 1.0) is None
+    True
+    """
+    if measured is None or reference is None or standard_error is None:
+        return None
+    if not (math.isfinite(standard_error) and standard_error > 0):
+        return None
+    return (float(measured) - float(reference)) / float(standard_error)
+
+
+def relaxation_times(boundary, length, bending_stiffness, drag_coefficient,
+                     shear_stiffness=None) -> dict:
+    """Longest relaxation time, s: exact (with the quasi-static Timoshenko
+    correction when ``shear_stiffness`` is given), exact Euler-Bernoulli, and the
+    seed paper's tau_c with its swapped q_1* (T§1)."""
+    lrt = theory.longest_relaxation_time
+    return {
+        "exact": float(lrt(boundary, length, bending_stiffness, drag_coefficient,
+                           shear_stiffness=shear_stiffness)),
+        "exact_euler_bernoulli": float(lrt(boundary, length, bending_stiffness,
+                                           drag_coefficient)),
+        "paper": float(lrt(boundary, length, bending_stiffness, drag_coefficient,
+                           convention="paper")),
+    }
+
+
+def tip_predictions(length, elements, bending_stiffness, shear_stiffness, axial_stiffness, kT, *,
+                    strain_measure="reissner", shear_stiffness_physical=None, area=None,
+                    second_moment=None) -> dict:
+    """Equilibrium tip statistics of a grafted filament.
+
+    Parameters
+    ----------
+    length : float
+        L, um.
+    elements : int
+        N.
+    bending_stiffness, shear_stiffness, axial_stiffness : float
+        EI (pN um^2), the simulated k_sGA (pN) and EA (pN).
+    kT : float
+        pN um.
+    strain_measure : {"reissner", "chord"}
+        Selects the exact discrete chain (T§3.3).
+    shear_stiffness_physical : float, optional
+        k_sGA without any Abaqus compensation factor, for the static
+        Timoshenko model and the Abaqus curve (default ``shear_stiffness``).
+    area, second_moment : float, optional
+        A (um^2), I (um^4): with them the Abaqus-emulation lp_eff is given.
+
+    Returns
+    -------
+    dict
+        ``y_var`` (the reference <y^2>: the exact discrete chain, T§3.3),
+        ``y_var_euler_bernoulli`` L^3/(3 lp) (T§3.1), ``y_var_timoshenko``
+        kT [L^3 (1 - 1/(4N^2))/(3EI) + L/k_sGA] (T§3.1, FE factor),
+        ``y_mean`` 0, ``x_mean`` and ``x_var`` of the chain, ``x_var_stretch``
+        kT L/EA (not sampled, T§3.2), ``shortening_mean`` L^2/(4 lp) and
+        ``shortening_sd`` L^2/(sqrt(12) lp) (T§3.2), ``parallel_width`` L^2/lp
+        (Lattanzi et al., T§3.2), ``persistence_length`` EI/kT,
+        ``persistence_length_chain`` L^3/(3 y_var), ``persistence_length_static``
+        lp/(1 + 3EI/(k_sGA L^2)) (the static Timoshenko cantilever model, T§3.1),
+        ``persistence_length_static_fe`` (with the FE factor) and, with A and I,
+        ``persistence_length_abaqus`` (T§3.1 hypothesis).
+    """
+    L, N, ei, kga, ea = float(length), int(elements), bending_stiffness, shear_stiffness, \
+        axial_stiffness
+    kga_phys = shear_stiffness_physical if shear_stiffness_physical is not None else kga
+    lp = ei / kT
+    if strain_measure == "chord":
+        chain = theory.corotational_chain_tip_moments(L, N, ei, kga, kT)
+    else:
+        chain = theory.reissner_chain_tip_moments(L, N, ei, kT, shear_stiffness=kga)
+    out = {
+        "y_mean": 0.0,
+        "y_var": float(chain.mean_square_y),
+        "y_var_chain": float(chain.mean_square_y),
+        "y_var_euler_bernoulli": float(theory.tip_variance(L, lp)),
+        "y_var_timoshenko": float(theory.timoshenko_tip_variance(L, ei, kga, kT, elements=N)),
+        "y_var_timoshenko_continuum": float(theory.timoshenko_tip_variance(L, ei, kga, kT)),
+        "x_mean": float(chain.mean_x),
+        "x_var": float(chain.variance_x),
+        "x_var_stretch": float(kT * L / ea),
+        "shortening_mean": float(L - chain.mean_x),
+        "shortening_mean_continuum": float(theory.tip_shortening_mean(L, lp)),
+        "shortening_sd": float(math.sqrt(theory.tip_shortening_variance(L, lp))),
+        "parallel_width": float(theory.parallel_width(L, lp)),
+        "persistence_length": float(lp),
+        "persistence_length_chain": float(L ** 3 / (3.0 * chain.mean_square_y)),
+        "persistence_length_static": float(theory.effective_persistence_length(
+            L, ei, kga_phys, kT)),
+        "persistence_length_static_fe": float(theory.effective_persistence_length(
+            L, ei, kga_phys, kT, elements=N)),
+        "strain_measure": strain_measure,
+    }
+    if area is not None and second_moment is not None:
+        out["persistence_length_abaqus"] = float(theory.abaqus_effective_persistence_length(
+            L, N, ei, kga_phys, kT, area, second_moment))
+    return out
+
+
+def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness, kT) -> dict:
+    """Equilibrium end-to-end distance R of a free, hinged or grafted filament.
+
+    R is rotation invariant and, in 2-D, the tangent angle is a Brownian path
+    for free and grafted ends alike (T§2.2), so one set of results serves
+    both; hinged ends differ only beyond leading order (T§2.2, "Subtlety").
+
+    Returns
+    -------
+    dict
+        ``shortening_mean`` L^2/(12 lp) (T§2.2), ``var`` L^4/(180 lp^2)
+        [1 - 3 eps/14] (T§2.2, T§7; eps = L/lp), ``var_stretch`` kT L/EA
+        (T§2.2, not sampled: docs/model.md section 5), ``mean_square`` <R^2>_N of
+        the discrete chain (T§7), ``mean_square_continuum`` the 2-D WLC <R^2>
+        (T§7), ``mean`` sqrt(<R^2>_N - Var R) (the chain's <R>, exact to
+        O(eps^3) relative) and ``mean_continuum`` L [1 - eps/12 + ...] (T§7).
+    """
+    L, N = float(length), int(elements)
+    lp = bending_stiffness / kT
+    var = float(theory.end_to_end_variance_series(L, lp))
+    r2 = float(theory.discrete_mean_square_end_to_end(L, N, lp))
+    return {
+        "shortening_mean": float(theory.mean_shortening(L, lp)),
+        "var": var,
+        "var_leading": float(theory.end_to_end_variance(L, lp)),
+        "var_stretch": float(kT * L / axial_stiffness),
+        "mean_square": r2,
+        "mean_square_continuum": float(theory.mean_square_end_to_end(L, lp)),
+        "mean": float(math.sqrt(r2 - var)),
+        "mean_continuum": float(theory.mean_end_to_end_series(L, lp)),
+    }
+
+
+def msd_predictions(t, boundary, length, bending_stiffness, axial_stiffness, drag_coefficient,
+                    kT) -> Optional[dict]:
+    """End-to-end MSD of a free or hinged filament at lags ``t`` (s); None otherwise.
+
+    Returns
+    -------
+    dict or None
+        ``t`` (s), ``value`` the exact mode sum without axial stretch (T§2.3;
+        the reference), ``value_with_stretch`` (plus the axial term, T§2.2),
+        ``F`` = value 90 lp^2/L^4 (the seed paper's rescaled MSD, T§2.3),
+        ``F_with_stretch``, ``plateau`` L^4/(90 lp^2) (T§2.2),
+        ``plateau_with_stretch`` (+ 2 kT L/EA) and ``stretch_share``
+        2 kT L/EA / plateau.
+    """
+    if boundary not in ("free", "hinged"):
+        return None
+    t = np.asarray(t, dtype=float)
+    L, ei = float(length), bending_stiffness
+    lp = ei / kT
+    value = theory.end_to_end_msd(t, boundary, L, ei, drag_coefficient, kT)
+    with_stretch = theory.end_to_end_msd(t, boundary, L, ei, drag_coefficient, kT,
+                                         axial_stiffness=axial_stiffness)
+    plateau = float(theory.end_to_end_msd_plateau(L, ei, kT))
+    scale = 90.0 * lp ** 2 / L ** 4
+    return {
+        "t": t,
+        "value": np.asarray(value, dtype=float),
+        "value_with_stretch": np.asarray(with_stretch, dtype=float),
+        "F": np.asarray(value, dtype=float) * scale,
+        "F_with_stretch": np.asarray(with_stretch, dtype=float) * scale,
+        "plateau": plateau,
+        "plateau_with_stretch": float(theory.end_to_end_msd_plateau(
+            L, ei, kT, axial_stiffness=axial_stiffness)),
+        "stretch_share": float(2.0 * kT * L / axial_stiffness / plateau),
+    }
+
+
+#: Below this |deflection|/L the linear cantilever is the reference for a tip force.
+LINEAR_DEFLECTION = 0.01
+
+
+def static_predictions(length, elements, bending_stiffness, shear_stiffness, axial_stiffness,
+                       tip_force, tip_moment) -> dict:
+    """Static tip pose of a cantilever under a dead tip load.
+
+    * transverse force Fy only: the linear Timoshenko cantilever
+      Fy [L^3 (1 - 1/(4N^2))/(3EI) + L/k_sGA] (T§3.1; tip rotation Fy L^2/(2EI))
+      and the elastica (exact, inextensible and unshearable; docs/model.md
+      section 2); the reference is the linear one while |y|/L < 1 %;
+    * tip moment M only: the circular arc of radius EI/M (exact for a
+      geometrically exact beam; docs/model.md section 2);
+    * axial force Fx only: x = L (1 + Fx/EA) (below the Euler load in
+      compression);
+    * combined loads: no closed form (``reference`` None).
+
+    Returns
+    -------
+    dict
+        ``reference`` (name), ``tip_position`` [x, y] (um), ``tip_rotation``
+        (rad) of the reference, and the candidate solutions.
+    """
+    L, N, ei = float(length), int(elements), bending_stiffness
+    fx, fy = (float(f) for f in tip_force)
+    m = float(tip_moment)
+    out: dict = {"reference": None}
+    if fx == 0.0 and m == 0.0 and fy != 0.0:
+        y_lin = float(theory.cantilever_tip_deflection(fy, L, ei, shear_stiffness=shear_stiffness,
+                                                       elements=N))
+        lin = {"tip_position": [L, y_lin], "tip_rotation": float(fy * L ** 2 / (2.0 * ei))}
+        out["linear_cantilever"] = lin
+        if abs(fy) * L ** 2 / ei <= 100.0:
+            pose = theory.elastica_tip_under_transverse_force(fy, L, ei)
+            out["elastica"] = {"tip_position": [float(pose.x), float(pose.y)],
+                               "tip_rotation": float(pose.rotation)}
+        ref = "linear_cantilever" if (abs(y_lin) / L < LINEAR_DEFLECTION
+                                      or "elastica" not in out) else "elastica"
+        out["reference"] = ref
+        out.update(out[ref])
+    elif fx == 0.0 and fy == 0.0 and m != 0.0:
+        pose = theory.arc_under_tip_moment(m, L, ei)
+        out["arc"] = {"tip_position": [float(pose.x), float(pose.y)],
+                      "tip_rotation": float(pose.rotation)}
+        out["reference"] = "arc"
+        out.update(out["arc"])
+    elif fy == 0.0 and m == 0.0 and fx != 0.0:
+        if fx < 0 and -fx >= theory.euler_buckling_load(L, ei):
+            out["note"] = "axial compression above the Euler load: buckled, no closed form"
+        else:
+            out["axial"] = {"tip_position": [L * (1.0 + fx / axial_stiffness), 0.0],
+                            "tip_rotation": 0.0}
+            out["reference"] = "axial"
+            out.update(out["axial"])
+    elif fx == 0.0 and fy == 0.0 and m == 0.0:
+        out["unloaded"] = {"tip_position": [L, 0.0], "tip_rotation": 0.0}
+        out["reference"] = "unloaded"
+        out.update(out["unloaded"])
+    else:
+        out["note"] = "combined loads: no closed-form reference"
+    return out
+
+
+def predictions(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
+    """All predictions for a point.
+
+    Parameters
+    ----------
+    physics : dict
+        Plain parameters (see :attr:`polyfem.scene.ScenePoint.physics`):
+        ``mode``, ``boundary``, ``length``, ``elements``, ``bending_stiffness``,
+        ``shear_stiffness``, ``shear_stiffness_physical``, ``axial_stiffness``,
+        ``kT``, ``drag_coefficient``, ``area``, ``second_moment``,
+        ``strain_measure``, ``tip_force``, ``tip_moment``, ``observables``.
+    measured : dict, optional
+        The measured summary; the MSD predictions are evaluated at its lags
+        (``measured["end_to_end_msd"]["t"]``).
+
+    Returns
+    -------
+    dict
+        ``tau_c`` (:func:`relaxation_times`), ``persistence_length`` EI/kT and,
+        as applicable, ``tip``, ``end_to_end``, ``end_to_end_msd``, ``static``.
+        With deterministic loads in Brownian mode the thermal predictions
+        (which assume none) are left out and ``note`` says so.
+    """
+    p = physics
+    boundary = p["boundary"]
+    out = {
+        "tau_c": relaxation_times(boundary, p["length"], p["bending_stiffness"],
+                                  p["drag_coefficient"], p["shear_stiffness"]),
+        "persistence_length": float(p["bending_stiffness"] / p["kT"]),
+    }
+    if p.get("mode") == "static":
+        out["static"] = static_predictions(p["length"], p["elements"], p["bending_stiffness"],
+                                           p["shear_stiffness"], p["axial_stiffness"],
+                                           p["tip_force"], p["tip_moment"])
+        return out
+    loaded = any(f != 0 for f in p.get("tip_force", (0, 0))) or p.get("tip_moment", 0) != 0
+    if loaded:
+        out["note"] = "deterministic loads: the thermal equilibrium predictions assume none"
+        return out
+    obs = p.get("observables", ())
+    if "tip" in obs and boundary == "grafted":
+        out["tip"] = tip_predictions(p["length"], p["elements"], p["bending_stiffness"],
+                                     p["shear_stiffness"], p["axial_stiffness"], p["kT"],
+                                     strain_measure=p.get("strain_measure", "reissner"),
+                                     shear_stiffness_physical=p.get("shear_stiffness_physical"),
+                                     area=p.get("area"), second_moment=p.get("second_moment"))
+    if "end_to_end" in obs:
+        out["end_to_end"] = end_to_end_predictions(p["length"], p["elements"],
+                                                   p["bending_stiffness"], p["axial_stiffness"],
+                                                   p["kT"])
+    if "end_to_end_msd" in obs and boundary in ("free", "hinged"):
+        t = None
+        if measured is not None:
+            t = (measured.get("end_to_end_msd") or {}).get("t")
+        if t is None or np.size(t) == 0:
+            t = np.asarray([])
+        out["end_to_end_msd"] = msd_predictions(t, boundary, p["length"], p["bending_stiffness"],
+                                                p["axial_stiffness"], p["drag_coefficient"],
+                                                p["kT"])
+    return out
+
+
+def tip_y_pdf(y, variance):
+    """Gaussian P(y) of the transverse tip deflection with ``variance`` (um^2), 1/um (T§3.2)."""
+    y = np.asarray(y, dtype=float)
+    return np.exp(-0.5 * y ** 2 / variance) / math.sqrt(2.0 * math.pi * variance)
+
+
+def tip_x_pdf(x, length, persistence_length):
+    """P(x) of the longitudinal tip coordinate, weakly bending WLC (T§3.2), 1/um."""
+    return theory.tip_position_pdf(np.asarray(x, dtype=float), length, persistence_length)
+
+
+# ---------------------------------------------------------------------------
+# the comparison table
+# ---------------------------------------------------------------------------
+def _row(quantity, unit, measured, se, reference, note=""):
+    return {"quantity": quantity, "unit": unit,
+            "measured": None if measured is None else float(measured),
+            "se": None if se is None else float(se),
+            "theory": None if reference is None else float(reference),
+            "z": z_score(measured, se, reference), "note": note}
+
+
+def comparison_rows(point: Mapping) -> list:
+    """Rows "quantity | measured +- SE | theory | z" of a point summary.
+
+    ``point`` holds the measured parts (``tip``, ``persistence_length``,
+    ``end_to_end``, ``end_to_end_msd``, ``static``) and ``theory`` from
+    :func:`predictions`; the point's ``tau_c`` (s) places the MSD rows.
+    """
+    th = point.get("theory", {})
+    rows = []
+    tip, tt = point.get("tip"), th.get("tip")
+    if tip and tip.get("samples", 0) and tt:
+        rows.append(_row("<y_tip^2>", "um^2", tip["y_mean_square"], tip["y_mean_square_se"],
+                         tt["y_var"], "exact discrete chain (T3.3)"))
+        lp = point.get("persistence_length") or {}
+        rows.append(_row("lp = L^3/(3<y^2>)", "um", lp.get("value"), lp.get("se"),
+                         tt["persistence_length_chain"], "chain; static Timoshenko: "
+                         f"{tt['persistence_length_static']:.5g}, EI/kT: "
+                         f"{tt['persistence_length']:.5g}"))
+        rows.append(_row("<y_tip>", "um", tip["y_mean"], tip["y_mean_se"], 0.0))
+        rows.append(_row("<x_tip>", "um", tip["x_mean"], tip["x_mean_se"], tt["x_mean"],
+                         "chain; L - L^2/(4lp) = "
+                         f"{point['physics']['length'] - tt['shortening_mean_continuum']:.7g}"
+                         if "physics" in point else "chain"))
+        rows.append(_row("Var x_tip", "um^2", tip["x_var"], tip["x_var_se"], tt["x_var"],
+                         f"chain; + stretch kT L/EA = {tt['x_var_stretch']:.3g} not sampled"))
+    e2e, te = point.get("end_to_end"), th.get("end_to_end")
+    if e2e and e2e.get("samples", 0) and te:
+        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], te["mean"],
+                         "discrete chain (T7)"))
+        rows.append(_row("Var R", "um^2", e2e["var"], e2e["var_se"], te["var"],
+                         f"L^4/(180lp^2) (T2.2); + stretch {te['var_stretch']:.3g} not sampled"))
+        rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
+                         te["mean_square"], "discrete chain (T7)"))
+    msd, tm = point.get("end_to_end_msd"), th.get("end_to_end_msd")
+    if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])):
+        t = np.asarray(msd["t"], float)
+        value = np.asarray(msd["value"], float)
+        se = np.asarray(msd["se"], float)
+        ref = np.asarray(tm["value"], float)
+        tau = point.get("tau_c")
+        if tau:
+            for frac in MSD_REPORT_LAGS:
+                i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
+                if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
+                    rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i], se[i],
+                                     ref[i], "mode sum, no stretch (T2.3)"))
+        rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
+                         ref[-1], f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
+                         f"{100 * tm['stretch_share']:.2g} % (not sampled)"))
+        ok = np.isfinite(se) & (se > 0)
+        if ok.any():
+            z = np.abs(value[ok] - ref[ok]) / se[ok]
+            rows.append({"quantity": "max |z| over MSD lags", "unit": "", "measured": None,
+                         "se": None, "theory": None, "z": float(z.max()),
+                         "note": f"{int(ok.sum())} correlated lags"})
+    st, ts = point.get("static"), th.get("static")
+    if st and ts and ts.get("reference"):
+        x, y = st["tip_position"]
+        xr, yr = ts["tip_position"]
+        name = ts["reference"]
+        rows.append(_row("tip x", "um", x, None, xr, name))
+        rows.append(_row("tip y", "um", y, None, yr, name))
+        rows.append(_row("tip rotation", "rad", st["tip_rotation"], None, ts["tip_rotation"],
+                         name))
+    return rows

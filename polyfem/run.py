@@ -1,0 +1,328 @@
+"""Running a scene into a results file, and reading the results back.
+
+:func:`run_scene` creates or resumes the HDF5 results file
+(:class:`polyfem.store.Store`: scene text, canonical scene hash, seed,
+provenance), runs the ensemble of every sweep point with
+:func:`polyfem.ensemble.run_ensemble` (point streams from
+:func:`polyfem.seeding.point_seed`), and writes each point's summary (the
+measured estimates with standard errors, the theory predictions of
+:mod:`polyfem.compare`, tau_c, wall time, versions) next to its realizations.
+A different scene (hash) or seed is refused rather than mixed in; the same
+scene resumes, reusing every finished realization, and ends with the same
+result as an uninterrupted run. A run that fails keeps what it finished and
+raises one clear error that says how to resume.
+
+:func:`read_results` assembles the summary from a results file; the command
+line (``polyfem summary``) and the report read it, never recomputing.
+
+Stopping rule (``ensemble.target_relative_error``): the ensemble stops at the
+first prefix of realizations whose per-realization values of the
+``ensemble.stop_on`` quantity have a mean with relative standard error (scatter
+between realizations, s/sqrt(n)) at or below the target, with
+``ensemble.realizations`` as the cap and ``ensemble.min_realizations`` before
+the first test. The quantity per realization is: ``tip``, the mean of y_tip^2
+over its samples (the relative SE of lp = L^3/(3<y^2>) is the same to first
+order); ``end_to_end``, the variance of R; ``end_to_end_msd``, the mean of its
+MSD over lags >= 2 tau_c (its largest lag if none is that long).
+
+Units: um, s, pN.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping, Optional
+
+import numpy as np
+
+from . import compare
+from .errors import ConvergenceError, ParameterError
+from .scene import Scene, ScenePoint, build_task, load_scene
+
+__all__ = ["run_scene", "read_results", "point_summary", "resolve_executor", "stop_rule_for",
+           "RunError"]
+
+
+class RunError(RuntimeError):
+    """A realization failed for a reason other than bad input or non-convergence
+    (the finished realizations are stored; the message says how to resume)."""
+
+
+def resolve_executor(scene: Scene, executor=None, workers=None):
+    """(executor, workers) for :func:`polyfem.ensemble.run_ensemble` from the scene's
+    ``[ensemble]`` table, overridden by the arguments (``executor`` may be
+    ``"serial"``, ``"processes"``, ``"dask"``, a scheduler address or a
+    ``distributed.Client``)."""
+    ens = scene.data["ensemble"]
+    kind = ens["executor"] if executor is None else executor
+    if kind == "dask":
+        kind = ens["scheduler"] or "local-dask"
+    if workers is None:
+        workers = ens["workers"]
+    if workers == "auto":
+        workers = None if kind != "serial" else 1
+        if kind in ("processes", "local-dask"):
+            workers = os.cpu_count() or 1
+    if kind == "serial":
+        workers = 1
+    return kind, workers
+
+
+class _MeanOf:
+    """Per-realization scalar for the stopping rule (picklable, deterministic)."""
+
+    def __init__(self, quantity: str, tau_c: float):
+        self.quantity = quantity
+        self.tau_c = tau_c
+
+    def __call__(self, result) -> float:
+        if self.quantity == "tip":
+            y = np.asarray(result["tip.y"], float)
+            return float(np.mean(y ** 2))
+        if self.quantity == "end_to_end":
+            return float(np.var(np.asarray(result["end_to_end.R"], float)))
+        t = np.asarray(result["end_to_end_msd.t"], float)
+        msd = np.asarray(result["end_to_end_msd.msd"], float)
+        sel = t >= 2.0 * self.tau_c
+        return float(msd[sel].mean()) if sel.any() else float(msd[-1])
+
+    def __repr__(self):
+        return f"mean of {self.quantity} per realization"
+
+
+def stop_rule_for(point: ScenePoint):
+    """The stopping rule of a point's ensemble (None without a target), and
+    the realizations before its first evaluation."""
+    from .ensemble import target_error_rule
+
+    ens = point.values["ensemble"]
+    target = ens["target_relative_error"]
+    if target is None or point.physics["mode"] != "brownian":
+        return None, 2
+    quantity = ens["stop_on"]
+    if quantity == "auto":
+        quantity = next(n for n in ("tip", "end_to_end", "end_to_end_msd")
+                        if n in point.observables)
+    n = ens["realizations"]
+    return target_error_rule(_MeanOf(quantity, point.tau_c), target), \
+        max(2, min(ens["min_realizations"], n))
+
+
+def _progress_for(progress, point: ScenePoint, n_points: int):
+    if progress is None:
+        return None
+    return progress(point, n_points)
+
+
+def run_scene(scene, out_path, *, executor=None, workers=None,
+              progress: Optional[Callable] = None, resume: bool = True,
+              overrides: Optional[Mapping[str, Any]] = None) -> dict:
+    """Run every point of a scene into ``out_path`` and return the summary.
+
+    Parameters
+    ----------
+    scene : path-like, str or Scene
+        Scene file, TOML text or a loaded :class:`~polyfem.scene.Scene`.
+    out_path : path-like
+        The HDF5 results file (created, or resumed if it exists).
+    executor, workers : optional
+        Override ``ensemble.executor`` / ``ensemble.workers`` (``"serial"``,
+        ``"processes"``, ``"dask"``, a scheduler address or a
+        ``distributed.Client``). The results do not depend on them.
+    progress : callable, optional
+        ``progress(point, n_points)`` returning a ``progress(done, total,
+        elapsed_s)`` callable for that point's ensemble (e.g. a tqdm bar), or
+        None. The library itself never prints.
+    resume : bool
+        Continue an existing file of the same scene (default). With False an
+        existing file is an error.
+    overrides : dict, optional
+        ``{"dotted.key": value}`` applied on top of the scene
+        (:func:`polyfem.scene.load_scene`); used by the tests to run the
+        example scenes with reduced sizes.
+
+    Returns
+    -------
+    dict
+        :func:`read_results` of the file once every point is done.
+
+    Raises
+    ------
+    ParameterError
+        Bad scene or arguments (before any work), or a results file of a
+        different scene or seed.
+    ConvergenceError, RunError
+        A realization failed; everything finished is kept in the file, and
+        running the same command again resumes.
+    """
+    from .ensemble import RealizationError, run_ensemble
+    from .provenance import provenance
+    from .seeding import point_seed
+    from .store import Store
+
+    scene = load_scene(scene, overrides=overrides)
+    kind, nworkers = resolve_executor(scene, executor, workers)
+    out = Path(out_path)
+    if out.exists() and not resume:
+        raise ParameterError(f"{out} already exists; resume it (resume=True) or choose another "
+                             "output file")
+    prov = provenance()
+    root = scene.data["ensemble"]["seed"]
+    store = Store.open_or_create(out, scene.text, scene.hash, root, prov,
+                                 points=[p.parameters for p in scene.points]
+                                 if scene.is_sweep else None)
+    with store:
+        for point in scene.points:
+            spoint = store.point(point.index)
+            task = build_task(point)
+            n = 1 if point.physics["mode"] == "static" else point.values["ensemble"][
+                "realizations"]
+            rule, first = stop_rule_for(point)
+            seed = point_seed(root, point.index) if scene.is_sweep else root
+            try:
+                result = run_ensemble(task, n, seed, executor=kind, workers=nworkers,
+                                      store=spoint,
+                                      progress=_progress_for(progress, point, len(scene.points)),
+                                      stop_rule=rule, min_realizations=first)
+            except RealizationError as exc:
+                kept = len(spoint.completed_indices())
+                where = f" at sweep point {point.index} ({point.label})" if point.label else ""
+                msg = (f"realization {exc.index}{where} failed: {type(exc.cause).__name__}: "
+                       f"{str(exc.cause).splitlines()[0] if str(exc.cause) else ''}; "
+                       f"{kept} finished realization(s) of this point are kept in {out}; run "
+                       "the same command again to resume")
+                if isinstance(exc.cause, ConvergenceError):
+                    raise ConvergenceError(msg) from exc
+                if isinstance(exc.cause, ParameterError):
+                    raise ParameterError(msg) from exc
+                raise RunError(msg) from exc
+            spoint.write_summary(point_summary(point, task, result, spoint, prov))
+        store.write_summary(_run_summary(scene, prov))
+    return read_results(out)
+
+
+def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dict:
+    """The stored summary of one point: measured estimates, theory, tau_c, timing."""
+    measured = task.summarize(result.results)
+    out: dict = {
+        "index": point.index,
+        "parameters": dict(point.parameters),
+        "label": point.label,
+        "mode": point.physics["mode"],
+        "tau_c": point.tau_c,
+        "tau_exact": point.tau_exact,
+        "tau_paper": point.tau_paper,
+        "tau_convention": point.physics["tau_convention"],
+        "times_s": {k: v for k, v in point.seconds.items() if v is not None},
+        "realizations": len(result),
+        "realizations_requested": result.requested,
+        "stopped_by_rule": bool(result.stopped_by_rule),
+        "physics": {k: v for k, v in point.physics.items()},
+    }
+    tip = measured.get("tip")
+    if tip is not None:
+        tip = dict(tip)
+        lp = tip.pop("persistence_length", None)
+        out["tip"] = tip
+        if lp is not None:
+            out["persistence_length"] = lp
+    if "end_to_end" in measured:
+        out["end_to_end"] = measured["end_to_end"]
+    msd = measured.get("end_to_end_msd")
+    if msd is not None and np.size(msd.get("t", [])):
+        msd = dict(msd)
+        scale = 90.0 * point.physics["persistence_length"] ** 2 / point.physics["length"] ** 4
+        msd["t"] = np.asarray(msd["t"], float)
+        msd["value"] = np.asarray(msd["value"], float)
+        msd["se"] = np.asarray(msd["se"], float)
+        msd["F"] = msd["value"] * scale
+        msd["F_se"] = msd["se"] * scale
+        out["end_to_end_msd"] = msd
+    if "shape" in measured:
+        out["shape"] = measured["shape"]
+    if "static" in measured:
+        out["static"] = measured["static"]
+    if "work" in measured:
+        out["work"] = measured["work"]
+    out["theory"] = compare.predictions(point.physics, out)
+    out["comparison"] = compare.comparison_rows(out)
+    timing = spoint.read_timing()
+    out["wall_time_s"] = float(sum(float(r.get("wall_s") or 0.0) for r in timing))
+    out["compute_time_s"] = float(sum(t for t in result.realization_times if math.isfinite(t)))
+    out["versions"] = {"polyfem": prov.get("polyfem"), "git_revision": prov.get("git_revision"),
+                       "git_dirty": prov.get("git_dirty"), **(prov.get("packages") or {})}
+    return _clean(out)
+
+
+def _run_summary(scene: Scene, prov: Mapping) -> dict:
+    return _clean({"title": scene.title, "scene": scene.to_dict(), "scene_hash": scene.hash,
+                   "sweep": [{"key": k, "values": v} for k, v in scene.sweep],
+                   "n_points": len(scene.points), "source": scene.source,
+                   "versions": {"polyfem": prov.get("polyfem"),
+                                "git_revision": prov.get("git_revision"),
+                                **(prov.get("packages") or {})}})
+
+
+def _clean(obj):
+    """Tuples to lists and numpy scalars to Python numbers (the store's JSON tree)."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def read_results(path) -> dict:
+    """The summary of a results file, as ``polyfem summary --json`` prints it.
+
+    Without a sweep the point's quantities are at the top level: ``scene``
+    (the parsed scene), ``scene_hash``, ``title``, ``tau_c`` (s),
+    ``wall_time_s``, ``realizations`` and, where observed, ``tip``,
+    ``persistence_length``, ``end_to_end``, ``end_to_end_msd``, ``static``,
+    with ``theory`` (the matching predictions) and ``comparison`` (the rows of
+    the table). With a sweep they are per point under ``points`` (each with its
+    ``parameters``), and the top level has ``sweep``, ``wall_time_s`` and
+    ``realizations`` summed over the points. Points not finished yet appear
+    as ``{"index", "parameters", "finished": False, "realizations_stored"}``.
+    """
+    from .store import Store
+
+    with Store.open(path, "r") as store:
+        run = store.read_summary() or {}
+        points = []
+        for sp in store.points:
+            s = sp.read_summary()
+            if s is None:
+                s = {"index": sp.index, "parameters": sp.parameters, "finished": False,
+                     "realizations_stored": len(sp.completed_indices())}
+            else:
+                s = dict(s)
+                s["finished"] = True
+            points.append(s)
+        head = {
+            "title": run.get("title"),
+            "scene": run.get("scene"),
+            "scene_hash": store.scene_hash,
+            "scene_text": store.scene_text,
+            "seed": store.seed,
+            "created_utc": store.created_utc,
+            "provenance": store.provenance,
+            "sessions": 1 + len(store.resumes),
+            "finished": all(p["finished"] for p in points) and bool(run),
+        }
+        sweep = store.sweep
+    head["wall_time_s"] = float(sum(p.get("wall_time_s", 0.0) for p in points))
+    head["realizations"] = int(sum(p.get("realizations", 0) for p in points))
+    if sweep:
+        head["sweep"] = run.get("sweep", [])
+        head["points"] = points
+        return head
+    point = dict(points[0])
+    point.pop("index", None)
+    point["realizations"] = point.get("realizations", 0)
+    head.update(point)
+    return head
