@@ -34,7 +34,7 @@ from polyfem import theory
 __all__ = [
     "relaxation_times", "tip_predictions", "end_to_end_predictions", "msd_predictions",
     "static_predictions", "predictions", "comparison_rows", "z_score", "tip_y_pdf",
-    "tip_x_pdf", "MSD_REPORT_LAGS",
+    "tip_x_pdf", "persistence_length_models", "MSD_REPORT_LAGS",
 ]
 
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
@@ -340,6 +340,20 @@ def predictions(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
                                                 p["axial_stiffness"], p["drag_coefficient"],
                                                 p["kT"])
     return out
+
+
+def persistence_length_models(lengths, bending_stiffness, shear_stiffness, kT, elements, area,
+                              second_moment) -> dict:
+    """lp_eff against L for fixed section and material: ``static`` the static
+    Timoshenko cantilever lp/(1 + 3EI/(k_sGA L^2)) (T§3.1) and ``abaqus`` the
+    Abaqus f_p emulation at element length L/elements (T§3.1 hypothesis), um."""
+    lengths = np.asarray(lengths, dtype=float)
+    static = [theory.effective_persistence_length(l, bending_stiffness, shear_stiffness, kT)
+              for l in lengths]
+    abaqus = [theory.abaqus_effective_persistence_length(l, elements, bending_stiffness,
+                                                         shear_stiffness, kT, area, second_moment)
+              for l in lengths]
+    return {"length": lengths, "static": np.asarray(static), "abaqus": np.asarray(abaqus)}
 
 
 def tip_y_pdf(y, variance):

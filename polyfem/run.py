@@ -100,7 +100,7 @@ def stop_rule_for(point: ScenePoint):
     ens = point.values["ensemble"]
     target = ens["target_relative_error"]
     if target is None or point.physics["mode"] != "brownian":
-        return None, 2
+        return None, 1
     quantity = ens["stop_on"]
     if quantity == "auto":
         quantity = next(n for n in ("tip", "end_to_end", "end_to_end_msd")

@@ -203,8 +203,10 @@ class Key:
         if self.low is not None or self.high is not None:
             lo = "(" if (self.low is None or self.low_open) else "["
             hi = ")" if (self.high is None or self.high_open) else "]"
-            lo_v = "-inf" if self.low is None else f"{self.low:g}"
-            hi_v = "inf" if self.high is None else f"{self.high:g}"
+            fmt = (lambda v: str(int(v))) if self.kind.startswith("integer") else (
+                lambda v: f"{v:g}")
+            lo_v = "-inf" if self.low is None else fmt(self.low)
+            hi_v = "inf" if self.high is None else fmt(self.high)
             parts.append(f"{lo}{lo_v}, {hi_v}{hi}")
         if self.choices:
             parts.append(" or ".join(repr(c) for c in self.choices))
@@ -430,13 +432,14 @@ def _check_value(key: Key, value, path: Optional[str] = None):
         alt = f" or one of {', '.join(repr(c) for c in key.choices)}" if key.choices else ""
         if (isinstance(value, bool) or not isinstance(value, Integral)
                 or not _number_ok(key, float(value))):
-            raise ParameterError(f"{path}: expected an integer in [{key.low:g}, {key.high:g}]"
-                                 f"{alt}; got {_got(value)}")
+            raise ParameterError(f"{path}: expected an integer in [{int(key.low)}, "
+                                 f"{int(key.high)}]{alt}; got {_got(value)}")
         return int(value)
     if kind == "integer-or-choice":
         if value not in key.choices:
-            raise ParameterError(f"{path}: expected an integer in [{key.low:g}, {key.high:g}] or "
-                                 f"one of {', '.join(repr(c) for c in key.choices)}; got {value!r}")
+            raise ParameterError(f"{path}: expected an integer in [{int(key.low)}, "
+                                 f"{int(key.high)}] or one of "
+                                 f"{', '.join(repr(c) for c in key.choices)}; got {value!r}")
         return value
     if kind == "number" or (kind == "number-or-choice" and not isinstance(value, str)):
         alt = f" or one of {', '.join(repr(c) for c in key.choices)}" if key.choices else ""
@@ -504,7 +507,7 @@ def _check_entry(key: Key, value, path: str, errors: List[str], sweeps: Dict[str
 
 def _expected(key: Key) -> str:
     if key.kind in ("integer", "integer-or-choice"):
-        return f"an integer in [{key.low:g}, {key.high:g}]"
+        return f"an integer in [{int(key.low)}, {int(key.high)}]"
     return {"string": "a string", "boolean": "true or false", "time": TIME_HINT,
             "pair": "two numbers [x, y]",
             "choice": "one of " + ", ".join(repr(c) for c in key.choices)}.get(
@@ -1292,8 +1295,9 @@ def keys_markdown() -> str:
             allowed = (">= 0" if not key.low_open else "> 0") + " (time expression)"
         if key.kind == "boolean":
             allowed = "true, false"
+        doc = key.doc.replace("<", "&lt;").replace(">", "&gt;")
         lines.append(f"| `{key.name}` | {key.kind} | {key.unit or '-'} | {_default_text(key)} | "
-                     f"{allowed or '-'} | {'yes' if key.sweep else 'no'} | {key.doc} |")
+                     f"{allowed or '-'} | {'yes' if key.sweep else 'no'} | {doc} |")
         if key.path == "material.model":
             lines += ["", "Parameters of the built-in material plugins (validated by the plugin; "
                       "any of them may be a sweep list; a required `E` or `E1` defaults to the "
@@ -1309,8 +1313,9 @@ def keys_markdown() -> str:
                            f"{'inf' if spec.high is None else f'{spec.high:g}'}{hi}")
                     default = (f"{spec.default:g}" if spec.default is not None else
                                (f"{MATERIAL_PARAMETER_DEFAULTS[pname]:g} (scene default)"
-                                if pname in MATERIAL_PARAMETER_DEFAULTS else "required*"))
-                    lines.append(f"  `{pname}` ({spec.unit or '-'}, {rng}, default {default}): "
+                                if pname in MATERIAL_PARAMETER_DEFAULTS else "see note"))
+                    lines.append(f"  * `{pname}` ({spec.unit or '-'}, {rng}, default {default}): "
                                  f"{spec.description}")
-            lines += ["", "\\* `chi` and `G12`: give exactly one.", ""]
+            lines += ["", "Note: `transversely-isotropic` and `shear-softening` need exactly one of "
+                      "`chi` and `G12`.", ""]
     return "\n".join(lines).strip() + "\n"
