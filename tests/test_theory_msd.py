@@ -289,3 +289,24 @@ def test_msd_rejects_grafted_and_negative_times():
         end_to_end_msd(1.0, "grafted", 1.0, 1.0, 1.0, 1.0)
     with pytest.raises(ParameterError, match="t must be"):
         end_to_end_msd(-1.0, "free", 1.0, 1.0, 1.0, 1.0)
+
+
+def test_theta_method_msd_tends_to_the_continuum_curve_as_the_step_shrinks():
+    """With a time step the modes decay as rho^k: backward Euler approaches the
+    continuous curve at first order (error halves with dt), the midpoint rule is
+    >10x closer at the same step, and the plateau is unchanged."""
+    from polyfem.theory import end_to_end_msd
+
+    t = np.array([1e-3, 1e-2, 1e-1])
+    exact = end_to_end_msd(t, "free", 1.0, 1.0, 1.0, 1.0)
+
+    def err(dt, theta):
+        return np.abs(end_to_end_msd(t, "free", 1.0, 1.0, 1.0, 1.0, time_step=dt,
+                                     theta=theta) / exact - 1).max()
+
+    be = [err(1e-6 * f, 1.0) for f in (8, 4, 2)]
+    assert 1.8 < be[0] / be[1] < 2.2 and 1.8 < be[1] / be[2] < 2.2
+    assert err(8e-6, 0.5) < 0.1 * be[0]
+    plateau = end_to_end_msd([100.0], "free", 1.0, 1.0, 1.0, 1.0, time_step=1e-4)
+    assert plateau[0] == pytest.approx(end_to_end_msd([100.0], "free", 1.0, 1.0, 1.0, 1.0)[0],
+                                       rel=1e-9)

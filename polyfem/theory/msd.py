@@ -138,36 +138,56 @@ def _check_times(t):
     return t
 
 
-def _bending_msd_dimensionless(tau, boundary, n_modes):
+def _decay(part, rates_a, rates_b, step, theta):
+    """exp(-(r_a + r_b) t) for every t in ``part`` and rate pair, or its theta-method
+    counterpart (rho_a rho_b)^k, k = t/step, rho = (1 - (1 - theta) h)/(1 + theta h),
+    h = r step (all in units of tau_L)."""
+    if step is None:
+        return np.exp(-np.outer(part, rates_a + rates_b))
+    def rho(r):
+        h = r * step
+        return (1.0 - (1.0 - theta) * h) / (1.0 + theta * h)
+    k = np.rint(part / step)
+    prod = rho(rates_a) * rho(rates_b)
+    return np.sign(prod)[None, :] ** k[:, None] * np.exp(np.outer(k, np.log(np.abs(prod))))
+
+
+def _bending_msd_dimensionless(tau, boundary, n_modes, step=None, theta=1.0):
     """MSD lp^2 / L^4 of the bending modes at times tau = t / tau_L.
 
     The modes beyond ``n_modes`` are added through their exact total weight
     1/90 - sum_kept (the plateau is exactly L^4/(90 lp^2)) times
     1 - exp(-r_min tau), r_min the smallest omitted pair rate: exact once they
-    have relaxed and a lower bound before.
+    have relaxed and a lower bound before. With ``step`` (a time step in units
+    of tau_L) every mode pair decays as the theta method makes it decay,
+    (rho_n rho_m)^k after k steps instead of exp(-(r_n + r_m) t), the mode
+    variances being exact (as with polyfem's bending-channel correction).
     """
     roots = _dimensionless_roots(boundary, n_modes + 1)
     rate = roots**4                       # 1/tau_n in units of 1/tau_L
     flat = tau.ravel()
     out = np.zeros(flat.shape)
     if boundary == "hinged":
-        blocks = [(rate[:-1] * 2.0, roots[:-1] ** -4)]   # B_nn^2 v_n^2 = q^4/q^8
-        min_omitted_rate = 2.0 * rate[-1]
+        blocks = [(rate[:-1], rate[:-1], roots[:-1] ** -4)]   # B_nn^2 v_n^2 = q^4/q^8
+        omitted = (rate[-1], rate[-1])
     else:
         b = _dimensionless_coupling(n_modes)
         blocks = []
         for parity in (0, 1):     # only modes of equal parity couple
             idx = np.arange(parity, n_modes, 2)
             weight = b[np.ix_(idx, idx)] ** 2 / np.outer(rate[idx], rate[idx])
-            blocks.append(((rate[idx, None] + rate[None, idx]).ravel(), weight.ravel()))
-        min_omitted_rate = rate[0] + rate[-1]
-    kept = sum(weight.sum() for _, weight in blocks)
-    chunk = max(1, 2_000_000 // max(len(r) for r, _ in blocks))
+            ra = np.repeat(rate[idx], idx.size)
+            rb = np.tile(rate[idx], idx.size)
+            blocks.append((ra, rb, weight.ravel()))
+        omitted = (rate[0], rate[-1])
+    kept = sum(weight.sum() for _, _, weight in blocks)
+    chunk = max(1, 2_000_000 // max(len(r) for r, _, _ in blocks))
     for start in range(0, flat.size, chunk):
         part = flat[start:start + chunk]
-        for pair_rate, weight in blocks:
-            out[start:start + chunk] += (-np.expm1(-np.outer(part, pair_rate))) @ weight
-    out += (1.0 / 90.0 - kept) * -np.expm1(-min_omitted_rate * flat)
+        for ra, rb, weight in blocks:
+            out[start:start + chunk] += (1.0 - _decay(part, ra, rb, step, theta)) @ weight
+    tail = 1.0 - _decay(flat, np.array([omitted[0]]), np.array([omitted[1]]), step, theta)[:, 0]
+    out += (1.0 / 90.0 - kept) * tail
     return out.reshape(tau.shape)
 
 
@@ -237,7 +257,7 @@ def axial_stretch_msd(t, length, axial_stiffness, drag_coefficient, kT):
 
 
 def end_to_end_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
-                   n_modes=_DEFAULT_MODES, axial_stiffness=None):
+                   n_modes=_DEFAULT_MODES, axial_stiffness=None, time_step=None, theta=1.0):
     """Equilibrium MSD of the end-to-end distance, <[R(t) - R(0)]^2>, um^2.
 
     Exact second-order mode sums of THEORY.md section 2.3:
@@ -272,6 +292,13 @@ def end_to_end_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
         (checked against 1000 modes).
     axial_stiffness : float, optional
         EA, pN.  None (default) means inextensible.
+    time_step, theta : float, optional
+        If a time step (s) is given, the bending modes decay as the one-step
+        theta method with that step makes them decay (each pair by
+        (rho_n rho_m)^k after k = t/dt steps, rho = (1 - (1 - theta) h)/(1 + theta h),
+        h = dt/tau_n), with exact variances: the continuous-time curve a
+        simulation at that step converges to at lags of many steps. (THEORY.md
+        section 6 for the scalar theta-method facts.)
 
     Returns
     -------
@@ -291,14 +318,18 @@ def end_to_end_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
     n_modes = check_integer("n_modes", n_modes, low=1, high=2000)
     lp = kappa / kT
     tau_l = zeta * length**4 / kappa
-    msd = length**4 / lp**2 * _bending_msd_dimensionless(t / tau_l, boundary, n_modes)
+    step = None
+    if time_step is not None:
+        step = check_real("time_step", time_step, low=0, low_open=True, unit="s") / tau_l
+        theta = check_real("theta", theta, low=0.0, high=1.0)
+    msd = length**4 / lp**2 * _bending_msd_dimensionless(t / tau_l, boundary, n_modes, step, theta)
     if axial_stiffness is not None:
         msd = msd + axial_stretch_msd(t, length, axial_stiffness, zeta, kT)
     return msd
 
 
 def rescaled_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
-                 n_modes=_DEFAULT_MODES, axial_stiffness=None):
+                 n_modes=_DEFAULT_MODES, axial_stiffness=None, time_step=None, theta=1.0):
     """The seed paper's rescaled MSD F(t) = MSD(t) 90 lp^2 / L^4 (dimensionless).
 
     F -> 1 at the bending plateau (1 + 180 kT lp^2/(EA L^3) with stretch).
@@ -310,7 +341,8 @@ def rescaled_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
     1.0
     """
     msd = end_to_end_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
-                         n_modes=n_modes, axial_stiffness=axial_stiffness)
+                         n_modes=n_modes, axial_stiffness=axial_stiffness,
+                         time_step=time_step, theta=theta)
     lp = bending_stiffness / kT
     return msd * 90.0 * lp**2 / length**4
 

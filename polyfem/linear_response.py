@@ -1,0 +1,103 @@
+"""Exact linear-response predictions for the *discretised* model.
+
+The continuum theory (:mod:`polyfem.theory`) is what the physics converges to;
+the predictions here are what the finite-element model itself gives in the
+small-deflection limit, for the time step actually used. Comparing a
+simulation with both separates the two errors: nonlinear simulator against
+its own linearisation (this module, exact to second order in the
+fluctuations), and mesh against continuum (this module against theory,
+converging with N).
+
+For C-orthonormal modes (lambda_j, phi_j) of K phi = lambda C phi, the theta
+method makes each mode an AR(1) process with one-step correlation
+rho_j = (1 - (1 - theta) h_j)/(1 + theta h_j), h_j = lambda_j dt (T§6), and
+stationary variance kT/lambda_j if its strain channel carries the discrete-FDT
+correction (bending, by default) or (kT/lambda_j)/(1 + (theta - 1/2) h_j)
+otherwise; a mode's variance is interpolated by its bending-energy fraction.
+
+The end-to-end distance R = |r_N - r_0| of a filament straight along x is, to
+second order, R = L + (u_N - u_0) - delta with the bending shortening
+delta = (1/2)[sum_e l0 beta_e^2 - (sum_e l0 beta_e)^2 / L] of the chord angles
+beta_e = (y_{e+1} - y_e)/l0 (T§2.1, discrete). Then (Gaussian modes)
+
+    MSD(k) = 2 sum_j g_j^2 var_j (1 - rho_j^k) + sum_ij B_ij^2 var_i var_j (1 - (rho_i rho_j)^k)
+
+with g = Phi^T e (e picking u_N - u_0) and B = Phi^T D Phi (D the matrix of delta).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import eigh
+
+__all__ = ["discrete_end_to_end_msd", "discrete_modes", "rigid_rate_threshold"]
+
+
+def rigid_rate_threshold(model) -> float:
+    """Rates below this (1/s) are rigid-body modes: 1e-6 times EI/(zeta L^4), far
+    below any bending rate (the lowest is ~12 EI/(zeta L^4)); a threshold relative
+    to the largest rate would drop the soft bending modes of a stiff filament."""
+    fil = model.filament
+    return 1e-6 * fil.bending_stiffness / (model.drag.coefficient * fil.length ** 4)
+
+
+def discrete_modes(model):
+    """(rates lambda (1/s), C-orthonormal vectors on the free DOFs, bending fractions)."""
+    fil = model.filament
+    free = model.free
+    q0 = fil.reference_state()
+    k = fil.tangent_stiffness(q0)[np.ix_(free, free)]
+    c = model.drag.matrix(fil).toarray()[np.ix_(free, free)]
+    lam, phi = eigh(k, c)
+    from .forms.timoshenko import stiffness_matrix
+
+    p = fil.params
+    tiny = 1e-300
+    kb = stiffness_matrix(fil.centreline.mesh(), tiny + 0 * p[:, 0], tiny + 0 * p[:, 1],
+                          p[:, 2]).toarray()[np.ix_(free, free)]
+    eb = np.einsum("ij,ik,kj->j", phi, kb, phi)
+    frac = np.clip(eb / np.maximum(lam, tiny), 0.0, 1.0)
+    return lam, phi, frac
+
+
+def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
+    """Second-order MSD of R (um^2) of the linearised FE model under the theta
+    method at step ``dt`` (s), for lags in steps; free or hinged ends."""
+    fil = model.filament
+    free = model.free
+    lam, phi, frac = discrete_modes(model)
+    rigid = lam <= rigid_rate_threshold(model)
+    lam, phi, frac = lam[~rigid], phi[:, ~rigid], frac[~rigid]
+    theta = model.integrator.theta
+    corrected = "bending" in model.integrator.equilibrium_correction and theta > 0.5
+    h = lam * dt
+    cooled = 1.0 / (1.0 + (theta - 0.5) * h)
+    var = (model.kT / lam) * ((frac + (1.0 - frac) * cooled) if corrected else cooled)
+    rho = (1.0 - (1.0 - theta) * h) / (1.0 + theta * h)
+    n = fil.n_dofs
+    idx = np.flatnonzero(free)
+    pos = {d: i for i, d in enumerate(idx)}
+    # linear part: u_N - u_0
+    e = np.zeros(idx.size)
+    for d, sgn in ((3 * fil.elements, 1.0), (0, -1.0)):
+        if d in pos:
+            e[pos[d]] += sgn
+    g = phi.T @ e
+    # quadratic part: delta(y) = 1/2 y^T D y on the transverse DOFs
+    l0 = fil.element_lengths
+    nel = fil.elements
+    big_l = l0.sum()
+    t = np.zeros((nel, n))  # beta_e = (y_{e+1} - y_e)/l0
+    for el in range(nel):
+        t[el, 3 * el + 1] = -1.0 / l0[el]
+        t[el, 3 * el + 4] = 1.0 / l0[el]
+    w = l0
+    d_full = t.T @ (np.diag(w) - np.outer(w, w) / big_l) @ t
+    d = d_full[np.ix_(free, free)]
+    b = phi.T @ d @ phi
+    lags = np.asarray(lags_steps, dtype=float)
+    out = np.empty(lags.size)
+    vv = np.outer(var, var) * b ** 2
+    for i, k in enumerate(lags):
+        out[i] = (2.0 * np.sum(g ** 2 * var * (1.0 - rho ** k))
+                  + np.sum(vv * (1.0 - np.outer(rho ** k, rho ** k))))
+    return out
