@@ -91,7 +91,8 @@ def tip_cloud_figure(point: Mapping, x, y, path, title: str = "",
     Histograms of all stored samples with Poisson error bars (sqrt(counts); the
     samples are correlated in time, so these bars understate the scatter);
     theory: P(y) Gaussian with the exact discrete chain's <y^2> and P(x) of the
-    weakly bending WLC with lp = EI/kT (THEORY.md section 3.2).
+    weakly bending WLC with lp = EI/kT (THEORY.md section 3.2; drawn only when
+    the shear compliance is below 1 % of the bending compliance).
     """
     from .statistics import histogram_density
 
@@ -121,8 +122,13 @@ def tip_cloud_figure(point: Mapping, x, y, path, title: str = "",
     if tt:
         xs = np.linspace(hx.edges[0], hx.edges[-1], 400)
         ys = np.linspace(hy.edges[0], hy.edges[-1], 400)
-        axx.plot(xs, compare.tip_x_pdf(xs, phys["length"], phys["persistence_length"]), "-",
-                 color="C3", lw=1.2, label="WLC P(x)")
+        # the WLC P(x) ignores shear, which adds to Var x (THEORY.md 3.3): drawn only
+        # where the shear compliance is below 1 % of the bending one
+        shear_share = 3 * phys["bending_stiffness"] / (phys["shear_stiffness"]
+                                                       * phys["length"] ** 2)
+        if shear_share < 0.01:
+            axx.plot(xs, compare.tip_x_pdf(xs, phys["length"], phys["persistence_length"]),
+                     "-", color="C3", lw=1.2, label="WLC P(x)")
         axy.plot(compare.tip_y_pdf(ys, tt["y_var"]), ys, "-", color="C3", lw=1.2,
                  label="Gaussian, chain <y^2>")
         axx.legend(fontsize=7, loc="upper left")
@@ -208,12 +214,30 @@ def static_figure(points: Sequence[Mapping], path, title: str = "") -> Optional[
         rows.append((load, p["static"]["tip_position"][1] / ph["length"], th, kind, ph))
     rows.sort(key=lambda r: r[0])
     ax.plot([r[0] for r in rows], [r[1] for r in rows], "o", color="C0", label="polyfem")
-    for name, style in (("elastica", "-"), ("linear_cantilever", "--"), ("arc", "-.")):
-        xs = [r[0] for r in rows if name in r[2]]
-        ys = [r[2][name]["tip_position"][1] / r[4]["length"] for r in rows if name in r[2]]
-        if xs:
-            ax.plot(xs, ys, style, color="C3" if name != "linear_cantilever" else "0.4", lw=1.0,
-                    label=name.replace("_", " "))
+    kinds = {r[3] for r in rows}
+    if len(kinds) == 1:
+        # smooth theory curves over the load range, same filament
+        ph = rows[-1][4]
+        scale = ph["length"] ** 2 / ph["bending_stiffness"] if kinds == {"force"} else \
+            ph["length"] / ph["bending_stiffness"]
+        top = max(r[0] for r in rows)
+        loads = np.linspace(top / 200, top, 200)
+        curves: dict = {}
+        for load in loads:
+            force = (0.0, load / scale) if kinds == {"force"} else (0.0, 0.0)
+            moment = 0.0 if kinds == {"force"} else load / scale
+            th = compare.static_predictions(ph["length"], ph["elements"], ph["bending_stiffness"],
+                                            ph["shear_stiffness"], ph["axial_stiffness"], force,
+                                            moment)
+            for name in ("elastica", "linear_cantilever", "arc"):
+                if name in th:
+                    curves.setdefault(name, []).append((load, th[name]["tip_position"][1]
+                                                        / ph["length"]))
+        for name, style in (("elastica", "-"), ("linear_cantilever", "--"), ("arc", "-.")):
+            if name in curves:
+                xs, ys = zip(*curves[name])
+                ax.plot(xs, ys, style, color="C3" if name != "linear_cantilever" else "0.4",
+                        lw=1.0, label=name.replace("_", " "))
     kinds = {r[3] for r in rows}
     ax.set_xlabel("P L^2 / EI" if kinds == {"force"} else
                   ("M L / EI" if kinds == {"moment"} else "load (dimensionless)"))

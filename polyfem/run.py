@@ -168,6 +168,7 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     if out.exists() and not resume:
         raise ParameterError(f"{out} already exists; resume it (resume=True) or choose another "
                              "output file")
+    out.parent.mkdir(parents=True, exist_ok=True)
     prov = provenance()
     root = scene.data["ensemble"]["seed"]
     store = Store.open_or_create(out, scene.text, scene.hash, root, prov,

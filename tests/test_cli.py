@@ -1,0 +1,199 @@
+"""The polyfem command line and run_scene: summary keys, resuming to the identical
+result, refusing a different scene, the materials listing and exit status 2."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from polyfem.cli import main
+from polyfem.errors import ParameterError
+from polyfem.run import read_results, run_scene
+
+TINY = """
+title = "tiny grafted microtubule"
+[filament]
+length = 10.0
+elements = 10
+[run]
+dt = "tau/50"
+duration = "10 tau"
+equilibration = "1 tau"
+[ensemble]
+realizations = 4
+seed = 11
+executor = "serial"
+[observe]
+tip = {every = "tau/10"}
+end_to_end = {every = "tau/10"}
+"""
+
+TINY_MSD = """
+title = "tiny free microtubule"
+[filament]
+length = 10.0
+elements = 10
+[boundary]
+kind = "free"
+[run]
+dt = "tau/50"
+duration = "10 tau"
+equilibration = "1 tau"
+[ensemble]
+realizations = 3
+executor = "serial"
+[observe]
+end_to_end_msd = {}
+"""
+
+#: keys that legitimately differ between sessions (timing, provenance; the stored scene
+#: text is that of the session that created the file)
+SESSION_KEYS = {"wall_time_s", "compute_time_s", "provenance", "created_utc", "sessions",
+                "versions", "work", "scene_text"}
+
+
+def physics_part(summary):
+    return {k: v for k, v in summary.items() if k not in SESSION_KEYS}
+
+
+def assert_same(a, b, path=""):
+    if isinstance(a, dict):
+        assert set(a) == set(b), path
+        for k in a:
+            assert_same(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, (list, tuple)) and not isinstance(a, str):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{path}[{i}]")
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=path)
+    elif isinstance(a, float) and np.isnan(a):
+        assert np.isnan(b), path
+    else:
+        assert a == b, path
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli")
+    scene = d / "tiny.toml"
+    scene.write_text(TINY)
+    out = d / "tiny.h5"
+    assert main(["run", str(scene), "-o", str(out), "--no-progress"]) == 0
+    return scene, out
+
+
+def test_summary_json_has_the_documented_keys(tiny, capsys):
+    scene, out = tiny
+    capsys.readouterr()
+    assert main(["summary", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    for key in ("scene", "tau_c", "wall_time_s", "realizations", "tip", "persistence_length",
+                "end_to_end", "theory", "comparison", "scene_hash", "seed"):
+        assert key in s, key
+    for key in ("x_mean", "y_mean", "y_var", "y_var_se", "samples"):
+        assert key in s["tip"], key
+    assert set(s["persistence_length"]) >= {"value", "se"}
+    for key in ("mean", "var", "mean_square"):
+        assert key in s["end_to_end"] and f"{key}_se" in s["end_to_end"]
+    assert {"tip", "end_to_end", "tau_c", "persistence_length"} <= set(s["theory"])
+    assert s["realizations"] == 4 and s["scene"]["filament"]["elements"] == 10
+    assert s["tau_c"] == pytest.approx(s["theory"]["tau_c"]["exact"])
+    assert s["tip"]["samples"] == 4 * 100
+    assert "end_to_end_msd" not in s and "static" not in s     # only what was asked for
+
+
+def test_human_summary_is_a_table_with_theory_and_z(tiny, capsys):
+    _, out = tiny
+    capsys.readouterr()
+    assert main(["summary", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "quantity" in text and "measured +- SE" in text and "theory" in text
+    assert "tau_c = " in text and "realizations 4" in text and "wall time" in text
+    assert "<y_tip^2> (um^2)" in text and "lp = L^3/(3<y^2>)" in text
+
+
+def test_an_interrupted_run_resumes_to_the_identical_summary(tmp_path):
+    reference = run_scene(TINY, tmp_path / "ref.h5")
+
+    class Interrupt:
+        def __call__(self, point, n_points):
+            def progress(done, total, elapsed):
+                if done >= 2:
+                    raise KeyboardInterrupt
+            return progress
+
+    out = tmp_path / "resumed.h5"
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(TINY, out, progress=Interrupt())
+    partial = read_results(out)
+    assert not partial["finished"] and partial["realizations_stored"] == 2
+    resumed = run_scene(TINY, out)
+    assert resumed["sessions"] == 2
+    assert_same(physics_part(resumed), physics_part(reference))
+    # running a finished file again computes nothing and changes nothing
+    again = run_scene(TINY, out)
+    assert_same(physics_part(again), physics_part(reference))
+
+
+def test_a_different_scene_is_refused(tiny, tmp_path, capsys):
+    scene, out = tiny
+    with pytest.raises(ParameterError, match="refusing to mix"):
+        run_scene(TINY.replace("length = 10.0", "length = 12.0"), out)
+    other = tmp_path / "other.toml"
+    other.write_text(TINY.replace("seed = 11", "seed = 12"))
+    capsys.readouterr()
+    assert main(["run", str(other), "-o", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("polyfem: error: refusing to mix") and err.count("\n") == 1
+
+
+def test_raising_realizations_extends_the_same_file(tiny, tmp_path):
+    scene, out = tiny
+    extended = tmp_path / "ext.h5"
+    run_scene(TINY.replace("realizations = 4", "realizations = 2"), extended)
+    s = run_scene(TINY, extended)
+    assert s["realizations"] == 4
+    assert_same(physics_part(s), physics_part(read_results(out)))
+
+
+def test_materials_lists_the_builtin_plugins(capsys):
+    assert main(["materials"]) == 0
+    text = capsys.readouterr().out
+    for name in ("isotropic", "transversely-isotropic", "shear-softening"):
+        assert any(line.startswith(name + "  (") for line in text.splitlines()), name
+    assert "pN/um^2" in text and "chi" in text
+
+
+def test_bad_scene_exits_with_status_2_and_one_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[filament]\nlength = -3\n[observe]\ntip = {every = 'fast'}\n")
+    proc = subprocess.run([sys.executable, "-m", "polyfem.cli", "run", str(bad), "-o",
+                           str(tmp_path / "bad.h5")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert proc.stderr.startswith("polyfem: error: filament.length: expected a number in "
+                                  "(0, inf) um; got -3")
+    assert "observe.tip.every: expected a time" in proc.stderr
+    assert not (tmp_path / "bad.h5").exists()          # rejected before any work
+
+
+def test_check_lists_points_without_running(tmp_path, capsys):
+    scene = tmp_path / "sweep.toml"
+    scene.write_text(TINY.replace("length = 10.0", "length = [5.0, 10.0]"))
+    assert main(["check", str(scene)]) == 0
+    text = capsys.readouterr().out
+    assert "2 point(s)" in text and "filament.length=5" in text and "tau_c = " in text
+
+
+def test_msd_summary_and_single_origin_json_is_strict(tmp_path, capsys):
+    scene = tmp_path / "msd.toml"
+    scene.write_text(TINY_MSD)
+    out = tmp_path / "msd.h5"
+    assert main(["run", str(scene), "-o", str(out), "--no-progress", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(c))
+    m = s["end_to_end_msd"]
+    assert len(m["t"]) == len(m["value"]) == len(m["se"]) == len(s["theory"]["end_to_end_msd"]["t"])
+    assert s["theory"]["end_to_end_msd"]["plateau"] == pytest.approx(
+        10.0 ** 4 / (90 * s["theory"]["persistence_length"] ** 2))

@@ -1,0 +1,103 @@
+"""polyfem report: PNG figures and report.md from stored results, never recomputing."""
+import pytest
+
+from polyfem.cli import main
+from polyfem.run import run_scene
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+SWEEP = """
+title = "tiny tip sweep"
+[filament]
+length = [5.0, 10.0]
+elements = 10
+[material]
+model = "transversely-isotropic"
+chi = [2, 6]
+[run]
+dt = "tau/50"
+duration = "10 tau"
+equilibration = "1 tau"
+[ensemble]
+realizations = 3
+executor = "serial"
+[observe]
+tip = {every = "tau/20"}
+"""
+
+MSD = """
+title = "tiny hinged MSD"
+[filament]
+length = 20.0
+elements = 10
+[boundary]
+kind = "hinged"
+[run]
+dt = "tau/100"
+duration = "10 tau"
+equilibration = "1 tau"
+[ensemble]
+realizations = 3
+executor = "serial"
+[observe]
+end_to_end_msd = {}
+end_to_end = {}
+"""
+
+STATIC = """
+[run]
+mode = "static"
+[filament]
+elements = 10
+[loads]
+tip_force = [[0.0, 0.001], [0.0, 0.3]]
+"""
+
+
+def _report(text, tmp_path, monkeypatch, name):
+    """Run ``text``, then write its report while any attempt to simulate fails
+    (reports read stored results only)."""
+    out = tmp_path / f"{name}.h5"
+    run_scene(text, out)
+    import polyfem.simulation
+    import polyfem.static
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the report recomputed a simulation")
+
+    monkeypatch.setattr(polyfem.simulation.Simulation, "run", refuse)
+    monkeypatch.setattr(polyfem.static, "solve_static", refuse)
+    directory = tmp_path / f"{name}-report"
+    assert main(["report", str(out), "-d", str(directory)]) == 0
+    return directory
+
+
+def check_png(path):
+    data = path.read_bytes()
+    assert data.startswith(PNG) and len(data) > 10_000, path
+
+
+def test_sweep_report_has_lp_figure_clouds_and_tables(tmp_path, monkeypatch):
+    d = _report(SWEEP, tmp_path, monkeypatch, "sweep")
+    check_png(d / "persistence_length.png")
+    for k in range(4):
+        check_png(d / f"tip_cloud_{k}.png")
+    md = (d / "report.md").read_text()
+    assert "![lp against L](persistence_length.png)" in md
+    assert "| quantity | measured ± SE | theory | z | note |" in md
+    assert "&lt;y_tip^2&gt; (um^2)" in md and "## Point 3: filament.length=10, material.chi=6" in md
+    assert "static Timoshenko" in md and "```toml" in md
+
+
+def test_msd_report_has_the_rescaled_msd_figure(tmp_path, monkeypatch):
+    d = _report(MSD, tmp_path, monkeypatch, "msd")
+    check_png(d / "msd.png")
+    md = (d / "report.md").read_text()
+    assert "](msd.png)" in md and "MSD(t = " in md and "Var R" in md
+
+
+def test_static_report(tmp_path, monkeypatch):
+    d = _report(STATIC, tmp_path, monkeypatch, "static")
+    check_png(d / "static.png")
+    md = (d / "report.md").read_text()
+    assert "linear_cantilever" in md and "elastica" in md
