@@ -141,7 +141,8 @@ def test_one_point_drag_matrix_would_be_singular_and_two_point_is_not(tube):
     from skfem import asm
     from polyfem.forms import timoshenko as t
     b1 = t.one_point_basis(mesh)
-    c1 = asm(t.drag_form, b1, zeta=t._per_qp(1.0, b1), zeta_r=t._per_qp(0.1, b1)).toarray()
+    c1 = asm(t.drag_form, b1, zeta=t._per_qp(1.0, b1), zeta_x=t._per_qp(1.0, b1),
+             zeta_r=t._per_qp(0.1, b1)).toarray()
     assert np.linalg.eigvalsh(c1).min() < 1e-12
 
 

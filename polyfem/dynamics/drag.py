@@ -34,6 +34,15 @@ is ~1e-10 s fast and would otherwise sit at its conditional minimum (zero
 temperature) at any practical dt, biasing shear-soft filaments (THEORY.md
 section 6, "Fast rotations").
 
+Anisotropic friction (``anisotropic=True``; Cyron & Wall 2010, off by
+default): per unit length the drag force is -[zeta_par t t^T + zeta_perp
+(I - t t^T)] r_dot with t the element's chord direction, zeta_perp = zeta and
+zeta_par = parallel_ratio zeta (slender body: 1/2). Lumped per node and
+evaluated at the start of each step (Ito); the drift term kT div(C^-1) that
+an Ito scheme with configuration-dependent friction would need for an exact
+Boltzmann equilibrium is left out (its effect, measured on the grafted tip
+variance, is in docs/model.md).
+
 Noise: the impulse over a step h is sqrt(2 kT h) [S z + sum_e G_e z_e] with
 S S^T = C_0 (the mass-form part; S banded lower, per component) and
 G_e G_e^T = the element part (here sqrt(tau_s l0 k_sGA) b_e), z standard
@@ -101,6 +110,8 @@ class Drag:
     kind: str = "lumped"
     shear_damping_time: float = 0.0
     rotational_time: float = 0.0
+    anisotropic: bool = False
+    parallel_ratio: float = 0.5
 
     def __post_init__(self):
         check_real("fluid.drag", self.coefficient, low=0.0, low_open=True, unit="pN s/um^2")
@@ -114,6 +125,10 @@ class Drag:
         else:
             check_real("fluid.rotational_drag", self.rotational, low=0.0, unit="pN s")
         check_real("fluid.shear_damping_time", self.shear_damping_time, low=0.0, unit="s")
+        check_real("fluid.parallel_drag_ratio", self.parallel_ratio, low=0.0, low_open=True)
+        if self.anisotropic and self.kind != "lumped":
+            raise ParameterError("fluid.drag_matrix must be 'lumped' with anisotropic friction "
+                                 f"(the state-dependent drag is lumped per node); got {self.kind!r}")
 
     def rotational_coefficient(self, section) -> float:
         """Rotational drag per unit length, pN s."""
@@ -123,13 +138,23 @@ class Drag:
             return 0.0
         return float(self.rotational)
 
-    def mass_form_matrix(self, filament):
-        """C_0: zeta times the mass form (translations) and the rotational drag
-        (scipy CSR), assembled with the scikit-fem drag form."""
+    @property
+    def parallel_coefficient(self) -> float:
+        """zeta_par per unit length along the tangent, pN s/um^2 (= zeta if isotropic)."""
+        return self.coefficient * (self.parallel_ratio if self.anisotropic else 1.0)
+
+    def mass_form_matrix(self, filament, translations: bool = True):
+        """C_0: the mass form with the translational drag (zeta_par along x and
+        zeta_perp = zeta along y in the straight reference state) and the
+        rotational drag (scipy CSR), assembled with the scikit-fem drag form.
+        ``translations=False`` leaves the translational part out (for the
+        state-dependent anisotropic drag the kernel adds itself)."""
         from ..forms.timoshenko import drag_matrix
 
-        c = drag_matrix(filament.centreline.mesh(), self.coefficient,
-                        self.rotational_coefficient(filament.section), self.kind)
+        zt = self.coefficient if translations else 0.0
+        zx = self.parallel_coefficient if translations else 0.0
+        c = drag_matrix(filament.centreline.mesh(), zt,
+                        self.rotational_coefficient(filament.section), self.kind, axial_drag=zx)
         if self.rotational == "thermalized":
             c = (c + self.rotational_time * rotational_stiffness(filament)).tocsr()
         return c
@@ -151,11 +176,12 @@ class Drag:
         w = np.sqrt(self.shear_damping_time * l0 * ga)
         return (w[:, None] * b)[:, :, None].copy()
 
-    def matrix(self, filament):
-        """The full drag matrix C = C_0 + sum_e G_e G_e^T (scipy CSR)."""
+    def matrix(self, filament, translations: bool = True):
+        """The full drag matrix C = C_0 + sum_e G_e G_e^T (scipy CSR), in the
+        straight reference state if the friction is anisotropic."""
         import scipy.sparse as sp
 
-        c = self.mass_form_matrix(filament)
+        c = self.mass_form_matrix(filament, translations)
         g = self.element_factors(filament)
         if g.shape[2] == 0:
             return c.tocsr()
@@ -165,13 +191,13 @@ class Drag:
         cols = np.broadcast_to(idx[:, None, :], ce.shape).ravel()
         return (c + sp.coo_matrix((ce.ravel(), (rows, cols)), shape=c.shape)).tocsr()
 
-    def band(self, filament) -> np.ndarray:
+    def band(self, filament, translations: bool = True) -> np.ndarray:
         """C in lower band storage (6, n)."""
         from ..beam import sparse_to_band
 
-        return sparse_to_band(self.matrix(filament))
+        return sparse_to_band(self.matrix(filament, translations))
 
-    def noise_factor(self, filament) -> np.ndarray:
+    def noise_factor(self, filament, translations: bool = True) -> np.ndarray:
         """Lower band factor S (4, n) with S S^T = C_0 (half-bandwidth 3).
 
         C_0 couples only equal components of neighbouring nodes (K_rr of the
@@ -181,7 +207,7 @@ class Drag:
         """
         from scipy.linalg import cholesky_banded
 
-        c = self.mass_form_matrix(filament).tocsr()
+        c = self.mass_form_matrix(filament, translations).tocsr()
         n = c.shape[0]
         s = np.zeros((4, n))
         for comp in range(3):
@@ -197,9 +223,19 @@ class Drag:
             s[3, idx[:-1]] = lower[1, :-1]  # L[i+1, i] sits 3 DOFs below the diagonal
         return s
 
+    def element_anisotropy(self, filament) -> np.ndarray:
+        """(nel, 2) table [zeta_par, zeta_perp] for the kernel ((0, 2) if isotropic)."""
+        if not self.anisotropic:
+            return np.zeros((0, 2))
+        out = np.empty((filament.elements, 2))
+        out[:, 0] = self.parallel_coefficient
+        out[:, 1] = self.coefficient
+        return out
+
     def describe(self) -> str:
         return (f"Drag(zeta={self.coefficient:.6g} pN s/um^2, rotational={self.rotational}, "
-                f"{self.kind}, shear_damping_time={self.shear_damping_time:.3g} s)")
+                f"{self.kind}, shear_damping_time={self.shear_damping_time:.3g} s, "
+                f"anisotropic={self.anisotropic})")
 
 
 def rotational_stiffness(filament):
@@ -220,7 +256,8 @@ def thermal_shear_angle(filament, kT: float) -> float:
 
 
 def default_drag(filament, kT: float, time_step: float, *, coefficient=None,
-                 viscosity: float = 1e-3, rotational="auto", kind: str = "lumped") -> Drag:
+                 viscosity: float = 1e-3, rotational="auto", kind: str = "lumped",
+                 anisotropic: bool = False, parallel_ratio: float = 0.5) -> Drag:
     """The drag polyfem uses unless told otherwise.
 
     ``coefficient`` defaults to the slender-body zeta = 4 pi eta/ln(L/d).
@@ -232,9 +269,10 @@ def default_drag(filament, kT: float, time_step: float, *, coefficient=None,
     """
     if coefficient is None:
         coefficient = slender_body_drag(viscosity, filament.length, filament.section.diameter)
+    extra = dict(kind=kind, anisotropic=anisotropic, parallel_ratio=parallel_ratio)
     if rotational == "auto":
         if kT > 0 and thermal_shear_angle(filament, kT) > THERMALIZE_ABOVE_SHEAR_ANGLE:
-            return Drag(coefficient, rotational="thermalized", kind=kind,
-                        rotational_time=ROTATIONAL_TIME_PER_STEP * time_step)
-        return Drag(coefficient, rotational="rayleigh", kind=kind)
-    return Drag(coefficient, rotational=rotational, kind=kind)
+            return Drag(coefficient, rotational="thermalized",
+                        rotational_time=ROTATIONAL_TIME_PER_STEP * time_step, **extra)
+        return Drag(coefficient, rotational="rayleigh", **extra)
+    return Drag(coefficient, rotational=rotational, **extra)

@@ -110,8 +110,12 @@ class BrownianFilament:
         self.loads = np.zeros(n) if loads is None else np.ascontiguousarray(loads, float)
         if self.loads.shape != (n,):
             raise ParameterError(f"loads must have shape ({n},); got {self.loads.shape}")
-        self.drag_band = np.ascontiguousarray(drag.band(filament))
-        self.noise_band = np.ascontiguousarray(drag.noise_factor(filament))
+        # with anisotropic friction the kernel rebuilds the translational drag every
+        # step; the constant bands then hold the rest (rotations, element parts)
+        const = not drag.anisotropic
+        self.drag_band = np.ascontiguousarray(drag.band(filament, translations=const))
+        self.noise_band = np.ascontiguousarray(drag.noise_factor(filament, translations=const))
+        self.anisotropy = np.ascontiguousarray(drag.element_anisotropy(filament))
         self.element_factors = np.ascontiguousarray(drag.element_factors(filament))
         self.free = np.ascontiguousarray(filament.free_mask)
         self.mean_element_length = float(filament.element_lengths.mean())
@@ -311,7 +315,7 @@ class BrownianFilament:
                 kernel = stepper.run_block_parallel if (self.threads and b > 1) else stepper.run_block
                 kernel(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
                                   self.loads, self.drag_band, self.noise_band,
-                                  self.element_factors, self.free,
+                                  self.element_factors, self.anisotropy, self.free,
                                   fil.element_lengths, fil.params, fil.law.response,
                                   fil.measure_code, self.use_fdt, self.fdt_channels,
                                   integ.position_tolerance * self.mean_element_length,

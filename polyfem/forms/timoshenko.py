@@ -10,8 +10,9 @@ Energies per unit length (pN um / um), linearised about the straight state:
     bending  EI   th'^2 / 2
     shear    kGA (v' - th)^2 / 2        (integrated with ONE Gauss point: locking-free)
 
-The drag form is  zeta (u du + v dv) + zeta_r th dth, integrated exactly
-(2 Gauss points: consistent) or with the nodal trapezoid rule (lumped). With
+The drag form is zeta_x u du + zeta v dv + zeta_r th dth (zeta_x = zeta unless
+friction is anisotropic), integrated exactly (2 Gauss points: consistent) or
+with the nodal trapezoid rule (lumped). With
 Rayleigh damping C = (zeta / rho A) M, the rotary term is zeta_r = zeta I/A.
 
 With P1 fields the axial and bending integrands are constant per element, so
@@ -83,7 +84,7 @@ def _forms():
 
     @BilinearForm
     def drag(u, v, th, du, dv, dth, w):
-        return w["zeta"] * (u * du + v * dv) + w["zeta_r"] * th * dth
+        return w["zeta_x"] * u * du + w["zeta"] * v * dv + w["zeta_r"] * th * dth
 
     return axial, bending, shear, drag
 
@@ -119,20 +120,23 @@ def stiffness_matrix(mesh, axial_stiffness, shear_stiffness, bending_stiffness,
     return k.tocsr()
 
 
-def drag_matrix(mesh, drag_coefficient, rotational_drag, kind="consistent"):
+def drag_matrix(mesh, drag_coefficient, rotational_drag, kind="consistent", axial_drag=None):
     """Assembled drag matrix C (pN s/um per DOF pair; scipy CSR).
 
     ``drag_coefficient`` zeta (pN s/um^2) and ``rotational_drag`` zeta_r
     (pN s, per unit length: drag moment per rotation rate per length) are
     scalars or per-element arrays. ``kind``: "consistent" (exact 2-point
     integration) or "lumped" (nodal quadrature). Never use the one-point rule
-    here: it makes each element block rank 1 (SKFEM-NOTES.md).
+    here: it makes each element block rank 1 (SKFEM-NOTES.md). ``axial_drag``
+    (default: drag_coefficient) is the drag on x, the axis of the straight
+    reference state (anisotropic friction).
     """
     from skfem import asm
 
     b2 = basis(mesh)
     b = b2 if kind == "consistent" else nodal_basis(mesh, b2)
-    return asm(drag_form, b, zeta=_per_qp(drag_coefficient, b),
+    zx = drag_coefficient if axial_drag is None else axial_drag
+    return asm(drag_form, b, zeta=_per_qp(drag_coefficient, b), zeta_x=_per_qp(zx, b),
                zeta_r=_per_qp(rotational_drag, b)).tocsr()
 
 

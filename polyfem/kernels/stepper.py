@@ -344,6 +344,62 @@ def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, ou
 
 
 @njit(cache=True, nogil=True)
+def _anisotropic_drag(q, l0, aniso, cband_const, cstep, nodefac):
+    """cstep = constant drag + the lumped anisotropic translational drag at q:
+    node i gets sum over its elements of (l0/2) [zeta_par t t^T + zeta_perp n n^T],
+    t the element chord direction; nodefac (n_nodes, 3) its 2x2 Cholesky factor
+    (l11, l21, l22) for the noise."""
+    n = q.shape[0]
+    nn = n // 3
+    for k in range(cband_const.shape[0]):
+        for j in range(n):
+            cstep[k, j] = cband_const[k, j]
+    for i in range(nn):
+        nodefac[i, 0] = 0.0
+        nodefac[i, 1] = 0.0
+        nodefac[i, 2] = 0.0
+    for e in range(l0.shape[0]):
+        i0 = 3 * e
+        dx = q[i0 + 3] - q[i0]
+        dy = q[i0 + 4] - q[i0 + 1]
+        rr = math.sqrt(dx * dx + dy * dy)
+        tx = dx / rr
+        ty = dy / rr
+        w = 0.5 * l0[e]
+        zp = aniso[e, 0]
+        zn = aniso[e, 1]
+        a11 = w * (zp * tx * tx + zn * ty * ty)
+        a12 = w * (zp - zn) * tx * ty
+        a22 = w * (zp * ty * ty + zn * tx * tx)
+        for node in (e, e + 1):
+            nodefac[node, 0] += a11
+            nodefac[node, 1] += a12
+            nodefac[node, 2] += a22
+    for i in range(nn):
+        a11 = nodefac[i, 0]
+        a12 = nodefac[i, 1]
+        a22 = nodefac[i, 2]
+        cstep[0, 3 * i] += a11
+        cstep[1, 3 * i] += a12
+        cstep[0, 3 * i + 1] += a22
+        l11 = math.sqrt(a11)
+        l21 = a12 / l11
+        nodefac[i, 0] = l11
+        nodefac[i, 1] = l21
+        nodefac[i, 2] = math.sqrt(max(a22 - l21 * l21, 0.0))
+
+
+@njit(cache=True, nogil=True)
+def _anisotropic_impulse(nodefac, z, out):
+    """Add the translational noise L_i (z_x, z_y) of every node (z at its x, y slots)."""
+    for i in range(nodefac.shape[0]):
+        zx = z[3 * i]
+        zy = z[3 * i + 1]
+        out[3 * i] += nodefac[i, 0] * zx
+        out[3 * i + 1] += nodefac[i, 1] * zx + nodefac[i, 2] * zy
+
+
+@njit(cache=True, nogil=True)
 def _impulse(sband, efac, z, out):
     """out = S z[:n] + sum_e G_e z[n + m e : n + m (e + 1)] (unit-variance impulse)."""
     n = out.shape[0]
@@ -362,7 +418,7 @@ def _impulse(sband, efac, z, out):
 
 @njit(cache=True, nogil=True)
 def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-             free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
+             aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
              max_full, max_safe, max_depth, record_every, record_dofs, records, status):
     """Advance B realizations by ``noise.shape[1]`` steps of length dt.
 
@@ -371,7 +427,10 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
     standard normals; records (B, steps // record_every, len(record_dofs)) out;
     status (B,) out. free: (n,) boolean; fext (n,); cband (6, n) drag band;
     sband (4, n) lower noise factor and efac (nel, 6, m) element factors with
-    S S^T + sum_e G_e G_e^T = C. Noise row layout per step:
+    S S^T + sum_e G_e G_e^T = C; aniso (nel, 2) [zeta_par, zeta_perp] per element
+    for anisotropic friction (then cband and sband hold only the constant,
+    non-translational part and the translational drag is rebuilt from the state at
+    the start of every step), or shape (0, 2). Noise row layout per step:
     [n normals for S | nel m for the G_e | 3 nel for the FDT term if fdt].
     """
     nb = q.shape[0]
@@ -397,6 +456,9 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
     stack_h = np.zeros(max_depth + 2)
     stack_d = np.zeros(max_depth + 2, dtype=np.int64)
     st = np.zeros(1, dtype=np.uint64)
+    anisotropic = aniso.shape[0] > 0
+    cstep = cband.copy()
+    nodefac = np.zeros((n // 3, 3))
     cpb = np.zeros(nel)
     spb = np.zeros(nel)
     cn = np.zeros(nel)
@@ -412,7 +474,11 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
         rec = 0
         for k in range(nsteps):
             # thermal impulse of the whole step: sqrt(2 kT dt) (S z + sum_e G_e z_e)
+            if anisotropic:
+                _anisotropic_drag(qb, l0, aniso, cband, cstep, nodefac)
             _impulse(sband, efac, noise[b, k, :nth], xi)
+            if anisotropic:
+                _anisotropic_impulse(nodefac, noise[b, k, :nth], xi)
             amp = math.sqrt(2.0 * kT * dt)
             for i in range(n):
                 xi[i] *= amp
@@ -442,7 +508,7 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
                     for i in range(n):
                         tmp[i] += xi[i]
                 first = False
-                ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fext, cband, free, l0, params,
+                ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fext, cstep, free, l0, params,
                                             response, measure, pos_tol, rot_tol, pos_limit,
                                             max_full, max_safe, need_force, qn, fn, ws, kband,
                                             hband, work, cpb, spb, cn, sn, ctmp, stmp)
@@ -466,6 +532,8 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
                 # Brownian bridge: W(h/2) | W(h) ~ N(W/2, 2 kT C h/4); pending halves on the stack
                 fill_normals(st, zb[:nth])
                 _impulse(sband, efac, zb[:nth], xi)
+                if anisotropic:
+                    _anisotropic_impulse(nodefac, zb[:nth], xi)
                 amp_b = math.sqrt(2.0 * kT * h / 4.0)
                 for i in range(n):
                     first_half = 0.5 * stack_xi[top, i] + amp_b * xi[i]
@@ -494,13 +562,13 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
 
 @njit(cache=True, nogil=True)
 def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-              free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
+              aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
               max_full, max_safe, max_depth, record_every, record_dofs, records, status):
     """Advance B realizations by ``noise.shape[1]`` steps of length dt, one after
     the other (arguments: see :func:`_run_one`)."""
     for b in range(q.shape[0]):
         _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-                 free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
+                 aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
                  pos_limit, max_full, max_safe, max_depth, record_every, record_dofs, records,
                  status)
     return 0
@@ -508,7 +576,7 @@ def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, 
 
 @njit(cache=True, nogil=True, parallel=True)
 def run_block_parallel(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband,
-                       efac, free, l0, params, response, measure, fdt, fdt_channels, pos_tol,
+                       efac, aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol,
                        rot_tol, pos_limit, max_full, max_safe, max_depth, record_every,
                        record_dofs, records, status):
     """As :func:`run_block` with the realizations spread over threads. Each
@@ -516,7 +584,7 @@ def run_block_parallel(q, fq, bridge_state, counters, noise, dt, theta, kT, fext
     own noise rows), so the numbers are bitwise the same."""
     for b in prange(q.shape[0]):
         _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-                 free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
+                 aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
                  pos_limit, max_full, max_safe, max_depth, record_every, record_dofs, records,
                  status)
     return 0

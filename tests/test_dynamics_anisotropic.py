@@ -1,0 +1,56 @@
+"""Anisotropic friction (Cyron & Wall 2010; off by default): zeta_par along the
+chord, zeta_perp across it."""
+import numpy as np
+import pytest
+
+from polyfem import theory
+from polyfem.dynamics.drag import Drag, default_drag, slender_body_drag
+from polyfem.statistics import mean, mean_square
+
+from conftest import KT
+from simulation import grafted_relaxation_time, microtubule, quiet, run
+
+quiet()
+
+
+def test_free_rod_diffuses_twice_as_fast_along_its_axis_as_across():
+    """A stiff free rod (L = 2 um): centre-of-mass diffusion D_par = kBT/(zeta_par L)
+    along x (its axis) and D_perp = kBT/(zeta_perp L) across, zeta_par = zeta_perp/2,
+    over times short against rotational diffusion; the isotropic default gives
+    the same D in both directions (negative control)."""
+    fil = microtubule(2.0, 8, boundary="free")
+    zeta = slender_body_drag(1e-3, 2.0, fil.section.diameter)
+    dt, steps = 1e-4, 400  # rotational diffusion angle ~ sqrt(2 Dr t) ~ 0.01 rad
+    out = {}
+    for aniso in (True, False):
+        drag = default_drag(fil, KT, dt, coefficient=zeta, anisotropic=aniso)
+        model, rec = run(fil, dt, steps, realizations=256, seed=5, record_every=steps, drag=drag,
+                         initial="straight")
+        x = rec[:, -1, 0::3].mean(axis=1) - fil.reference_state()[0::3].mean()
+        y = rec[:, -1, 1::3].mean(axis=1)
+        t = dt * steps
+        out[aniso] = (mean_square(x, method="iid"), mean_square(y, method="iid"), t)
+    (mx, my, t) = out[True]
+    d_perp = KT / (zeta * 2.0)
+    assert mx.agrees_with(2 * (2 * d_perp) * t, n_se=4), mx
+    assert my.agrees_with(2 * d_perp * t, n_se=4), my
+    (ix, iy, _) = out[False]
+    assert ix.agrees_with(2 * d_perp * t, n_se=4) and iy.agrees_with(2 * d_perp * t, n_se=4)
+    assert abs(mx.value - ix.value) > 4 * np.hypot(mx.standard_error, ix.standard_error)
+
+
+def test_anisotropic_friction_leaves_the_grafted_equilibrium_unchanged():
+    """<y_tip^2> with anisotropic friction still equals the Timoshenko
+    equipartition value within 4 SE (friction changes rates, not the Boltzmann
+    weight; the Ito drift term is omitted and this bounds its effect)."""
+    fil = microtubule(10.0, 20)
+    zeta = slender_body_drag(1e-3, 10.0, fil.section.diameter)
+    dt = grafted_relaxation_time(fil, zeta) / 200
+    drag = default_drag(fil, KT, dt, coefficient=zeta, anisotropic=True)
+    model, rec = run(fil, dt, 60_000, realizations=4, seed=9, record_every=20, drag=drag,
+                     equilibrate=400, record_dofs=[3 * fil.elements + 1])
+    est = mean_square(list(rec[:, :, 0]))
+    expected = theory.timoshenko_tip_variance(10.0, fil.bending_stiffness, fil.shear_stiffness, KT,
+                                              elements=fil.elements)
+    assert est.agrees_with(expected, n_se=4), (est, expected)
+    assert 4 * est.standard_error < 0.25 * expected
