@@ -73,6 +73,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Entry point of the ``polyfem`` command; returns the exit status."""
     args = _parser().parse_args(argv)
     seen = set()
+    _log_to_stderr()
 
     def show(message, category, filename, lineno, file=None, line=None):
         text = str(message).splitlines()[0]
@@ -91,6 +92,19 @@ def main(argv: Optional[List[str]] = None) -> int:
             print("polyfem: interrupted; finished realizations are kept, run the same command "
                   "again to resume", file=sys.stderr)
             return 130
+
+
+def _log_to_stderr():
+    """Library log records (e.g. a time step too large for the mesh) as one-line
+    messages on stderr, unless the caller configured logging."""
+    import logging
+
+    root = logging.getLogger("polyfem")
+    if not root.handlers and not logging.getLogger().handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("polyfem: %(levelname)s: %(message)s"))
+        root.addHandler(handler)
+        root.setLevel(logging.WARNING)
 
 
 def _one_line(exc) -> str:
@@ -275,9 +289,10 @@ def _point_block(p) -> List[str]:
                      f"{st.get('newton_iterations')} Newton iterations; tip {st.get('tip_position')}"
                      f" um, rotation {st.get('tip_rotation', float('nan')):.6g} rad")
     else:
-        lines.append(f"  tau_c = {tau:.4g} s ({p.get('tau_convention')}; exact {p.get('tau_exact'):.4g} s, "
-                     f"paper convention {p.get('tau_paper'):.4g} s), realizations "
-                     f"{p.get('realizations')}"
+        other = "tau_paper" if p.get("tau_convention") == "exact" else "tau_exact"
+        other_name = "the seed paper's q1*" if other == "tau_paper" else "the exact q1"
+        lines.append(f"  tau_c = {tau:.4g} s ({p.get('tau_convention')} convention; {other_name} "
+                     f"gives {p.get(other):.4g} s), realizations {p.get('realizations')}"
                      + (" (stopped by target error)" if p.get("stopped_by_rule") else "")
                      + f", wall time {p.get('wall_time_s', 0.0):.1f} s")
     note = (p.get("theory") or {}).get("note")

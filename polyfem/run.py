@@ -64,10 +64,18 @@ def resolve_executor(scene: Scene, executor=None, workers=None):
     if workers == "auto":
         workers = None if kind != "serial" else 1
         if kind in ("processes", "local-dask"):
-            workers = os.cpu_count() or 1
+            workers = _available_cores()
     if kind == "serial":
         workers = 1
     return kind, workers
+
+
+def _available_cores() -> int:
+    """Cores this process may run on (respects CPU affinity, e.g. in containers)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
 
 
 class _MeanOf:

@@ -320,7 +320,7 @@ KEYS: Tuple[Key, ...] = (
     _K("ensemble.seed", "integer", 0, "Root seed of every random stream.",
        low=0, high=2 ** 63 - 1, sweep=False),
     _K("ensemble.workers", "integer-or-choice", "auto",
-       "Worker processes: 'auto' = all cores (os.cpu_count()) or a number.",
+       "Worker processes: 'auto' = all cores available to the process or a number.",
        low=1, high=4096, choices=("auto",), sweep=False, hashed=False),
     _K("ensemble.executor", "choice", "processes",
        "'serial', 'processes' or 'dask' (a local dask cluster, or the cluster at "
@@ -634,10 +634,14 @@ class ScenePoint:
 
     def material(self):
         """The material plugin instance of this point."""
-        from .material import make_material
+        from .material import get_material
 
-        params = {k: v for k, v in self.values["material"].items() if k != "model"}
-        return make_material(self.values["material"]["model"], **params)
+        model = self.values["material"]["model"]
+        cls = get_material(model)
+        # with a sweep over models the table holds the union of their parameters
+        params = {k: v for k, v in self.values["material"].items()
+                  if k in cls.parameters and v is not None}
+        return cls(**params)
 
     def section(self):
         """The cross-section of this point."""

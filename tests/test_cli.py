@@ -197,3 +197,22 @@ def test_msd_summary_and_single_origin_json_is_strict(tmp_path, capsys):
     assert len(m["t"]) == len(m["value"]) == len(m["se"]) == len(s["theory"]["end_to_end_msd"]["t"])
     assert s["theory"]["end_to_end_msd"]["plateau"] == pytest.approx(
         10.0 ** 4 / (90 * s["theory"]["persistence_length"] ** 2))
+
+
+def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys):
+    """theta = 1/2 with a coarse step pumps the undamped stiff modes (THEORY.md 6):
+    the energy guard stops realization 1; realization 0 stays in the file."""
+    from polyfem.store import Store
+
+    scene = tmp_path / "unstable.toml"
+    scene.write_text("[filament]\nlength = 10.0\nelements = 20\n[run]\ntheta = 0.5\n"
+                     "dt = 1e-2\nduration = 5.0\nequilibration = 0\n[ensemble]\n"
+                     "realizations = 2\nexecutor = 'serial'\n[observe]\ntip = {}\n")
+    out = tmp_path / "unstable.h5"
+    capsys.readouterr()
+    assert main(["run", str(scene), "-o", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("polyfem: error: realization 1 failed: ConvergenceError:")
+    assert "1 finished realization(s) of this point are kept" in err and "resume" in err
+    with Store.open(out) as store:
+        assert store.point(0).completed_indices() == [0]
