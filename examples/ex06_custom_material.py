@@ -24,8 +24,6 @@ Run:  python examples/ex06_custom_material.py          (about 1 core-minute)
 """
 from __future__ import annotations
 
-import numpy as np
-
 from polyfem import theory
 from polyfem.beam import Filament
 from polyfem.dynamics.drag import default_drag

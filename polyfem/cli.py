@@ -152,15 +152,15 @@ def _cmd_run(args) -> int:
     scene = load_scene(path, overrides=_overrides(args.set))
     out = Path(args.output) if args.output else Path(
         "polyfem-default.h5" if args.default else Path(path).with_suffix(".h5").name)
-    progress = None
-    if not args.no_progress:
-        def progress(point, n_points):
-            desc = f"point {point.index + 1}/{n_points}" if n_points > 1 else "realizations"
-            if point.label:
-                desc += f" ({point.label})"
-            return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
+
+    def progress(point, n_points):
+        desc = f"point {point.index + 1}/{n_points}" if n_points > 1 else "realizations"
+        if point.label:
+            desc += f" ({point.label})"
+        return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
+
     summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
-                        progress=progress)
+                        progress=None if args.no_progress else progress)
     if args.json:
         print(json.dumps(_jsonable(summary), indent=1))
     else:

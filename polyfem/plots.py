@@ -10,7 +10,6 @@ Units: lengths um, times s (plotted as t / tau_c).
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Mapping, Optional, Sequence
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 

@@ -45,7 +45,7 @@ import re
 from dataclasses import dataclass
 from numbers import Integral, Real
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 try:  # Python >= 3.11
     import tomllib
@@ -197,19 +197,11 @@ class Key:
         return self.path.rsplit(".", 1)[-1]
 
     def range_text(self) -> str:
-        if self.choices and self.kind in ("choice",):
-            return ", ".join(repr(c) for c in self.choices)
-        parts = []
-        if self.low is not None or self.high is not None:
-            lo = "(" if (self.low is None or self.low_open) else "["
-            hi = ")" if (self.high is None or self.high_open) else "]"
-            fmt = (lambda v: str(int(v))) if self.kind.startswith("integer") else (
-                lambda v: f"{v:g}")
-            lo_v = "-inf" if self.low is None else fmt(self.low)
-            hi_v = "inf" if self.high is None else fmt(self.high)
-            parts.append(f"{lo}{lo_v}, {hi_v}{hi}")
-        if self.choices:
-            parts.append(" or ".join(repr(c) for c in self.choices))
+        """The allowed values, for the documentation."""
+        if self.kind == "choice":
+            return _choices(self)
+        parts = [_range_phrase(self, unit=False)] if (self.low is not None or self.high is not None) else []
+        parts += [repr(c) for c in self.choices]
         return " or ".join(parts)
 
 
@@ -401,71 +393,68 @@ def _number_ok(key: Key, v: float) -> bool:
     return True
 
 
-def _range_phrase(key: Key) -> str:
+def _range_phrase(key: Key, unit: bool = True) -> str:
+    """'(0, inf) um' or '[2, 100000]'."""
     lo = "(" if (key.low is None or key.low_open) else "["
     hi = ")" if (key.high is None or key.high_open) else "]"
-    lo_v = "-inf" if key.low is None else f"{key.low:g}"
-    hi_v = "inf" if key.high is None else f"{key.high:g}"
-    unit = f" {key.unit}" if key.unit else ""
-    return f"{lo}{lo_v}, {hi_v}{hi}{unit}"
+    fmt = (lambda v: str(int(v))) if key.kind.startswith("integer") else (lambda v: f"{v:g}")
+    lo_v = "-inf" if key.low is None else fmt(key.low)
+    hi_v = "inf" if key.high is None else fmt(key.high)
+    suffix = f" {key.unit}" if unit and key.unit and not key.kind.startswith("integer") else ""
+    return f"{lo}{lo_v}, {hi_v}{hi}{suffix}"
+
+
+def _choices(key: Key) -> str:
+    return ", ".join(repr(c) for c in key.choices)
+
+
+def _expected(key: Key) -> str:
+    """What a value of ``key`` must be, for messages."""
+    alt = f" or one of {_choices(key)}" if key.choices else ""
+    return {"string": "a string", "boolean": "true or false", "time": TIME_HINT,
+            "pair": f"two numbers [x, y] ({key.unit})", "choice": f"one of {_choices(key)}",
+            "integer": f"an integer in {_range_phrase(key)}",
+            "integer-or-choice": f"an integer in {_range_phrase(key)}{alt}",
+            }.get(key.kind, f"a number in {_range_phrase(key)}{alt}")
 
 
 def _check_value(key: Key, value, path: Optional[str] = None):
     """Validate one (non-sweep) value of ``key``; return its canonical form."""
     path = path or key.path
     kind = key.kind
-    is_num = isinstance(value, Real) and not isinstance(value, bool)
-    if kind == "string":
-        if not isinstance(value, str):
-            raise ParameterError(f"{path}: expected a string; got {_got(value)}")
-        return value
-    if kind == "boolean":
-        if not isinstance(value, bool):
-            raise ParameterError(f"{path}: expected true or false; got {_got(value)}")
-        return value
-    if kind == "choice":
-        if value not in key.choices or not isinstance(value, str):
-            raise ParameterError(f"{path}: expected one of "
-                                 f"{', '.join(repr(c) for c in key.choices)}; got {_got(value)}")
-        return value
-    if kind == "integer" or (kind == "integer-or-choice" and not isinstance(value, str)):
-        alt = f" or one of {', '.join(repr(c) for c in key.choices)}" if key.choices else ""
-        if (isinstance(value, bool) or not isinstance(value, Integral)
-                or not _number_ok(key, float(value))):
-            raise ParameterError(f"{path}: expected an integer in [{int(key.low)}, "
-                                 f"{int(key.high)}]{alt}; got {_got(value)}")
-        return int(value)
-    if kind == "integer-or-choice":
-        if value not in key.choices:
-            raise ParameterError(f"{path}: expected an integer in [{int(key.low)}, "
-                                 f"{int(key.high)}] or one of "
-                                 f"{', '.join(repr(c) for c in key.choices)}; got {value!r}")
-        return value
-    if kind == "number" or (kind == "number-or-choice" and not isinstance(value, str)):
-        alt = f" or one of {', '.join(repr(c) for c in key.choices)}" if key.choices else ""
-        if not is_num or not _number_ok(key, float(value)):
-            raise ParameterError(f"{path}: expected a number in {_range_phrase(key)}{alt}; "
-                                 f"got {_got(value)}")
-        return float(value)
-    if kind == "number-or-choice":
-        if value not in key.choices:
-            raise ParameterError(f"{path}: expected a number in {_range_phrase(key)} or one of "
-                                 f"{', '.join(repr(c) for c in key.choices)}; got {value!r}")
-        return value
-    if kind == "pair":
-        if (not isinstance(value, (list, tuple)) or len(value) != 2
-                or not all(isinstance(v, Real) and not isinstance(v, bool)
-                           and math.isfinite(float(v)) for v in value)):
-            raise ParameterError(f"{path}: expected two numbers [x, y] ({key.unit}); "
-                                 f"got {_got(value) if not isinstance(value, list) else value!r}")
-        return [float(value[0]), float(value[1])]
     if kind == "time":
         t = parse_time(value, path)
         if t.value < 0 or (key.low_open and t.value == 0):
             bound = "> 0" if key.low_open else ">= 0"
             raise ParameterError(f"{path}: expected a time {bound}; got {value!r}")
         return t.canonical()
-    raise AssertionError(kind)  # pragma: no cover
+    real = isinstance(value, Real) and not isinstance(value, bool)
+    if kind == "string":
+        ok = isinstance(value, str)
+    elif kind == "boolean":
+        ok = isinstance(value, bool)
+    elif kind == "pair":
+        ok = (isinstance(value, (list, tuple)) and len(value) == 2
+              and all(isinstance(v, Real) and not isinstance(v, bool)
+                      and math.isfinite(float(v)) for v in value))
+        if ok:
+            return [float(value[0]), float(value[1])]
+    elif isinstance(value, str) and key.choices:       # "choice" and "...-or-choice"
+        ok = value in key.choices
+    elif kind.startswith("integer"):
+        ok = real and isinstance(value, Integral) and _number_ok(key, float(value))
+        if ok:
+            return int(value)
+    elif kind.startswith("number"):
+        ok = real and _number_ok(key, float(value))
+        if ok:
+            return float(value)
+    else:
+        ok = False
+    if not ok:
+        got = repr(value) if kind == "pair" and isinstance(value, list) else _got(value)
+        raise ParameterError(f"{path}: expected {_expected(key)}; got {got}")
+    return value
 
 
 def _is_sweep(key: Key, value) -> bool:
@@ -503,15 +492,6 @@ def _check_entry(key: Key, value, path: str, errors: List[str], sweeps: Dict[str
     except ParameterError as exc:
         errors.append(str(exc))
         return None
-
-
-def _expected(key: Key) -> str:
-    if key.kind in ("integer", "integer-or-choice"):
-        return f"an integer in [{int(key.low)}, {int(key.high)}]"
-    return {"string": "a string", "boolean": "true or false", "time": TIME_HINT,
-            "pair": "two numbers [x, y]",
-            "choice": "one of " + ", ".join(repr(c) for c in key.choices)}.get(
-                key.kind, f"a number in {_range_phrase(key)}")
 
 
 # ---------------------------------------------------------------------------

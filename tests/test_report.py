@@ -1,6 +1,4 @@
 """polyfem report: PNG figures and report.md from stored results, never recomputing."""
-import pytest
-
 from polyfem.cli import main
 from polyfem.run import run_scene
 

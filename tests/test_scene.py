@@ -3,7 +3,6 @@ the canonical hash, tau_c conventions and the builders (no simulation runs here)
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from polyfem import theory
