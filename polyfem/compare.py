@@ -427,12 +427,6 @@ def comparison_rows(point: Mapping) -> list:
         rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
                          ref[-1], f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
                          f"{100 * tm['stretch_share']:.2g} % (not sampled)"))
-        ok = np.isfinite(se) & (se > 0)
-        if ok.any():
-            z = np.abs(value[ok] - ref[ok]) / se[ok]
-            rows.append({"quantity": "max |z| over MSD lags", "unit": "", "measured": None,
-                         "se": None, "theory": None, "z": float(z.max()),
-                         "note": f"{int(ok.sum())} correlated lags"})
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]

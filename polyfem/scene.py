@@ -736,7 +736,10 @@ class ScenePoint:
                                      f"got {t:.4g} s{where}")
 
     def steps(self) -> int:
-        """Collection steps per realization (constant schedule), rounded."""
+        """Collection steps per realization (run.duration rounded to whole steps of
+        run.dt; the paper schedule's growing steps are counted)."""
+        if self.values["run"]["schedule"] == "paper":
+            return sum(seg.steps for seg in build_schedule(self).segments() if seg.collect)
         return max(1, int(round(self.seconds["run.duration"] / self.seconds["run.dt"])))
 
 
