@@ -182,6 +182,8 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
                                  points=[p.parameters for p in scene.points]
                                  if scene.is_sweep else None)
     with store:
+        # the run-level summary first, so an unfinished file still names its scene
+        store.write_summary(_run_summary(scene, prov))
         for point in scene.points:
             spoint = store.point(point.index)
             task = build_task(point)
@@ -207,7 +209,6 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
                     raise ParameterError(msg) from exc
                 raise RunError(msg) from exc
             spoint.write_summary(point_summary(point, task, result, spoint, prov))
-        store.write_summary(_run_summary(scene, prov))
     return read_results(out)
 
 
@@ -320,7 +321,7 @@ def read_results(path) -> dict:
             "created_utc": store.created_utc,
             "provenance": store.provenance,
             "sessions": 1 + len(store.resumes),
-            "finished": all(p["finished"] for p in points) and bool(run),
+            "finished": all(p["finished"] for p in points),
         }
         sweep = store.sweep
     head["wall_time_s"] = float(sum(p.get("wall_time_s", 0.0) for p in points))
