@@ -111,3 +111,31 @@ def test_default_drag_thermalizes_rotations_only_when_the_shear_is_soft():
     assert default_drag(soft, KT, 1e-4).rotational == "thermalized"
     assert default_drag(soft, KT, 1e-4).rotational_time == pytest.approx(1e-3)
     assert default_drag(stiff, KT, 1e-4).rotational == "rayleigh"
+
+
+def test_split_steps_keep_their_brownian_path():
+    """A step whose Newton solve fails is split in halves whose Wiener increments
+    come from the Brownian bridge of the original increment: forcing ~90 % of the
+    steps to split (two Newton iterations allowed) leaves the trajectory of the
+    same seed almost unchanged (the same noise path integrated with finer steps;
+    redrawing the noise would decorrelate it completely) and the equilibrium
+    exact (chi = 6, L = 5 um)."""
+    from polyfem.dynamics.integrator import ThetaMethod
+
+    fil = microtubule(5.0, 20, chi=6)
+    zeta = slender_body_drag(1e-3, 5.0, fil.section.diameter)
+    dt = grafted_relaxation_time(fil, zeta) / 200
+    tip = [3 * fil.elements + 1]
+    model_a, rec_a = run(fil, dt, 40_000, realizations=2, seed=3, record_every=20, record_dofs=tip)
+    strict = ThetaMethod(max_newton=2, max_safeguarded=2, position_tolerance=1e-5,
+                         rotation_tolerance=1e-5)
+    model_b, rec_b = run(fil, dt, 40_000, realizations=2, seed=3, record_every=20, record_dofs=tip,
+                         integrator=strict)
+    stats = model_b.realizations[0].statistics
+    assert stats.splits > 0.5 * stats.steps
+    corr = np.corrcoef(rec_a[:, :, 0].ravel(), rec_b[:, :, 0].ravel())[0, 1]
+    assert corr > 0.95, corr
+    chain = theory.reissner_chain_tip_moments(fil.length, fil.elements, fil.bending_stiffness, KT,
+                                              shear_stiffness=fil.shear_stiffness,
+                                              axial_stiffness=fil.axial_stiffness)
+    assert mean_square(list(rec_b[:, :, 0])).agrees_with(chain.mean_square_y, n_se=4)

@@ -197,7 +197,8 @@ class BrownianFilament:
           reference: the rigid-body gauge). The axial strains are left at zero,
           where the dynamics keeps them at any practical dt (docs/model.md,
           section 5). Other boundary conditions draw from the linearised
-          N(q_ref, kT K^-1) on the free DOFs.
+          N(q_ref, kT K^-1) on the free DOFs and rebuild x so that the chords keep
+          their length (the shortening delta of T§2.1 instead of axial stretch).
 
         A SeedSequence is not consumed: the noise and bridge streams are its
         children with spawn keys (0,) and (1,), so the same seed always gives
@@ -223,8 +224,25 @@ class BrownianFilament:
                 w = np.clip(w, 0, None)
                 z = gen.standard_normal(w.size)
                 q[self.free] += v @ (np.sqrt(w) * z)
+                q = self._inextensible(q)
         fq = self.filament.internal_force(q)
         return Realization(q=q, fq=fq, time=0.0, generator=gen, bridge_state=bridge, index=index)
+
+    def _inextensible(self, q) -> np.ndarray:
+        """Rebuild x from node 0 so that every chord keeps its reference length
+        (a linear draw stores the bending shortening as axial stretch, which would
+        put R = L - delta at R ~ L; T§2.1). y, psi and the fixed x values stay."""
+        fil = self.filament
+        l0 = fil.element_lengths
+        x, y = q[0::3].copy(), q[1::3]
+        dy = np.diff(y)
+        step = np.sqrt(np.clip(l0 ** 2 - dy ** 2, 0.0, None))
+        x[1:] = x[0] + np.cumsum(step)
+        out = q.copy()
+        fixed_x = ~self.free[0::3]
+        x[fixed_x] = q[0::3][fixed_x]
+        out[0::3] = x
+        return out
 
     def _strain_space_sample(self, gen) -> np.ndarray:
         fil = self.filament
