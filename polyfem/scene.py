@@ -260,6 +260,14 @@ KEYS: Tuple[Key, ...] = (
        "seed paper's), 'none', 'thermalized' (relaxation time 10 x the largest step; "
        "docs/model.md section 6) or a number.", "pN s",
        choices=("auto", "rayleigh", "none", "thermalized"), **_NONNEG),
+    _K("fluid.friction", "choice", "isotropic",
+       "'isotropic' (zeta along and across the filament, the seed paper) or 'anisotropic' "
+       "(Cyron & Wall 2010: zeta across, parallel_drag_ratio x zeta along the local tangent; "
+       "needs drag_matrix = 'lumped'; leaves the equilibrium unchanged).",
+       choices=("isotropic", "anisotropic")),
+    _K("fluid.parallel_drag_ratio", "number", 0.5,
+       "Anisotropic friction: zeta_parallel / zeta_perpendicular (slender body: 1/2).", "",
+       low=0.0, low_open=True),
     # [boundary]
     _K("boundary.kind", "choice", "grafted",
        "Boundary conditions: 'free', 'hinged' (both ends held in y, THEORY.md section 1) or "
@@ -1076,6 +1084,12 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
             errors.append("observe.end_to_end_msd.estimator: 'multi-tau' needs a constant step "
                           "during collection (run.schedule = 'constant'); use 'single-origin' "
                           "with the paper schedule")
+    fluid = data["fluid"]
+    frictions = fluid["friction"] if isinstance(fluid["friction"], list) else [fluid["friction"]]
+    matrices = fluid["drag_matrix"] if isinstance(fluid["drag_matrix"], list) else [
+        fluid["drag_matrix"]]
+    if "anisotropic" in frictions and "consistent" in matrices:
+        errors.append("fluid.drag_matrix: anisotropic friction needs 'lumped'; got 'consistent'")
     ens = data["ensemble"]
     if ens["scheduler"] is not None and ens["executor"] != "dask":
         errors.append(f"ensemble.scheduler: only used with ensemble.executor = 'dask'; got "
@@ -1127,11 +1141,13 @@ def build_drag(point: ScenePoint, filament):
     zeta = point.physics["drag_coefficient"]
     rot = fluid["rotational_drag"]
     largest = _largest_dt(point)
+    extra = dict(kind=fluid["drag_matrix"], anisotropic=fluid["friction"] == "anisotropic",
+                 parallel_ratio=fluid["parallel_drag_ratio"])
     if rot == "thermalized":
-        return Drag(zeta, rotational="thermalized", kind=fluid["drag_matrix"],
-                    rotational_time=ROTATIONAL_TIME_PER_STEP * largest)
+        return Drag(zeta, rotational="thermalized",
+                    rotational_time=ROTATIONAL_TIME_PER_STEP * largest, **extra)
     return default_drag(filament, fluid["kT"], largest, coefficient=zeta,
-                        viscosity=fluid["viscosity"], rotational=rot, kind=fluid["drag_matrix"])
+                        viscosity=fluid["viscosity"], rotational=rot, **extra)
 
 
 def build_schedule(point: ScenePoint):

@@ -262,6 +262,16 @@ def test_build_simulation_builds_only_the_requested_observables():
     assert sim.model.filament.bending_stiffness == pytest.approx(21.6966, rel=1e-5)   # T§5
 
 
+def test_anisotropic_friction_reaches_the_drag():
+    p = parse_scene(GRAFTED + "[fluid]\nfriction = 'anisotropic'\nparallel_drag_ratio = 0.4\n"
+                    ).points[0]
+    drag = build_simulation(p).model.drag
+    assert drag.anisotropic and drag.parallel_coefficient == pytest.approx(
+        0.4 * p.physics["drag_coefficient"])
+    assert error_of(GRAFTED + "[fluid]\nfriction = 'anisotropic'\ndrag_matrix = 'consistent'\n"
+                    ) == "fluid.drag_matrix: anisotropic friction needs 'lumped'; got 'consistent'"
+
+
 def test_abaqus_compensation_scales_the_shear_stiffness():
     text = ("[filament]\nlength = 10.0\n[material]\nmodel = 'transversely-isotropic'\nchi = 6\n"
             "[observe]\ntip = {}\n")
