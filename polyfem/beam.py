@@ -80,7 +80,12 @@ class Filament:
         self.boundary = boundary
         check_choice("strain_measure", strain_measure, list(STRAIN_MEASURES))
         self.strain_measure = strain_measure
-        self.measure_code = kernels.MEASURES[strain_measure]
+        # kernel mode: strain measure bit plus the custom-law bit (see kernels.element)
+        from .material import linear_response
+
+        builtin_linear = self.law.linear and self.law.response is linear_response
+        self.measure_code = (kernels.MEASURE_CODES[strain_measure]
+                             | (0 if builtin_linear else kernels.MODE_CUSTOM_LAW))
         nel = self.centreline.elements
         self.element_lengths = np.ascontiguousarray(self.centreline.element_lengths)
         self.params = np.ascontiguousarray(np.tile(self.law.params, (nel, 1)))

@@ -897,10 +897,10 @@ class _TqdmProgress:
         if bar.total != total:  # a stopping rule ended the ensemble early
             bar.total = total
         if done > bar.n:
-            bar.update(done - bar.n)
+            bar.update(done - bar.n)  # update() refreshes by itself
         elif done < bar.n:  # realizations beyond the stop no longer count
             bar.n = done
-        bar.refresh()
+            bar.refresh()
         if done >= total:
             self.close()
 

@@ -47,16 +47,27 @@ ENTRY_POINT_GROUP = "polyfem.materials"
 
 
 def response_function(func: Callable) -> Callable:
-    """Compile a constitutive response for the kernels (numba ``njit``, cached).
+    """Compile a constitutive response for the kernels (a cached numba ``cfunc``).
 
     The function must have the signature
     ``response(strain, params, stress, tangent) -> energy_density`` where
     ``strain`` is (eps, gamma, kappa), ``params`` one row of the law's
-    parameter table, and ``stress`` (3,) and ``tangent`` (3, 3) are outputs.
+    parameter table, and ``stress`` (3,) and ``tangent`` (3, 3) are outputs
+    (all float64, C-contiguous). It reaches the kernels as a first-class
+    function of that fixed signature: the kernels' compiled code is then the
+    same for every material and is loaded from numba's on-disk cache in every
+    new process (a jitted function passed as an argument would make numba
+    recompile the whole stepper, ~8 s, in each process). The plain Python
+    function stays available as ``.py_func`` (the numpy twin).
     """
     import numba  # the one place outside polyfem.kernels that touches numba
+    from numba import types
 
-    return numba.njit(cache=True, nogil=True)(func)
+    sig = types.float64(types.float64[::1], types.float64[::1], types.float64[::1],
+                        types.float64[:, ::1])
+    compiled = numba.cfunc(sig, cache=True, nogil=True)(func)
+    compiled.py_func = func
+    return compiled
 
 
 def _linear_response_py(strain, params, stress, tangent):

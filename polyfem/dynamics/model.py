@@ -263,7 +263,7 @@ class BrownianFilament:
     #: the equipartition value n_free kT/2 (no loads): that is an instability
     #: (e.g. theta = 1/2 pumping the undamped stiff modes, THEORY.md section 6),
     #: never a physical state.
-    energy_guard = 100.0
+    energy_guard = 10.0
 
     def _check_energy(self, q, realizations, records, status):
         if self.kT <= 0 or np.any(self.loads):

@@ -9,11 +9,11 @@ The functions re-exported here take plain contiguous float64 numpy arrays.
 """
 from .banded import (cholesky, cholesky_block3, cholesky_solve, cholesky_solve_block3,
                      lower_matvec, symmetric_matvec)
-from .element import (BANDWIDTH, MEASURES, make_work, beam_energy, beam_force, beam_force_tangent,
+from .element import (BANDWIDTH, MEASURE_CODES, MODE_CUSTOM_LAW, MODE_FAST, make_work, beam_energy, beam_force, beam_force_tangent,
                       element_strain_gradients, element_strains)
 
 __all__ = [
-    "BANDWIDTH", "MEASURES", "make_work", "beam_energy", "beam_force", "beam_force_tangent",
+    "BANDWIDTH", "MEASURE_CODES", "MODE_CUSTOM_LAW", "MODE_FAST", "make_work", "beam_energy", "beam_force", "beam_force_tangent",
     "element_strain_gradients", "element_strains", "cholesky", "cholesky_solve",
     "cholesky_block3", "cholesky_solve_block3",
     "lower_matvec", "symmetric_matvec",

@@ -11,7 +11,7 @@ for ``0 <= i - j <= 5``.
 
 The constitutive law enters as a compiled ``response(strain, params, stress,
 tangent) -> W`` and a per-element parameter table (see polyfem.material);
-the strain measure as a compiled ``measure(a, b, g)`` (:data:`MEASURES`).
+the strain measure and law kind as an integer mode (MODE_FAST, MODE_CHORD, MODE_CUSTOM_LAW).
 
 Implementation note: the element works in the reduced coordinates
 z = (dx, dy, psibar, dpsi), on which its energy depends alone; with
@@ -69,10 +69,17 @@ def chord_measure(a, b, g):
     g[11] = -2.0 * a * b / r4
 
 
-#: strain-measure name -> compiled function (passed to the kernels like the
-#: constitutive response, so each measure gets its own specialised machine code:
-#: a run-time branch on a measure code made the element 3x slower).
-MEASURES = {"reissner": reissner_measure, "chord": chord_measure}
+#: kernel mode codes: MODE_FAST (0) = Reissner strains with the built-in linear
+#: law, written out inline (the common case, fully optimisable: ~70 ns per
+#: element with tangent); bit MODE_CHORD = chord-frame strains; bit MODE_CUSTOM_LAW
+#: = the law's compiled response (a first-class function of fixed signature, so
+#: the kernels stay cacheable across processes). The mode is a run-time integer,
+#: but the fast path is a separate straight-line branch, so the general path's
+#: indirect calls do not slow it down.
+MODE_FAST = 0
+MODE_CHORD = 1
+MODE_CUSTOM_LAW = 2
+MEASURE_CODES = {"reissner": 0, "chord": MODE_CHORD}
 
 
 def make_work():
@@ -83,9 +90,80 @@ def make_work():
 
 
 @njit(cache=True, nogil=True)
+def _linear(strain, params, stress, tangent):
+    """The built-in linear law (twin of polyfem.material.linear_response)."""
+    ea = params[0]
+    ga = params[1]
+    ei = params[2]
+    stress[0] = ea * strain[0]
+    stress[1] = ga * strain[1]
+    stress[2] = ei * strain[2]
+    for i in range(3):
+        for j in range(3):
+            tangent[i, j] = 0.0
+    tangent[0, 0] = ea
+    tangent[1, 1] = ga
+    tangent[2, 2] = ei
+    return 0.5 * (ea * strain[0] ** 2 + ga * strain[1] ** 2 + ei * strain[2] ** 2)
+
+
+@njit(cache=True, nogil=True)
+def _element_fast(q, e, l0, params, want_tangent, fz, kz, strain, c, s):
+    """:func:`_element` for Reissner strains with the built-in linear law (MODE_FAST),
+    written out: N = EA (a - 1), V = kGA b, M = EI kappa, D = diag(EA, kGA, EI).
+    Small enough to be inlined into the assembly loops (a larger element
+    function is called out of line, with its arguments copied, ~3x slower)."""
+    i0 = 3 * e
+    dx = q[i0 + 3] - q[i0]
+    dy = q[i0 + 4] - q[i0 + 1]
+    inv = 1.0 / l0
+    a = (dx * c + dy * s) * inv
+    b = (-dx * s + dy * c) * inv
+    # Reissner strains + linear law: N = EA (a - 1), V = kGA b, M = EI kappa
+    ea = params[0]
+    ga = params[1]
+    ei = params[2]
+    kap = (q[i0 + 5] - q[i0 + 2]) * inv
+    pa = ea * (a - 1.0)
+    pb = ga * b
+    m = ei * kap
+    strain[0] = a - 1.0
+    strain[1] = b
+    strain[2] = kap
+    fz[0] = pa * c - pb * s
+    fz[1] = pa * s + pb * c
+    fz[2] = l0 * (pa * b - pb * a)
+    fz[3] = m
+    if want_tangent:
+        k = inv
+        a2 = l0 * b
+        b2 = -l0 * a
+        kz[0, 0] = k * (ea * c * c + ga * s * s)
+        kz[0, 1] = k * (ea - ga) * c * s
+        kz[1, 1] = k * (ea * s * s + ga * c * c)
+        kz[0, 2] = k * (ea * c * a2 - ga * s * b2) + (-pa * s - pb * c)
+        kz[1, 2] = k * (ea * s * a2 + ga * c * b2) + (pa * c - pb * s)
+        kz[2, 2] = k * (ea * a2 * a2 + ga * b2 * b2) - l0 * (pa * a + pb * b)
+        kz[0, 3] = 0.0
+        kz[1, 3] = 0.0
+        kz[2, 3] = 0.0
+        kz[3, 3] = k * ei
+        kz[1, 0] = kz[0, 1]
+        kz[2, 0] = kz[0, 2]
+        kz[2, 1] = kz[1, 2]
+        kz[3, 0] = 0.0
+        kz[3, 1] = 0.0
+        kz[3, 2] = 0.0
+    return 0.5 * l0 * (ea * (a - 1.0) ** 2 + ga * b * b + ei * kap * kap)
+
+
+@njit(cache=True, nogil=True)
 def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work, c, s):
     """Energy of element e; its force and tangent in the reduced coordinates
     z = (dx, dy, psibar, dpsi) into fz (4,) and kz (4, 4).
+
+    measure: the mode code (MODE_FAST, or bits MODE_CHORD / MODE_CUSTOM_LAW);
+    response: the law's compiled response (called only with MODE_CUSTOM_LAW).
 
     c, s = cos and sin of the mean section rotation psibar (the caller may
     keep them from the last curvilinear update: trigonometry is half the cost).
@@ -103,14 +181,20 @@ def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work, c,
     b = (-dx * s + dy * c) * inv
 
     g = work[0]
-    measure(a, b, g)
+    if measure & MODE_CHORD:
+        chord_measure(a, b, g)
+    else:
+        reissner_measure(a, b, g)
     strain = work[1]
     stress = work[2]
     tang = work[3]
     strain[0] = g[0]
     strain[1] = g[1]
     strain[2] = (q[i0 + 5] - q[i0 + 2]) * inv
-    w = response(strain, params, stress, tang)
+    if measure & MODE_CUSTOM_LAW:
+        w = response(strain, params, stress, tang)
+    else:
+        w = _linear(strain, params, stress, tang)
 
     # P = dW/d(a, b); gradients in z: da = (c, s, b*l0, 0)/l0, db = (-s, c, -a*l0, 0)/l0
     pa = stress[0] * g[2] + stress[1] * g[4]
@@ -245,7 +329,14 @@ def beam_energy(q, l0, params, response, measure, work):
     nel = l0.shape[0]
     fz = work[6]
     kz = work[7]
+    strain = work[1]
     e = 0.0
+    if measure == MODE_FAST:
+        for el in range(nel):
+            pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+            e += _element_fast(q, el, l0[el], params[el], False, fz, kz, strain,
+                               math.cos(pbar), math.sin(pbar))
+        return e
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
         e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
@@ -262,10 +353,15 @@ def beam_force(q, l0, params, response, measure, f, work):
     for i in range(f.shape[0]):
         f[i] = 0.0
     e = 0.0
+    strain = work[1]
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
-                      math.cos(pbar), math.sin(pbar))
+        if measure == MODE_FAST:
+            e += _element_fast(q, el, l0[el], params[el], False, fz, kz, strain,
+                               math.cos(pbar), math.sin(pbar))
+        else:
+            e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
+                          math.cos(pbar), math.sin(pbar))
         _scatter_force(fz, 3 * el, f)
     return e
 
@@ -283,10 +379,15 @@ def beam_force_tangent(q, l0, params, response, measure, f, band, work):
         for j in range(n):
             band[k, j] = 0.0
     e = 0.0
+    strain = work[1]
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-        e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
-                      math.cos(pbar), math.sin(pbar))
+        if measure == MODE_FAST:
+            e += _element_fast(q, el, l0[el], params[el], True, fz, kz, strain,
+                               math.cos(pbar), math.sin(pbar))
+        else:
+            e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
+                          math.cos(pbar), math.sin(pbar))
         _scatter_force(fz, 3 * el, f)
         _scatter_tangent(kz, 3 * el, band)
     return e
@@ -306,9 +407,13 @@ def beam_force_tangent_cs(q, cpb, spb, l0, params, response, measure, f, band, w
         for j in range(n):
             band[k, j] = 0.0
     e = 0.0
+    strain = work[1]
     for el in range(nel):
-        e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
-                      cpb[el], spb[el])
+        if measure == MODE_FAST:
+            e += _element_fast(q, el, l0[el], params[el], True, fz, kz, strain, cpb[el], spb[el])
+        else:
+            e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
+                          cpb[el], spb[el])
         _scatter_force(fz, 3 * el, f)
         _scatter_tangent(kz, 3 * el, band)
     return e
@@ -331,9 +436,22 @@ def element_strain_gradients(q, el, l0, params, response, measure, grad, stiff, 
     fz = work[6]
     kz = work[7]
     pb0 = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-    _element(q, el, l0, params, response, measure, False, fz, kz, work, math.cos(pb0), math.sin(pb0))
     g = work[0]
     tang = work[3]
+    if measure == MODE_FAST:
+        g[2] = 1.0
+        g[3] = 0.0
+        g[4] = 0.0
+        g[5] = 1.0
+        for i in range(3):
+            for j in range(3):
+                tang[i, j] = 0.0
+        tang[0, 0] = params[0]
+        tang[1, 1] = params[1]
+        tang[2, 2] = params[2]
+    else:
+        _element(q, el, l0, params, response, measure, False, fz, kz, work, math.cos(pb0),
+                 math.sin(pb0))
     i0 = 3 * el
     pbar = 0.5 * (q[i0 + 2] + q[i0 + 5])
     c = math.cos(pbar)
@@ -363,8 +481,12 @@ def element_strains(q, l0, params, response, measure, out, work):
     strain = work[1]
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-        _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
-                 math.cos(pbar), math.sin(pbar))
+        if measure == MODE_FAST:
+            _element_fast(q, el, l0[el], params[el], False, fz, kz, strain,
+                          math.cos(pbar), math.sin(pbar))
+        else:
+            _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
+                     math.cos(pbar), math.sin(pbar))
         out[el, 0] = strain[0]
         out[el, 1] = strain[1]
         out[el, 2] = strain[2]
