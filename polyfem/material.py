@@ -63,11 +63,25 @@ def response_function(func: Callable) -> Callable:
     import numba  # the one place outside polyfem.kernels that touches numba
     from numba import types
 
+    if func in _COMPILED:
+        return _COMPILED[func]
     sig = types.float64(types.float64[::1], types.float64[::1], types.float64[::1],
                         types.float64[:, ::1])
     compiled = numba.cfunc(sig, cache=True, nogil=True)(func)
     compiled.py_func = func
+    _COMPILED[func] = compiled
     return compiled
+
+
+#: python function -> its compiled response (one object per function, so laws
+#: rebuilt from a pickle share it and identity tests hold).
+_COMPILED: dict = {}
+
+
+def _rebuild_law(cls, py_func, params, name, linear):
+    law = ConstitutiveLaw.__new__(cls)
+    ConstitutiveLaw.__init__(law, response_function(py_func), params, name=name, linear=linear)
+    return law
 
 
 def _linear_response_py(strain, params, stress, tangent):
@@ -134,6 +148,12 @@ class ConstitutiveLaw:
                                  f"positive; got {self.params[:3]}")
         self.name = name
         self.linear = linear
+
+    def __reduce__(self):
+        # compiled responses do not pickle; the Python function does (by reference),
+        # and recompiling it is a cache hit: laws travel to worker processes
+        return (_rebuild_law, (type(self), self.response.py_func, self.params, self.name,
+                               self.linear))
 
     @property
     def axial_stiffness(self) -> float:
