@@ -37,7 +37,8 @@ from .section import CrossSection
 
 __all__ = [
     "Parameter", "Material", "LinearElasticMaterial", "ConstitutiveLaw", "LinearLaw",
-    "response_function", "linear_response", "register_material", "available_materials",
+    "response_function", "linear_response", "register_material", "unregister_material",
+    "available_materials",
     "get_material", "make_material", "ENTRY_POINT_GROUP",
 ]
 
@@ -304,6 +305,11 @@ def register_material(name: str, cls: Type[Material]) -> None:
     if not (isinstance(cls, type) and issubclass(cls, Material)):
         raise ParameterError(f"register_material({name!r}, ...): class must subclass polyfem.material.Material")
     _runtime_registry[name] = cls
+
+
+def unregister_material(name: str) -> None:
+    """Remove a material registered with :func:`register_material` (no-op if absent)."""
+    _runtime_registry.pop(name, None)
 
 
 def _entry_points() -> Dict[str, object]:

@@ -9,7 +9,7 @@ ratio of the material; it can be overridden with ``shear_coefficient``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 from .errors import ParameterError, check_real
@@ -45,8 +45,9 @@ class CrossSection:
     slender-body drag 4 pi eta / ln(L/d)) and ``cowper(nu)``.
     """
 
-    #: Optional override of the shear correction factor k_s (dimensionless).
-    shear_coefficient: Optional[float] = None
+    #: Optional override of the shear correction factor k_s (dimensionless);
+    #: keyword-only, so HollowCircle(r_o, r_i) and SolidCircle(r) read naturally.
+    shear_coefficient: Optional[float] = field(default=None, kw_only=True)
 
     def shear_correction_factor(self, poisson_ratio: float) -> float:
         """k_s: the override if given, else Cowper's value at ``poisson_ratio``."""

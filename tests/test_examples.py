@@ -146,5 +146,6 @@ def test_custom_material_example(tmp_path):
     assert abs(r["z_chain"]) <= 4 and abs(r["z_timoshenko"]) <= 4
     assert r["y_mean_square_se"] / r["y_mean_square"] < 0.125
     assert abs(r["z_euler_bernoulli"]) > 4
-    from polyfem.material import available_materials
+    from polyfem.material import available_materials, unregister_material
     assert "sliding-protofilaments" in available_materials()
+    unregister_material("sliding-protofilaments")  # leave the registry as the session found it
