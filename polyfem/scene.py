@@ -303,6 +303,12 @@ KEYS: Tuple[Key, ...] = (
        "s", **_POS, default_doc="'tau/100' (paper)"),
     _K("run.steps_per_decade", "integer", None, "'paper' schedule only: steps per decade of "
        "collection time.", low=1, high=10 ** 7, default_doc="90 (paper)"),
+    _K("run.equilibrium_correction", "choice", "bending",
+       "Strain channels whose discrete-FDT correction is on (docs/model.md section 5): "
+       "'bending' (default: exact equilibrium of every bending mode at any dt), 'none' (plain "
+       "fluctuation-dissipation noise; with rotational_drag = 'rayleigh' this is the seed "
+       "paper's 'rotations damped, not thermalized'), 'bending+shear', or 'all' (exact for the "
+       "linear regime only).", choices=("bending", "none", "bending+shear", "all")),
     _K("run.initial", "choice", "equilibrium",
        "Initial state: 'equilibrium' (a draw from the discrete model's equilibrium; exact for "
        "free and grafted ends, linearised for hinged) or 'straight' (the seed paper).",
@@ -1207,8 +1213,11 @@ def build_simulation(point: ScenePoint):
                              f"{point.physics['mode']!r} (use build_static)")
     filament = build_filament(point)
     drag = build_drag(point, filament)
+    channels = {"bending": ("bending",), "none": (), "bending+shear": ("shear", "bending"),
+                "all": ("axial", "shear", "bending")}[point.values["run"]["equilibrium_correction"]]
     model = BrownianFilament(filament, drag, point.values["fluid"]["kT"],
-                             ThetaMethod(theta=point.values["run"]["theta"]),
+                             ThetaMethod(theta=point.values["run"]["theta"],
+                                         equilibrium_correction=channels),
                              loads=_load_vector(point, filament))
     return Simulation(model, build_schedule(point), build_observables(point),
                       initial=point.values["run"]["initial"])
