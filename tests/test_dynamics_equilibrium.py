@@ -139,3 +139,56 @@ def test_split_steps_keep_their_brownian_path():
                                               shear_stiffness=fil.shear_stiffness,
                                               axial_stiffness=fil.axial_stiffness)
     assert mean_square(list(rec_b[:, :, 0])).agrees_with(chain.mean_square_y, n_se=4)
+
+
+def _exact_chain_tip_x(fil, samples, rng):
+    """Monte Carlo of the exact discrete Reissner chain (T§3.3): independent
+    Gaussian strains, clamped psi_0 = 0; x_tip = sum l0 [(1 + eps) cos psibar - gamma sin psibar]."""
+    n = fil.elements
+    l0 = fil.length / n
+    ea, ga, ei = fil.axial_stiffness, fil.shear_stiffness, fil.bending_stiffness
+    eps = rng.normal(0, np.sqrt(KT / (ea * l0)), (samples, n))
+    gam = rng.normal(0, np.sqrt(KT / (ga * l0)), (samples, n))
+    kap = rng.normal(0, np.sqrt(KT / (ei * l0)), (samples, n))
+    psi = np.concatenate([np.zeros((samples, 1)), np.cumsum(l0 * kap, axis=1)], axis=1)
+    pbar = 0.5 * (psi[:, 1:] + psi[:, :-1])
+    return (l0 * ((1 + eps) * np.cos(pbar) - gam * np.sin(pbar))).sum(axis=1)
+
+
+@pytest.mark.parametrize("elements", [10, 20, 40])
+def test_chi6_tip_x_distribution_converges_with_the_mesh(elements):
+    """chi = 6, L = 5 um (T§3.3): with the geometrically exact strains <x_tip>,
+    Var x_tip and P(x) match the exact discrete chain of the same N at N = 10,
+    20 and 40 -- which is itself nearly mesh-independent (its mean shortening
+    changes by < 3 % between N = 10 and 40) -- while
+    chord-frame strains would shorten <x> by ~N kBT/(2 k_s G A) (0.085, 0.17,
+    0.34 um), > 100 SE away. P(x): Kolmogorov-Smirnov on decorrelated samples
+    against 2e5 Monte Carlo draws of the exact chain."""
+    from polyfem.statistics import ks_test
+
+    fil = microtubule(5.0, elements, chi=6)
+    zeta = slender_body_drag(1e-3, 5.0, fil.section.diameter)
+    tau = grafted_relaxation_time(fil, zeta)
+    dt = tau / (200 if elements <= 20 else 1000)
+    steps = int(round(400 * tau / dt)) // 20 * 20
+    model, rec = run(fil, dt, steps // 4, realizations=4, seed=40 + elements, record_every=20,
+                     record_dofs=[3 * elements], equilibrate=200)
+    x = rec[:, :, 0]
+    chain = theory.reissner_chain_tip_moments(5.0, elements, fil.bending_stiffness, KT,
+                                              shear_stiffness=fil.shear_stiffness,
+                                              axial_stiffness=fil.axial_stiffness)
+    chain20 = theory.reissner_chain_tip_moments(5.0, 20, fil.bending_stiffness, KT,
+                                                shear_stiffness=fil.shear_stiffness,
+                                                axial_stiffness=fil.axial_stiffness)
+    # the exact chain's mean shortening (1.1e-3 um) depends on N only at first order in l0/lp
+    assert abs(chain.mean_x - chain20.mean_x) < 0.03 * (5.0 - chain20.mean_x)
+    mx, vx = mean(list(x)), variance(list(x))
+    assert mx.agrees_with(chain.mean_x, n_se=4), (mx, chain.mean_x)
+    assert vx.agrees_with(chain.variance_x, n_se=4), (vx, chain.variance_x)
+    chord_shortening = elements * KT / (2 * fil.shear_stiffness)
+    assert chord_shortening > 100 * mx.standard_error
+    exact = np.sort(_exact_chain_tip_x(fil, 200_000, np.random.default_rng(1)))
+    cdf = lambda v: np.searchsorted(exact, v) / exact.size
+    p = [ks_test(xi, cdf).pvalue for xi in x]
+    from scipy.stats import combine_pvalues
+    assert combine_pvalues(p).pvalue > 1e-3
