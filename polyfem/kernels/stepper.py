@@ -42,8 +42,9 @@ from numba import njit, prange
 
 from .banded import (cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve,
                      lower_matvec, symmetric_matvec)
-from .element import (beam_energy, beam_force, beam_force_tangent, beam_force_tangent_cs,
-                      element_strain_gradients, make_work, mean_rotation_trig)
+from .element import (MODE_FAST, beam_energy, beam_force, beam_force_tangent,
+                      beam_force_tangent_cs, element_strain_gradients, make_work,
+                      mean_rotation_trig)
 from .rng import fill_normals
 
 N_COUNTERS = 7
@@ -319,6 +320,13 @@ def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, ou
     amp = math.sqrt(max(2.0 * theta - 1.0, 0.0) * kT) * h
     for i in range(out.shape[0]):
         out[i] = 0.0
+    if measure == MODE_FAST and channels[0] == 0.0 and channels[1] == 0.0:
+        # the default (bending only, linear law): B_kappa = (0,0,-1/l0,0,0,1/l0), L = sqrt(EI)
+        for e in range(nel):
+            v = amp * math.sqrt(l0[e] * params[e, 2]) * channels[2] * z[3 * e + 2] / l0[e]
+            out[3 * e + 2] -= v
+            out[3 * e + 5] += v
+        return
     for e in range(nel):
         element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
         for i in range(3):
