@@ -28,6 +28,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..material import _linear_response_py
+
 BANDWIDTH = 5  # half-bandwidth of the interleaved 3-DOF chain
 
 
@@ -89,22 +91,9 @@ def make_work():
             np.zeros(6), np.zeros(4), np.zeros((4, 4)))
 
 
-@njit(cache=True, nogil=True)
-def _linear(strain, params, stress, tangent):
-    """The built-in linear law (twin of polyfem.material.linear_response)."""
-    ea = params[0]
-    ga = params[1]
-    ei = params[2]
-    stress[0] = ea * strain[0]
-    stress[1] = ga * strain[1]
-    stress[2] = ei * strain[2]
-    for i in range(3):
-        for j in range(3):
-            tangent[i, j] = 0.0
-    tangent[0, 0] = ea
-    tangent[1, 1] = ga
-    tangent[2, 2] = ei
-    return 0.5 * (ea * strain[0] ** 2 + ga * strain[1] ** 2 + ei * strain[2] ** 2)
+#: the built-in linear law compiled for inlining here (the same Python function
+#: as polyfem.material.linear_response, which is the first-class cfunc version)
+_linear = njit(cache=True, nogil=True)(_linear_response_py)
 
 
 @njit(cache=True, nogil=True)
@@ -370,27 +359,10 @@ def beam_force(q, l0, params, response, measure, f, work):
 def beam_force_tangent(q, l0, params, response, measure, f, band, work):
     """Energy; internal force into f; tangent d2E/dq2 into lower band storage."""
     nel = l0.shape[0]
-    fz = work[6]
-    kz = work[7]
-    n = f.shape[0]
-    for i in range(n):
-        f[i] = 0.0
-    for k in range(band.shape[0]):
-        for j in range(n):
-            band[k, j] = 0.0
-    e = 0.0
-    strain = work[1]
-    for el in range(nel):
-        pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-        if measure == MODE_FAST:
-            e += _element_fast(q, el, l0[el], params[el], True, fz, kz, strain,
-                               math.cos(pbar), math.sin(pbar))
-        else:
-            e += _element(q, el, l0[el], params[el], response, measure, True, fz, kz, work,
-                          math.cos(pbar), math.sin(pbar))
-        _scatter_force(fz, 3 * el, f)
-        _scatter_tangent(kz, 3 * el, band)
-    return e
+    cpb = np.empty(nel)
+    spb = np.empty(nel)
+    mean_rotation_trig(q, cpb, spb)
+    return beam_force_tangent_cs(q, cpb, spb, l0, params, response, measure, f, band, work)
 
 
 @njit(cache=True, nogil=True)
