@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
-MSD_REPORT_LAGS = (0.01, 0.1, 1.0, 10.0)
+MSD_REPORT_LAGS = (1e-4, 1e-3, 0.01, 0.1, 1.0, 10.0)
 
 
 def z_score(measured, standard_error, reference):
@@ -417,6 +417,8 @@ def comparison_rows(point: Mapping) -> list:
         value = np.asarray(msd["value"], float)
         se = np.asarray(msd["se"], float)
         ref = np.asarray(tm["value"], float)
+        disc = tm.get("value_discrete")
+        disc = None if disc is None or np.size(disc) != t.size else np.asarray(disc, float)
         tau = point.get("tau_c")
         if tau:
             for frac in MSD_REPORT_LAGS:
@@ -424,6 +426,10 @@ def comparison_rows(point: Mapping) -> list:
                 if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
                     rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i], se[i],
                                      ref[i], "mode sum, no stretch (T2.3)"))
+                    if disc is not None:
+                        rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
+                                         se[i], disc[i], "discretised model, exact linear "
+                                         f"response ({tm.get('discrete_model', '')})"))
         rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
                          ref[-1], f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
                          f"{100 * tm['stretch_share']:.2g} % (not sampled)"))

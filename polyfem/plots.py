@@ -60,7 +60,8 @@ def msd_figure(points: Sequence[Mapping], path, title: str = "") -> Optional[Pat
         se = np.asarray(m["F_se"], float)
         ok = (x > 0) & np.isfinite(f) & (f > 0)
         name = _label(p) or p.get("physics", {}).get("boundary", "")
-        ax.plot(x[ok], f[ok], "o", ms=2.5, color=c, label=f"measured {name}".strip())
+        ax.plot(x[ok], f[ok], "o", ms=2.5, color=c,
+                label="measured" if len(pts) == 1 else f"measured {name}".strip())
         lo = np.clip(f - np.nan_to_num(se), 1e-300, None)
         ax.fill_between(x[ok], lo[ok], (f + np.nan_to_num(se))[ok], color=c, alpha=0.25, lw=0)
         th = (p.get("theory") or {}).get("end_to_end_msd")
@@ -71,6 +72,9 @@ def msd_figure(points: Sequence[Mapping], path, title: str = "") -> Optional[Pat
                     label="theory (mode sum, no stretch)")
             ax.plot(tx[k], np.asarray(th["F_with_stretch"], float)[k], "--", color=c, lw=0.9,
                     label=f"theory with axial stretch (+{100 * th['stretch_share']:.2g} %)")
+            if th.get("F_discrete") is not None and np.size(th["F_discrete"]) == np.size(th["t"]):
+                ax.plot(tx[k], np.asarray(th["F_discrete"], float)[k], ":", color="k", lw=1.2,
+                        label="discretised model, exact linear response")
     ax.axhline(1.0, color="0.5", lw=0.6, ls=":")
     ax.set_xscale("log")
     ax.set_yscale("log")

@@ -115,15 +115,16 @@ def write_report(results_path, directory) -> List[Path]:
     written: List[Path] = []
     per_point: dict = {p.get("index", 0): [] for p in points}
 
-    msd = plots.msd_figure(points, out / "msd.png", title=f"{title}: end-to-end MSD")
+    msd = plots.msd_figure(points, out / "msd.png", title=title if "MSD" in title else f"{title}: end-to-end MSD")
     if msd:
         written.append(msd)
         for p in points:
             if p.get("end_to_end_msd"):
                 per_point[p.get("index", 0)].append(
                     (msd.name, "F(t) = MSD 90 lp^2/L^4 against t/tau_c (log-log): measured "
-                     "(points, ±1 SE band) and the exact mode sum (T2.3), without (solid) and with "
-                     "(dashed) the axial stretch"))
+                     "(points, ±1 SE band), the exact continuum mode sum (T2.3) without (solid) and "
+                     "with (dashed) the axial stretch, and (dotted, constant schedule) the exact "
+                     "linear response of the discretised model at the run's mesh and time step"))
                 break
     if len(points) <= MAX_CLOUDS:
         for p in points:

@@ -212,6 +212,28 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     return read_results(out)
 
 
+def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
+    """Add to the MSD theory the exact linear response of the discretised model
+    (:func:`polyfem.linear_response.discrete_end_to_end_msd`: this mesh, this
+    time step and integrator) at the measured lags, as ``value_discrete`` (um^2)
+    and ``F_discrete``; constant schedule only (the lags are whole steps)."""
+    tm = (out.get("theory") or {}).get("end_to_end_msd")
+    msd = out.get("end_to_end_msd")
+    dt = getattr(getattr(task, "schedule", None), "dt", None)
+    if (tm is None or msd is None or point.values["run"]["schedule"] != "constant"
+            or not dt or not hasattr(task, "model")):
+        return
+    from .linear_response import discrete_end_to_end_msd
+
+    t = np.asarray(msd["t"], float)
+    value = discrete_end_to_end_msd(task.model, np.maximum(1, np.rint(t / dt)), dt)
+    scale = 90.0 * point.physics["persistence_length"] ** 2 / point.physics["length"] ** 4
+    tm["value_discrete"] = np.asarray(value, float)
+    tm["F_discrete"] = tm["value_discrete"] * scale
+    tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, "
+                            f"theta = {task.model.integrator.theta:g}")
+
+
 def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dict:
     """The stored summary of one point: measured estimates, theory, tau_c, timing."""
     measured = task.summarize(result.results)
@@ -256,6 +278,7 @@ def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dic
     if "work" in measured:
         out["work"] = measured["work"]
     out["theory"] = compare.predictions(point.physics, out)
+    _add_discrete_msd(point, task, out)
     out["comparison"] = compare.comparison_rows(out)
     timing = spoint.read_timing()
     out["wall_time_s"] = float(sum(float(r.get("wall_s") or 0.0) for r in timing))
