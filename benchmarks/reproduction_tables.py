@@ -16,7 +16,7 @@ import numpy as np
 
 from polyfem import theory
 from polyfem.linear_response import discrete_end_to_end_msd
-from polyfem.scene import load_scene, build_simulation
+from polyfem.scene import build_simulation, load_stored_scene
 from polyfem.store import Store
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,8 +39,8 @@ def msd_table(out, name):
         return [f"*{name}: not run*", ""]
     summ = json.loads((out / f"{name}.json").read_text())
     with Store.open(path, "r") as store:
-        scene_text = store.scene_text
-    scene = load_scene(scene_text) if not scene_text.lstrip().startswith("{") else None
+        scene = load_stored_scene(store.scene_text)  # the scene file plus its --set overrides
+        assert scene.hash == store.scene_hash, path
     pt = points_of(summ)[0]
     m = pt["end_to_end_msd"]
     t, v, se = (np.asarray(m[k], float) for k in ("t", "value", "se"))

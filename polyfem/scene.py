@@ -57,6 +57,7 @@ from .errors import ParameterError
 
 __all__ = [
     "Key", "KEYS", "Time", "parse_time", "Scene", "ScenePoint", "load_scene", "parse_scene",
+    "load_stored_scene",
     "default_scene_path", "build_filament", "build_drag", "build_schedule",
     "build_observables", "build_simulation", "build_static", "build_task", "StaticTask",
     "keys_markdown", "SCENE_FORMAT",
@@ -539,11 +540,34 @@ def _apply_overrides(raw: dict, overrides: Optional[Mapping[str, Any]]) -> dict:
     return raw
 
 
+_OVERRIDE_MARKER = "# --- overrides applied on top of the scene above (polyfem) ---"
+
+
 def _override_comment(overrides: Mapping[str, Any]) -> str:
-    lines = ["", "# --- overrides applied on top of the scene above (polyfem) ---"]
+    lines = ["", _OVERRIDE_MARKER]
     for path, value in overrides.items():
         lines.append(f"# {path} = {json.dumps(value)}")
     return "\n".join(lines) + "\n"
+
+
+def load_stored_scene(text: str, source: str = "<results file>") -> "Scene":
+    """The scene a results file was run with, from its stored ``scene_text``.
+
+    The stored text is the scene file verbatim plus, after ``polyfem run
+    --set``, a closing comment block listing the overrides (one JSON value per
+    line); they are applied again here, so the scene (and its hash) is the one
+    that ran: ``load_stored_scene(store.scene_text).hash == store.scene_hash``.
+    """
+    head, marker, tail = text.partition("\n" + _OVERRIDE_MARKER)
+    if not marker:
+        return parse_scene(text, source)
+    overrides = {}
+    for line in tail.splitlines():
+        line = line.strip()
+        if line.startswith("# ") and " = " in line:
+            path, value = line[2:].split(" = ", 1)
+            overrides[path] = json.loads(value)
+    return parse_scene(head, source, overrides)
 
 
 def parse_override(text: str) -> Tuple[str, Any]:

@@ -7,8 +7,9 @@ import pytest
 
 from polyfem import theory
 from polyfem.errors import ParameterError
-from polyfem.scene import (KEYS, keys_markdown, load_scene, parse_override, parse_scene,
-                           parse_time, build_filament, build_simulation, build_static)
+from polyfem.scene import (KEYS, keys_markdown, load_scene, load_stored_scene, parse_override,
+                           parse_scene, parse_time, build_filament, build_simulation,
+                           build_static)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -304,3 +305,18 @@ def test_build_static_task_solves_the_cantilever():
                                                 shear_stiffness=ph["shear_stiffness"],
                                                 elements=10)
     assert out["static.tip_y"] == pytest.approx(expected, rel=1e-4)
+
+
+def test_stored_scene_text_reloads_with_its_overrides():
+    """A results file stores the scene text plus its --set overrides as a comment
+    block; load_stored_scene rebuilds the scene that ran (same hash, same times)."""
+    text = ("[filament]\nlength = 20.0\n[boundary]\nkind = \"hinged\"\n[run]\ndt = \"tau/100\"\n"
+            "[observe]\nend_to_end_msd = {}\n")
+    ran = load_scene(text, overrides={"run.tau_convention": "paper", "filament.elements": 10,
+                                      "run.equilibration": "1 tau"})
+    again = load_stored_scene(ran.text)
+    assert again.hash == ran.hash and again.hash != load_scene(text).hash
+    p, q = ran.points[0], again.points[0]
+    assert q.physics["elements"] == 10 and q.tau_c == p.tau_c
+    assert q.seconds["run.dt"] == p.seconds["run.dt"]
+    assert load_stored_scene(text).hash == load_scene(text).hash
