@@ -74,18 +74,29 @@ def lp_table(out, name):
     if not path.exists():
         return [f"*{name}: not run*", ""]
     summ = json.loads(path.read_text())
-    rows = ["| L (um) | chi | lp measured (um) | exact chain | static Timoshenko = equipartition | "
-            "Abaqus emulation | realizations |", "|---|---|---|---|---|---|---|"]
+    rows = ["| L (um) | chi | lp measured (um) | exact chain | z | static Timoshenko = equipartition | "
+            "Abaqus emulation | z | realizations |", "|---|---|---|---|---|---|---|---|---|"]
+    zs_chain, zs_abaqus = [], []
     for pt in points_of(summ):
         par = pt.get("parameters", {})
         tip = pt.get("tip", {})
         lp = pt.get("persistence_length") or tip.get("persistence_length", {})
         th = pt.get("theory", {}).get("tip", {})
+        value, se = lp.get("value", float("nan")), lp.get("se", float("nan"))
+        chain = th.get("persistence_length_chain", float("nan"))
+        abaqus = th.get("persistence_length_abaqus", float("nan"))
+        z_chain, z_abaqus = (value - chain) / se, (value - abaqus) / se
+        zs_chain.append(z_chain)
+        zs_abaqus.append(z_abaqus)
+        static = th.get("persistence_length_static",
+                        th.get("effective_persistence_length", float("nan")))
         rows.append(f"| {par.get('filament.length', '')} | {par.get('material.chi', '')} | "
-                    f"{fmt(lp.get('value', float('nan')), lp.get('se'))} | "
-                    f"{fmt(th.get('persistence_length_chain', float('nan')))} | "
-                    f"{fmt(th.get('persistence_length_static', th.get('effective_persistence_length', float('nan'))))} | "
-                    f"{fmt(th.get('persistence_length_abaqus', float('nan')))} | {pt.get('realizations', '')} |")
+                    f"{fmt(value, se)} | {fmt(chain)} | {z_chain:+.1f} | {fmt(static)} | "
+                    f"{fmt(abaqus)} | {z_abaqus:+.1f} | {pt.get('realizations', '')} |")
+    zc, za = np.asarray(zs_chain), np.asarray(zs_abaqus)
+    rows += ["", f"Against the exact chain: chi^2 = {np.sum(zc ** 2):.1f} for {zc.size} points "
+             f"(max |z| {np.max(np.abs(zc)):.1f}); against the Abaqus emulation: "
+             f"chi^2 = {np.sum(za ** 2):.3g}."]
     return rows + [""]
 
 

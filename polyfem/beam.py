@@ -21,19 +21,23 @@ from .section import CrossSection, HollowCircle
 __all__ = ["Filament", "abaqus_shear_factor"]
 
 
-def abaqus_shear_factor(element_length, section: CrossSection, scf: float = 0.25,
-                        xi: float = 1.0):
-    """Abaqus's slenderness compensation of the transverse shear stiffness.
+def abaqus_shear_factor(element_length, section: CrossSection, scf: float = 0.25):
+    """Abaqus's slenderness compensation of the transverse shear stiffness, per element.
 
-    f_p = 1 / (1 + xi SCF l^2 A / (12 I))  (THEORY.md section 3.1; Abaqus
-    Analysis User's Guide, "Transverse shear stiffness in beams"), with
-    SCF = 0.25 by default and xi = 1 for first-order elements (B21).
+    f_p = 1 / (1 + xi SCF l^2 A / (12 I)) with xi = 1 (first-order elements, B21)
+    and SCF = 0.25 by default, for each element length l (um):
+    :func:`polyfem.theory.abaqus_slenderness_factor` (THEORY.md section 3.1;
+    Abaqus Analysis User's Guide, "Transverse shear stiffness in beams").
     This is an *emulation of that solver's default*, for testing the
     hypothesis that it explains the seed paper's chi = 6 result; it is not
     physics and is off unless asked for.
     """
-    l = np.asarray(element_length, dtype=float)
-    return 1.0 / (1.0 + xi * scf * l ** 2 * section.area / (12.0 * section.second_moment))
+    from .theory import abaqus_slenderness_factor
+
+    lengths = np.atleast_1d(np.asarray(element_length, dtype=float))
+    factors = np.array([abaqus_slenderness_factor(l, section.area, section.second_moment, scf)
+                        for l in lengths])
+    return factors.reshape(np.shape(element_length))
 
 
 class Filament:

@@ -239,7 +239,8 @@ KEYS: Tuple[Key, ...] = (
        "Multiply k_sGA of every element by Abaqus's slenderness factor "
        "f_p = 1/(1 + 0.25 l0^2 A/(12 I)) (polyfem.beam.abaqus_shear_factor). An emulation "
        "of that solver's default, to test the hypothesis of THEORY.md section 3.1 for the "
-       "seed paper's chi = 6 result; not physics."),
+       "seed paper's chi = 6 result; not physics. For the whole emulation also set "
+       "section.shear_coefficient = 0.53, Abaqus's shear factor of a PIPE section."),
     # [material]
     _K("material.model", "string", "isotropic",
        "Material plugin name (`polyfem materials` lists them with their parameters); the "
