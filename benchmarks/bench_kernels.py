@@ -35,7 +35,7 @@ def median_time(fn, repeats=7, inner=1):
     return float(np.median(ts))
 
 
-@njit(cache=True)
+@njit(cache=False)  # never cached: a cached caller would not see kernel edits
 def _loop_force_tangent(q, l0, params, response, measure, f, band, work, nrep):
     e = 0.0
     for _ in range(nrep):
@@ -43,7 +43,7 @@ def _loop_force_tangent(q, l0, params, response, measure, f, band, work, nrep):
     return e
 
 
-@njit(cache=True)
+@njit(cache=False)  # never cached: a cached caller would not see kernel edits
 def _loop_block_solve(h0, x0, nrep):
     h = h0.copy()
     x = x0.copy()

@@ -74,6 +74,7 @@ def lp_table(out, name):
     if not path.exists():
         return [f"*{name}: not run*", ""]
     summ = json.loads(path.read_text())
+    scene_values = summ.get("scene") or {}
     rows = ["| L (um) | chi | lp measured (um) | exact chain | z | static Timoshenko = equipartition | "
             "Abaqus emulation | z | realizations |", "|---|---|---|---|---|---|---|---|---|"]
     zs_chain, zs_abaqus = [], []
@@ -90,7 +91,9 @@ def lp_table(out, name):
         zs_abaqus.append(z_abaqus)
         static = th.get("persistence_length_static",
                         th.get("effective_persistence_length", float("nan")))
-        rows.append(f"| {par.get('filament.length', '')} | {par.get('material.chi', '')} | "
+        length = par.get("filament.length", scene_values.get("filament", {}).get("length", ""))
+        chi = par.get("material.chi", scene_values.get("material", {}).get("chi", ""))
+        rows.append(f"| {length} | {chi} | "
                     f"{fmt(value, se)} | {fmt(chain)} | {z_chain:+.1f} | {fmt(static)} | "
                     f"{fmt(abaqus)} | {z_abaqus:+.1f} | {pt.get('realizations', '')} |")
     zc, za = np.asarray(zs_chain), np.asarray(zs_abaqus)
@@ -109,14 +112,21 @@ def main(argv=None):
     for name in ["ex01_free_msd", "ex02_hinged_msd", "ex02_hinged_msd_paper_tau"]:
         lines += msd_table(out, name)
     lines += ["## Persistence length against L and chi", ""]
-    for name in ["ex04_persistence_sweep", "ex04_abaqus_emulation", "ex04_cold_rotations"]:
+    for name in ["ex04_persistence_sweep", "ex04_abaqus_emulation", "ex04_abaqus_emulation_fine_dt",
+                 "ex04_cold_rotations"]:
         lines += [f"### {name}", ""] + lp_table(out, name)
-    total = 0.0
+    lines += ["## Compute time", "", "| run | points | realizations | compute (core-s) | wall (s) |",
+              "|---|---|---|---|---|"]
+    total, total_wall = 0.0, 0.0
     for js in sorted(out.glob("*.json")):
-        s = json.loads(js.read_text())
-        total += float(s.get("compute_time_s", s.get("wall_time_s", 0.0)) or 0.0)
-    lines += [f"Total compute time of the runs: {total / 3600:.2f} core-hours "
-              f"(sum of the realizations' wall times).", ""]
+        pts = points_of(json.loads(js.read_text()))
+        compute = sum(float(p.get("compute_time_s") or 0.0) for p in pts)
+        wall = sum(float(p.get("wall_time_s") or 0.0) for p in pts)
+        total, total_wall = total + compute, total_wall + wall
+        lines.append(f"| {js.stem} | {len(pts)} | {sum(int(p.get('realizations') or 0) for p in pts)}"
+                     f" | {compute:.0f} | {wall:.0f} |")
+    lines += ["", f"Total: {total / 3600:.2f} core-hours of realizations (their summed wall "
+              f"times), {total_wall / 60:.1f} min wall.", ""]
     (ROOT / "docs" / "reproduction_tables.md").write_text("\n".join(lines))
     for sub, png in [("ex01_free_msd", "msd.png"), ("ex02_hinged_msd", "msd.png"),
                      ("ex02_hinged_msd_paper_tau", "msd.png"), ("ex03_grafted_tip_cloud", "tip_cloud.png"),
