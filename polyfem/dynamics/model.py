@@ -29,6 +29,11 @@ __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
 
 log = logging.getLogger(__name__)
 
+#: advance() warns above this ratio of the per-step axial force noise to k_sGA
+#: (:meth:`BrownianFilament.axial_force_noise_ratio`): unbiased at <= 0.9 measured,
+#: biased at 7-19.
+SHEAR_SOFT_WARNING = 3.0
+
 
 @dataclass
 class StepStatistics:
@@ -131,6 +136,19 @@ class BrownianFilament:
         in units of the shortest element length."""
         l0 = float(self.filament.element_lengths.min())
         return math.sqrt(2.0 * self.kT * dt / (self.drag.coefficient * l0)) / l0
+
+    def axial_force_noise_ratio(self, dt: float) -> float:
+        """sd of the per-step axial force, sqrt(2 kT zeta l0/dt) (pN), over k_s G A.
+
+        Every practical step projects the stiff axial modes; the axial force that
+        balances the projected noise then acts on the shear modes as a random
+        geometric stiffness. Measured (docs/model.md section 5): no bias detected
+        at ratios <= 0.9 (physical chi = 6); lp 5-15 % low at 7-19 (Abaqus
+        shear emulation at chi = 6).
+        """
+        l0 = float(self.filament.element_lengths.min())
+        force = math.sqrt(2.0 * self.kT * self.drag.coefficient * l0 / dt)
+        return force / self.filament.shear_stiffness
 
     def linear_end_to_end_msd(self, lags_steps, dt: float) -> np.ndarray:
         """MSD (um^2) of the *linear* part of the end-to-end distance,
@@ -302,6 +320,13 @@ class BrownianFilament:
             log.warning("run.dt = %.3g s gives a thermal displacement of %.2f element lengths per "
                         "step; Newton will need many iterations or step splits (aim for < 0.2: "
                         "dt < %.3g s)", dt, kick, dt * (0.2 / kick) ** 2)
+        ratio = self.axial_force_noise_ratio(dt)
+        if ratio > SHEAR_SOFT_WARNING and ("shear", dt) not in self._warned:
+            self._warned.add(("shear", dt))
+            log.warning("run.dt = %.3g s: the per-step axial force noise is %.3g times the shear "
+                        "stiffness k_sGA = %.3g pN; in this extremely shear-soft regime the sampled "
+                        "shear variance is biased (lp 5-15 %% low measured at 7-19 times; "
+                        "docs/model.md section 5)", dt, ratio, self.filament.shear_stiffness)
         record_every = check_integer("record_every", record_every, low=0)
         if record_every and steps % record_every:
             raise ParameterError(f"steps ({steps}) must be a multiple of record_every ({record_every})")
