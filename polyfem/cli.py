@@ -85,6 +85,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         warnings.showwarning = show
         try:
             return _dispatch(args)
+        except BrokenPipeError:
+            # the reader went away (`polyfem summary ... | head`): stop quietly, as Unix tools do
+            import os
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
         except (ParameterError, ConvergenceError) as exc:
             print(f"polyfem: error: {_one_line(exc)}", file=sys.stderr)
             return EXIT_ERROR

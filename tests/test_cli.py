@@ -216,3 +216,22 @@ def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tm
     assert "1 finished realization(s) of this point are kept" in err and "resume" in err
     with Store.open(out) as store:
         assert store.point(0).completed_indices() == [0]
+
+
+def test_output_into_a_closed_pipe_ends_quietly():
+    """`polyfem check SWEEP | head -1`: no BrokenPipeError traceback, exit status 0.
+    The reader is gone before the first write (a pipe with its read end closed)."""
+    import os
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "examples" / "ex04_persistence_sweep.toml"
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "polyfem.cli", "check", str(scene)],
+                              stdout=write_end, stderr=subprocess.PIPE, timeout=120)
+    finally:
+        os.close(write_end)
+    err = proc.stderr.decode()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
