@@ -140,11 +140,10 @@ class BrownianFilament:
     def axial_force_noise_ratio(self, dt: float) -> float:
         """sd of the per-step axial force, sqrt(2 kT zeta l0/dt) (pN), over k_s G A.
 
-        Every practical step projects the stiff axial modes; the axial force that
-        balances the projected noise then acts on the shear modes as a random
-        geometric stiffness. Measured (docs/model.md section 5): no bias detected
-        at ratios <= 0.9 (physical chi = 6); lp 5-15 % low at 7-19 (Abaqus
-        shear emulation at chi = 6).
+        A measure of how shear-soft a filament is at this step, used to warn of
+        a regime where the sampler is measured to be biased (docs/model.md
+        section 5): no bias detected at ratios <= 0.9 (physical chi = 6); lp
+        5-15 % low at 7-19 (Abaqus shear emulation at chi = 6).
         """
         l0 = float(self.filament.element_lengths.min())
         force = math.sqrt(2.0 * self.kT * self.drag.coefficient * l0 / dt)
