@@ -99,8 +99,8 @@ def test_shear_soft_tip_distribution_matches_the_exact_discrete_chain(grafted_ch
 
 def test_default_drag_thermalizes_rotations_only_when_the_shear_is_soft():
     """Policy of THEORY.md section 6 "Fast rotations": at chi = 6 the thermal shear
-    angle per element is 0.26 rad (cold rotations bias <y^2> by ~+20 %:
-    benchmarks/rotations.py), so the default drag thermalizes the rotations; an
+    angle per element is 0.26 rad (cold rotations bias <y^2> by +12 to +18 %:
+    docs/reproduction.md section 4), so the default drag thermalizes the rotations; an
     isotropic microtubule (3e-4 rad) is linear, cold rotations are exact there, and
     the physical Rayleigh drag is kept (thermalizing it would slow mode 1 ~400x)."""
     from polyfem.dynamics.drag import default_drag, thermal_shear_angle
