@@ -1,9 +1,8 @@
 """Tables and figures of docs/reproduction.md from the files of examples/reproduce_paper.sh.
 
-Reads the stored summaries (never reruns a simulation), adds the exact linear
-theory of the *discretised* model for the MSD runs (polyfem.linear_response:
-its mesh, its time step, the share of the axial stretch that step resolves),
-and writes docs/reproduction_tables.md plus docs/figures/*.png.
+Reads the stored summaries only (never reruns a simulation; the MSD summaries
+carry the exact linear theory of the *discretised* model, polyfem.linear_response,
+at their lags) and writes docs/reproduction_tables.md plus docs/figures/*.png.
 
     python benchmarks/reproduction_tables.py [reproduction/]
 """
@@ -15,9 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from polyfem import theory
-from polyfem.linear_response import discrete_end_to_end_msd
-from polyfem.scene import build_simulation, load_stored_scene
-from polyfem.store import Store
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG = ROOT / "docs" / "figures"
@@ -34,38 +30,29 @@ def fmt(v, se=None, digits=4):
 
 
 def msd_table(out, name):
-    path = out / f"{name}.h5"
+    path = out / f"{name}.json"
     if not path.exists():
         return [f"*{name}: not run*", ""]
-    summ = json.loads((out / f"{name}.json").read_text())
-    with Store.open(path, "r") as store:
-        scene = load_stored_scene(store.scene_text)  # the scene file plus its --set overrides
-        assert scene.hash == store.scene_hash, path
-    pt = points_of(summ)[0]
+    pt = points_of(json.loads(path.read_text()))[0]
     m = pt["end_to_end_msd"]
     t, v, se = (np.asarray(m[k], float) for k in ("t", "value", "se"))
-    sim = build_simulation(scene.points[0])
-    model = sim.model
-    fil = model.filament
+    disc = np.asarray(pt["theory"]["end_to_end_msd"]["value_discrete"], float)  # stored by run
+    ph = pt["physics"]
     tau = pt["tau_c"]
-    dt = sim.schedule.dt
-    zeta = model.drag.coefficient
-    lp = fil.bending_stiffness / model.kT
-    scale = 90 * lp ** 2 / fil.length ** 4
-    bc = fil.boundary.kind
+    dt = pt["times_s"]["run.dt"]
+    scale = 90 * ph["persistence_length"] ** 2 / ph["length"] ** 4
     rows = [f"**{pt.get('title', name)}** (`{name}.h5`; {pt['realizations']} realizations, "
             f"dt = tau_c/{tau / dt:.0f}, tau_c = {tau:.4g} s, wall {pt['wall_time_s']:.0f} s)", "",
             "| t/tau_c | F measured | F, WLC mode sum (T§2.3) | z | F, discretised model (N = "
-            f"{fil.elements}, this dt) | z |", "|---|---|---|---|---|---|"]
+            f"{ph['elements']}, this dt) | z |", "|---|---|---|---|---|---|"]
     picks = [int(np.argmin(np.abs(t - x * tau))) for x in [1e-4, 1e-3, 1e-2, 1e-1, 1, 10]
              if t.min() <= x * tau * 1.5 and x * tau <= t.max()]
     for i in sorted(set(picks)):
-        cont = theory.end_to_end_msd([t[i]], bc, fil.length, fil.bending_stiffness, zeta,
-                                     model.kT, time_step=dt)[0]
-        disc = discrete_end_to_end_msd(model, [max(1, round(t[i] / dt))], dt)[0]
+        cont = theory.end_to_end_msd([t[i]], ph["boundary"], ph["length"], ph["bending_stiffness"],
+                                     ph["drag_coefficient"], ph["kT"], time_step=dt)[0]
         rows.append(f"| {t[i] / tau:.2g} | {v[i] * scale:.4f} ± {se[i] * scale:.4f} | "
-                    f"{cont * scale:.4f} | {(v[i] - cont) / se[i]:+.1f} | {disc * scale:.4f} | "
-                    f"{(v[i] - disc) / se[i]:+.1f} |")
+                    f"{cont * scale:.4f} | {(v[i] - cont) / se[i]:+.1f} | {disc[i] * scale:.4f} | "
+                    f"{(v[i] - disc[i]) / se[i]:+.1f} |")
     return rows + [""]
 
 

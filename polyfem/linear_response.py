@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import eigh
 
-__all__ = ["discrete_end_to_end_msd", "discrete_modes", "rigid_rate_threshold"]
+__all__ = ["discrete_end_to_end_msd", "discrete_linear_end_to_end_msd", "discrete_modes",
+           "rigid_rate_threshold"]
 
 
 def rigid_rate_threshold(model) -> float:
@@ -59,11 +60,9 @@ def discrete_modes(model):
     return lam, phi, frac
 
 
-def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
-    """Second-order MSD of R (um^2) of the linearised FE model under the theta
-    method at step ``dt`` (s), for lags in steps; free or hinged ends."""
-    fil = model.filament
-    free = model.free
+def _scheme_modes(model, dt: float):
+    """Non-rigid modes as AR(1) processes of the theta scheme at step ``dt``:
+    (stationary variances (um^2), one-step correlations rho, C-orthonormal vectors)."""
     lam, phi, frac = discrete_modes(model)
     rigid = lam <= rigid_rate_threshold(model)
     lam, phi, frac = lam[~rigid], phi[:, ~rigid], frac[~rigid]
@@ -73,15 +72,42 @@ def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
     cooled = 1.0 / (1.0 + (theta - 0.5) * h)
     var = (model.kT / lam) * ((frac + (1.0 - frac) * cooled) if corrected else cooled)
     rho = (1.0 - (1.0 - theta) * h) / (1.0 + theta * h)
-    n = fil.n_dofs
-    idx = np.flatnonzero(free)
-    pos = {d: i for i, d in enumerate(idx)}
-    # linear part: u_N - u_0
+    return var, rho, phi
+
+
+def _end_separation_projection(model, phi) -> np.ndarray:
+    """g = Phi^T e, e picking u_N - u_0 on the free DOFs."""
+    fil = model.filament
+    idx = np.flatnonzero(model.free)
     e = np.zeros(idx.size)
     for d, sgn in ((3 * fil.elements, 1.0), (0, -1.0)):
-        if d in pos:
-            e[pos[d]] += sgn
-    g = phi.T @ e
+        k = np.searchsorted(idx, d)
+        if k < idx.size and idx[k] == d:
+            e[k] += sgn
+    return phi.T @ e
+
+
+def discrete_linear_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
+    """MSD (um^2) of the *linear* part u_x(L) - u_x(0) of R alone, for lags in steps.
+
+    Only the axial modes enter, so this is the share of the axial stretch
+    kT L/EA (T§2.2) that the time step resolves: ~0 when lambda_ax dt >> 1, the
+    full 2 kT L/EA plateau when dt resolves them.
+    """
+    var, rho, phi = _scheme_modes(model, dt)
+    g = _end_separation_projection(model, phi)
+    lags = np.asarray(lags_steps, dtype=float)
+    return np.array([2.0 * np.sum(g ** 2 * var * (1.0 - rho ** k)) for k in lags])
+
+
+def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
+    """Second-order MSD of R (um^2) of the linearised FE model under the theta
+    method at step ``dt`` (s), for lags in steps; free or hinged ends."""
+    fil = model.filament
+    free = model.free
+    var, rho, phi = _scheme_modes(model, dt)
+    n = fil.n_dofs
+    g = _end_separation_projection(model, phi)
     # quadratic part: delta(y) = 1/2 y^T D y on the transverse DOFs
     l0 = fil.element_lengths
     nel = fil.elements

@@ -9,7 +9,6 @@ mode against THEORY.md section 6:
 """
 import numpy as np
 import pytest
-from scipy.linalg import eigh
 
 from polyfem.beam import Filament
 from polyfem.dynamics.drag import Drag, slender_body_drag
@@ -19,18 +18,10 @@ from polyfem.statistics import mean_square
 from polyfem.theory import theta_method_stationary_variance, wavenumbers
 
 from conftest import KT, microtubule_material
+from simulation import normal_modes
 
 LINEAR_KT = KT * 1e-10  # geometric nonlinearity ~ sqrt(kT): invisible
 
-
-def modes(model):
-    """C-orthonormal modes of the free DOFs: rates lambda (1/s) and vectors (n_free, m)."""
-    fil = model.filament
-    free = model.free
-    k = fil.tangent_stiffness(fil.reference_state())[np.ix_(free, free)]
-    c = model.drag.matrix(fil).toarray()[np.ix_(free, free)]
-    lam, phi = eigh(k, c)
-    return lam, phi, c
 
 
 def amplitudes(model, samples, phi, c):
@@ -60,7 +51,7 @@ def test_mode_variances_follow_the_theta_method_closed_form(theta):
     checked there: that is THEORY.md's caution about theta = 1/2 on stiff modes."""
     dt = 2e-5
     model, rec = run_linear(theta, (), dt, 6000)
-    lam, phi, c = modes(model)
+    lam, phi, c = normal_modes(model)
     a = amplitudes(model, rec, phi, c)
     cooled = 0
     for i in range(lam.size):
@@ -83,7 +74,7 @@ def test_exact_equilibrium_correction_makes_every_linear_mode_exact():
     (the sampled covariance of the nodal DOFs is kBT K^-1)."""
     dt = 2e-5
     model, rec = run_linear(1.0, ("axial", "shear", "bending"), dt, 6000)
-    lam, phi, c = modes(model)
+    lam, phi, c = normal_modes(model)
     a = amplitudes(model, rec, phi, c)
     var = np.empty(lam.size)
     for i in range(lam.size):

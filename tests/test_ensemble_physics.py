@@ -14,6 +14,7 @@ from polyfem.dynamics.integrator import ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
 from polyfem.dynamics.schedule import ConstantSchedule
 from polyfem.ensemble import run_ensemble
+from polyfem.linear_response import discrete_linear_end_to_end_msd
 from polyfem.observables import EndToEndMSD, TipPosition
 from polyfem.simulation import Simulation
 from polyfem.statistics import ks_test_gaussian
@@ -82,7 +83,7 @@ def test_rescaled_msd_agrees_with_the_wlc_theory_where_the_mesh_is_resolved(msd_
     sel = (t >= 0.1 * tau) & (t <= 80 * tau)
     theory_msd = (theory.end_to_end_msd(t[sel], boundary, length, fil.bending_stiffness, zeta, KT,
                                         time_step=dt)
-                  + sim.model.linear_end_to_end_msd(np.rint(t[sel] / dt), dt))
+                  + discrete_linear_end_to_end_msd(sim.model, np.rint(t[sel] / dt), dt))
     value, se = np.asarray(msd["value"])[sel], np.asarray(msd["se"])[sel]
     assert np.all(np.abs(value - theory_msd) < 4 * se)
     lp = fil.bending_stiffness / KT
@@ -113,7 +114,8 @@ def test_discretised_msd_converges_to_the_continuum_at_second_order(boundary, le
         lags = np.array([1, 4, 10, 100, 1000, 100000])
         fe = discrete_end_to_end_msd(model, lags, dt)
         cont = (theory.end_to_end_msd(lags * dt, boundary, length, fil.bending_stiffness, zeta, KT,
-                                      time_step=dt) + model.linear_end_to_end_msd(lags, dt))
+                                      time_step=dt)
+                + discrete_linear_end_to_end_msd(model, lags, dt))
         gap = np.abs(fe / cont - 1)
         gaps.append(gap.max())
         if n == 20:

@@ -149,45 +149,6 @@ class BrownianFilament:
         force = math.sqrt(2.0 * self.kT * self.drag.coefficient * l0 / dt)
         return force / self.filament.shear_stiffness
 
-    def linear_end_to_end_msd(self, lags_steps, dt: float) -> np.ndarray:
-        """MSD (um^2) of the *linear* part of the end-to-end distance,
-        u_x(L) - u_x(0) for a filament straight along x, as the
-        theta method samples it at step dt, for lags given in steps.
-
-        Exact for the linearised model: with C-orthonormal modes (lambda_j, phi_j)
-        of K and C, the scheme's stationary variance of mode j is
-        (kT/lambda_j)/(1 + (theta - 1/2) lambda_j dt) (modes of uncorrected strain
-        channels; T§6) and its k-step correlation rho_j^k with
-        rho_j = (1 - (1 - theta) h)/(1 + theta h), h = lambda_j dt. Only the axial
-        modes enter, so this is the share of the axial stretch kT L/EA (T§2.2)
-        that the time step resolves: ~0 when lambda_ax dt >> 1, the full
-        2 kT L/EA plateau when dt resolves them.
-        """
-        fil = self.filament
-        free = self.free
-        k = fil.tangent_stiffness(fil.reference_state())[np.ix_(free, free)]
-        c = self.drag.matrix(fil).toarray()[np.ix_(free, free)]
-        from scipy.linalg import eigh
-
-        lam, phi = eigh(k, c)
-        idx = np.flatnonzero(free)
-        e = np.zeros(idx.size)
-        xn, x0 = 3 * fil.elements, 0
-        if xn in idx:
-            e[np.searchsorted(idx, xn)] += 1.0
-        if x0 in idx:
-            e[np.searchsorted(idx, x0)] -= 1.0
-        proj = phi.T @ e
-        # rigid-body modes do not change R (threshold far below any bending rate)
-        keep = lam > 1e-6 * fil.bending_stiffness / (self.drag.coefficient * fil.length ** 4)
-        lam, proj = lam[keep], proj[keep]
-        th = self.integrator.theta
-        h = lam * dt
-        var = (self.kT / lam) / (1.0 + (th - 0.5) * h)
-        rho = (1.0 - (1.0 - th) * h) / (1.0 + th * h)
-        lags = np.asarray(lags_steps, dtype=float)
-        return np.array([2.0 * np.sum(proj ** 2 * var * (1.0 - rho ** kk)) for kk in lags])
-
     # ------------------------------------------------------------------ initial states
     def linear_covariance(self) -> np.ndarray:
         """kT K^-1 on the free DOFs about the straight state (zero on rigid modes)."""
