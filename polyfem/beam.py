@@ -175,6 +175,15 @@ class Filament:
         _, _, band = self.force_and_tangent_band(q)
         return band_to_dense(band)
 
+    def material_stiffness(self, q) -> np.ndarray:
+        """Material (constitutive) part of the tangent, K_m = sum_e l0 B_e^T D_e B_e
+        (dense, symmetric positive semi-definite; the geometric part excluded)."""
+        band = np.empty((kernels.BANDWIDTH + 1, self.n_dofs))
+        kernels.material_band(self._q(q), self.element_lengths, self.params, self.law.response,
+                              self.measure_code, band, self._work, np.zeros((3, 6)),
+                              np.zeros((3, 3)))
+        return band_to_dense(band)
+
     def strains(self, q) -> np.ndarray:
         """Element strains (eps, gamma, kappa [1/um]), shape (N, 3)."""
         out = np.empty((self.elements, 3))

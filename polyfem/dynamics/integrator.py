@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 from ..errors import check_integer, check_real
 
-__all__ = ["ThetaMethod"]
+__all__ = ["ThetaMethod", "MetropolisAdjusted"]
 
 
 @dataclass(frozen=True)
@@ -77,3 +77,65 @@ class ThetaMethod:
     @property
     def name(self) -> str:
         return "theta"
+
+
+@dataclass(frozen=True)
+class MetropolisAdjusted:
+    """Settings of the Metropolis-adjusted implicit step (the default integrator).
+
+    A backward-Euler proposal with the full discrete fluctuation-dissipation noise
+    (every strain channel), accepted or rejected by Metropolis-Hastings so that the
+    Boltzmann distribution exp(-U/kT) of the discretised model is exactly stationary at
+    every time step (:mod:`polyfem.kernels.metropolis`, docs/model.md section 6).
+
+    Parameters
+    ----------
+    position_tolerance, rotation_tolerance, max_newton, max_safeguarded :
+        Newton settings as in :class:`ThetaMethod` (dimensionless, rad, counts).
+    residual_tolerance : float
+        The solved root is polished until the residual Phi_x(y) - eta is below this in
+        the norm of the proposal covariance (dimensionless, in units of the noise sd);
+        otherwise the proposal is rejected.
+    proposal : {"auto", "chain", "cartesian"}
+        "chain": the linear backward-Euler increment taken along the chain coordinates
+        (no Newton solve; needs every fixed DOF on node 0: free and grafted ends);
+        "cartesian": the nonlinear implicit solve in the node coordinates (any
+        boundary); "auto" picks "chain" where it applies.
+    reversibility_check : bool
+        Also solve the reverse step and reject if it does not return to the start
+        (guards the uniqueness of the implicit root; doubles the Newton work).
+    """
+
+    position_tolerance: float = 1e-6
+    rotation_tolerance: float = 1e-6
+    max_newton: int = 8
+    max_safeguarded: int = 60
+    residual_tolerance: float = 1e-6
+    reversibility_check: bool = False
+    proposal: str = "auto"
+
+    #: the scheme is backward Euler (theta = 1) in its proposal
+    theta = 1.0
+    equilibrium_correction = ("axial", "shear", "bending")
+
+    def __post_init__(self):
+        check_real("run.position_tolerance", self.position_tolerance, low=0.0, low_open=True)
+        check_real("run.rotation_tolerance", self.rotation_tolerance, low=0.0, low_open=True)
+        check_real("run.residual_tolerance", self.residual_tolerance, low=0.0, low_open=True)
+        check_integer("run.max_newton", self.max_newton, low=1, high=1000)
+        check_integer("run.max_safeguarded", self.max_safeguarded, low=1, high=10000)
+        object.__setattr__(self, "reversibility_check", bool(self.reversibility_check))
+        if self.proposal not in ("auto", "chain", "cartesian"):
+            from ..errors import ParameterError
+            raise ParameterError("run.proposal must be 'auto', 'chain' or 'cartesian'; "
+                                 f"got {self.proposal!r}")
+
+    def describe(self) -> dict:
+        """Every numerical choice of the step, for the results file."""
+        return {"integrator": "metropolis", "theta": 1.0,
+                "noise": "2 kT h C + kT h^2 K_m (all strain channels)",
+                "position_tolerance": self.position_tolerance,
+                "rotation_tolerance": self.rotation_tolerance,
+                "residual_tolerance": self.residual_tolerance,
+                "reversibility_check": self.reversibility_check, "proposal": self.proposal,
+                "max_newton": self.max_newton, "max_safeguarded": self.max_safeguarded}

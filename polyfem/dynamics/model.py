@@ -21,9 +21,9 @@ import numpy as np
 
 from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
-from ..kernels import stepper
+from ..kernels import metropolis, stepper
 from .drag import Drag
-from .integrator import ThetaMethod
+from .integrator import MetropolisAdjusted, ThetaMethod
 
 __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
 
@@ -45,14 +45,33 @@ class StepStatistics:
     splits: int = 0
     max_split_depth: int = 0
     safeguarded_solves: int = 0
+    #: Metropolis-adjusted step only: rejected proposals (all causes), of which
+    #: indefinite Jacobians, unpolishable roots and failed reversibility checks
+    rejections: int = 0
+    indefinite_jacobians: int = 0
+    residual_failures: int = 0
+    reversibility_failures: int = 0
 
     @classmethod
     def from_counters(cls, c):
+        if len(c) == metropolis.N_COUNTERS:
+            m = metropolis
+            return cls(steps=int(c[m.C_STEPS]), newton_iterations=int(c[m.C_NEWTON]),
+                       rejected_solves=int(c[m.C_NEWTON_FAIL]),
+                       safeguarded_solves=int(c[m.C_SAFE]), rejections=int(c[m.C_REJECT]),
+                       indefinite_jacobians=int(c[m.C_INDEF]),
+                       residual_failures=int(c[m.C_RESID]),
+                       reversibility_failures=int(c[m.C_REVERSE]))
         return cls(int(c[0]), int(c[1]), int(c[2]), int(c[3]), int(c[4]), int(c[5]))
 
     @property
     def newton_per_step(self) -> float:
         return self.newton_iterations / max(self.steps, 1)
+
+    @property
+    def acceptance_rate(self) -> float:
+        """Accepted fraction of the Metropolis-adjusted proposals (1 for the theta method)."""
+        return 1.0 - self.rejections / max(self.steps, 1)
 
 
 @dataclass
@@ -98,7 +117,8 @@ class BrownianFilament:
         Drag per unit length (pN s/um^2), rotational drag, lumped/consistent.
     kT : float
         Thermal energy, pN um (> 0; 0 switches the noise off for relaxation tests).
-    integrator : ThetaMethod, optional
+    integrator : MetropolisAdjusted or ThetaMethod, optional
+        Default :class:`MetropolisAdjusted` (exact equilibrium at any dt).
     loads : array (3(N+1),), optional
         Dead loads (pN, pN um) held constant.
     """
@@ -110,7 +130,12 @@ class BrownianFilament:
         #: advance batches of realizations on numba threads (same numbers as serial)
         self.threads = bool(threads)
         self.kT = check_real("fluid.kT", kT, low=0.0, unit="pN um")
-        self.integrator = integrator or ThetaMethod()
+        self.integrator = integrator or MetropolisAdjusted()
+        self.metropolis = isinstance(self.integrator, MetropolisAdjusted)
+        fixed = np.flatnonzero(~filament.free_mask)
+        #: the chain-coordinate proposal needs every fixed DOF on node 0 (free, grafted)
+        self.strain_proposal = bool(self.metropolis and np.all(fixed < 3)
+                                    and getattr(self.integrator, "proposal", "auto") != "cartesian")
         n = filament.n_dofs
         self.loads = np.zeros(n) if loads is None else np.ascontiguousarray(loads, float)
         if self.loads.shape != (n,):
@@ -128,8 +153,13 @@ class BrownianFilament:
                                       for c in ("axial", "shear", "bending")], dtype=np.float64)
         self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5)
         self._warned = set()
-        self.noise_width = (n + filament.elements * self.element_factors.shape[2]
-                            + (3 * filament.elements if self.use_fdt else 0))
+        if self.metropolis:
+            self.use_fdt = False
+            self.noise_width = (n + filament.elements * self.element_factors.shape[2]
+                                + 3 * filament.elements + 1)
+        else:
+            self.noise_width = (n + filament.elements * self.element_factors.shape[2]
+                                + (3 * filament.elements if self.use_fdt else 0))
 
     def thermal_kick(self, dt: float) -> float:
         """rms thermal displacement of a node in one step, sqrt(2 kT dt/(zeta l0)),
@@ -204,7 +234,9 @@ class BrownianFilament:
                 q[self.free] += v @ (np.sqrt(w) * z)
                 q = self._inextensible(q)
         fq = self.filament.internal_force(q)
-        return Realization(q=q, fq=fq, time=0.0, generator=gen, bridge_state=bridge, index=index)
+        ncount = metropolis.N_COUNTERS if self.metropolis else stepper.N_COUNTERS
+        return Realization(q=q, fq=fq, time=0.0, generator=gen, bridge_state=bridge, index=index,
+                           counters=np.zeros(ncount, np.int64))
 
     def _inextensible(self, q) -> np.ndarray:
         """Rebuild x from node 0 so that every chord keeps its reference length
@@ -315,16 +347,29 @@ class BrownianFilament:
                 nrec = m // record_every if record_every else 0
                 recs = np.zeros((b, nrec, rec_dofs.size))
                 before = counters[:, 0].copy()
-                kernel = stepper.run_block_parallel if (self.threads and b > 1) else stepper.run_block
-                kernel(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
-                                  self.loads, self.drag_band, self.noise_band,
-                                  self.element_factors, self.anisotropy, self.free,
-                                  fil.element_lengths, fil.params, fil.law.response,
-                                  fil.measure_code, self.use_fdt, self.fdt_channels,
-                                  integ.position_tolerance * self.mean_element_length,
-                                  integ.rotation_tolerance, self.mean_element_length,
-                                  integ.max_newton, integ.max_safeguarded, integ.max_splits,
-                                  record_every, rec_dofs, recs, status)
+                if self.metropolis:
+                    kernel = (metropolis.run_block_parallel if (self.threads and b > 1)
+                              else metropolis.run_block)
+                    kernel(q, fq, counters, noise, dt, self.kT, self.loads, self.drag_band,
+                           self.noise_band, self.element_factors, self.anisotropy, self.free,
+                           fil.element_lengths, fil.params, fil.law.response, fil.measure_code,
+                           integ.position_tolerance * self.mean_element_length,
+                           integ.rotation_tolerance, self.mean_element_length,
+                           integ.max_newton, integ.max_safeguarded, integ.residual_tolerance,
+                           integ.reversibility_check, self.strain_proposal, record_every,
+                           rec_dofs, recs, status)
+                else:
+                    kernel = (stepper.run_block_parallel if (self.threads and b > 1)
+                              else stepper.run_block)
+                    kernel(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
+                           self.loads, self.drag_band, self.noise_band,
+                           self.element_factors, self.anisotropy, self.free,
+                           fil.element_lengths, fil.params, fil.law.response,
+                           fil.measure_code, self.use_fdt, self.fdt_channels,
+                           integ.position_tolerance * self.mean_element_length,
+                           integ.rotation_tolerance, self.mean_element_length,
+                           integ.max_newton, integ.max_safeguarded, integ.max_splits,
+                           record_every, rec_dofs, recs, status)
                 if nrec:
                     out[:, rec_pos:rec_pos + nrec] = recs
                 for i, r in enumerate(realizations):

@@ -15,14 +15,15 @@ from ._cache import fingerprinted_cache
 with fingerprinted_cache():
     from .banded import (cholesky, cholesky_block3, cholesky_solve, cholesky_solve_block3,
                          lower_matvec, symmetric_matvec)
+    from .metropolis import material_band
     from .element import (BANDWIDTH, MEASURE_CODES, MODE_CUSTOM_LAW, MODE_FAST, make_work,
                           beam_energy, beam_force, beam_force_tangent,
                           element_strain_gradients, element_strains)
-    from . import rng, stepper  # noqa: F401  (imported here so they are cached alike)
+    from . import rng, stepper, metropolis  # noqa: F401  (imported here so they are cached alike)
 
 __all__ = [
     "BANDWIDTH", "MEASURE_CODES", "MODE_CUSTOM_LAW", "MODE_FAST", "make_work", "beam_energy", "beam_force", "beam_force_tangent",
     "element_strain_gradients", "element_strains", "cholesky", "cholesky_solve",
     "cholesky_block3", "cholesky_solve_block3",
-    "lower_matvec", "symmetric_matvec",
+    "lower_matvec", "symmetric_matvec", "material_band",
 ]

@@ -49,6 +49,10 @@ from polyfem.theory.langevin import (
     theta_method_stationary_covariance,
     theta_method_stationary_variance,
 )
+from polyfem.theory.chain import (  # noqa: F401
+    chain_end_to_end_statistics, chain_mean_square_curvature, chain_mean_square_end_to_end,
+    chain_strain_variances, sample_chain,
+)
 from polyfem.theory.microtubule import (
     FilamentParameters,
     paper_microtubule,
@@ -98,6 +102,8 @@ from polyfem.theory.wlc import (
 )
 
 __all__ = [
+    "chain_end_to_end_statistics", "chain_mean_square_curvature",
+    "chain_mean_square_end_to_end", "chain_strain_variances", "sample_chain",
     "BOUNDARIES",
     "FilamentParameters",
     "SHORT_TIME_COEFFICIENT_FREE",

@@ -1,0 +1,720 @@
+"""Compiled Metropolis-adjusted implicit step: the exact Boltzmann distribution at any dt.
+
+One step of length h from the state x (docs/model.md section 6, docs/THEORY.md section 10):
+
+1. *Proposal* (backward Euler with the discrete fluctuation-dissipation noise).
+   Draw eta ~ N(0, Sigma(x)), Sigma(x) = kT h [2 C(x) + h K_m(x)], as
+   eta = sqrt(2 kT h) S z + sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e with S S^T = C
+   (drag), B_e the strain gradients and L_e L_e^T = D_e the section tangent at x, so
+   that K_m = sum_e l0 B_e^T D_e B_e is the material (constitutive) stiffness. Solve
+
+       Phi_x(y) := C(x) (y - x) + h [f(y) - F] = eta
+
+   for y (Newton along the element strains, :func:`polyfem.kernels.stepper._solve_step`).
+   For a linear model (f = K q, K = K_m) this chain is reversible for N(0, kT K^-1) at
+   every h: its mean map (C + hK)^-1 C and Sigma make A Sigma_eq symmetric and
+   Sigma = Sigma_eq - A Sigma_eq A^T. Every linear mode, resolved (lambda h << 1) or not
+   (lambda h >> 1: it is redrawn from its conditional equilibrium each step), then has
+   its exact variance; nothing is frozen.
+2. *Metropolis-Hastings.* The map eta -> y has Jacobian J_x(y) = C(x) + h K(y) (K the
+   full consistent tangent), so the proposal density is
+   N(Phi_x(y); Sigma(x)) |det J_x(y)|, and y is accepted with probability min(1, a),
+
+       log a = -[U(y) - U(x)]/kT + log N(Phi_y(x); Sigma(y)) - log N(Phi_x(y); Sigma(x))
+               + log det J_y(x) - log det J_x(y),
+
+   U = E - F.q. This makes exp(-U/kT) (Lebesgue measure on the free DOFs x, y, psi of
+   the planar chain, i.e. the flexible, stiff-spring Boltzmann distribution of the
+   discretised model) exactly stationary whatever h and whatever modes the step
+   resolves (Metropolis-adjusted implicit schemes: Bou-Rabee, Donev & Vanden-Eijnden,
+   Multiscale Model. Simul. 12, 781 (2014)). A rejected step leaves x unchanged (that
+   step still counts as time). A Newton failure, an indefinite Jacobian at y or a
+   residual above ``residual_tol`` (in the Sigma(x)^-1 norm) is a rejection.
+3. Optionally (``reversibility_check``) the reverse solve from y with eta' = Phi_y(x)
+   must return x; this guards the uniqueness of the implicit root where C + hK can be
+   indefinite (compressed filaments at large h).
+
+Anisotropic friction: the translational friction of node i is built about its section
+director t_i = (cos psi_i, sin psi_i), so the mobility block of node i depends on psi_i
+only and has no psi coupling: div M = 0 exactly and no kT div M drift exists.
+
+Counters per realization (indices in :data:`COUNTER_NAMES`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .banded import cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve
+from .banded import lower_matvec, symmetric_matvec
+from .element import (beam_force, beam_force_tangent_cs, element_strain_gradients,
+                      mean_rotation_trig)
+from .stepper import _curvilinear_update, _fdt_impulse, _impulse, _solve_step
+
+COUNTER_NAMES = ("steps", "newton_iterations", "newton_failures", "rejections",
+                 "indefinite_jacobians", "safeguarded_solves", "failed_step_index",
+                 "reversibility_failures", "residual_failures")
+N_COUNTERS = len(COUNTER_NAMES)
+C_STEPS, C_NEWTON, C_NEWTON_FAIL, C_REJECT, C_INDEF, C_SAFE, C_FAILED, C_REVERSE, C_RESID = range(9)
+STATUS_OK = 0
+
+
+@njit(cache=True, nogil=True)
+def _fix_band(band, free):
+    """Identity rows/columns on the fixed DOFs of a lower band matrix."""
+    n = band.shape[1]
+    w1 = band.shape[0]
+    for d in range(n):
+        if not free[d]:
+            for k in range(w1):
+                band[k, d] = 0.0
+                if k > 0 and d - k >= 0:
+                    band[k, d - k] = 0.0
+            band[0, d] = 1.0
+
+
+@njit(cache=True, nogil=True)
+def _log_det_factor(band):
+    """log det A from the factor of :func:`cholesky_block3` (diagonal holds 1/L_ii)."""
+    s = 0.0
+    for j in range(band.shape[1]):
+        s -= 2.0 * math.log(band[0, j])
+    return s
+
+
+@njit(cache=True, nogil=True)
+def material_band(q, l0, params, response, measure, out, work, grad, stiff):
+    """K_m = sum_e l0 B_e^T D_e B_e (pN/um, ...) in lower band storage (6, n)."""
+    n = q.shape[0]
+    for k in range(out.shape[0]):
+        for j in range(n):
+            out[k, j] = 0.0
+    for e in range(l0.shape[0]):
+        element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
+        i0 = 3 * e
+        for a in range(6):
+            for b in range(a + 1):
+                v = 0.0
+                for i in range(3):
+                    gi = grad[i, a]
+                    for j in range(3):
+                        v += gi * stiff[i, j] * grad[j, b]
+                out[a - b, i0 + b] += l0[e] * v
+
+
+@njit(cache=True, nogil=True)
+def director_drag(q, aniso, cband_const, cstep, nodefac, l0):
+    """cstep = constant drag + the lumped anisotropic translational drag about the nodal
+    section directors: node i gets sum over its elements of (l0/2) [zeta_par t_i t_i^T +
+    zeta_perp n_i n_i^T], t_i = (cos psi_i, sin psi_i); nodefac (n_nodes, 3) its 2 x 2
+    Cholesky factor (l11, l21, l22) for the noise."""
+    n = q.shape[0]
+    nn = n // 3
+    for k in range(cband_const.shape[0]):
+        for j in range(n):
+            cstep[k, j] = cband_const[k, j]
+    for i in range(nn):
+        zp = 0.0
+        zn = 0.0
+        if i > 0:
+            zp += 0.5 * l0[i - 1] * aniso[i - 1, 0]
+            zn += 0.5 * l0[i - 1] * aniso[i - 1, 1]
+        if i < nn - 1:
+            zp += 0.5 * l0[i] * aniso[i, 0]
+            zn += 0.5 * l0[i] * aniso[i, 1]
+        tx = math.cos(q[3 * i + 2])
+        ty = math.sin(q[3 * i + 2])
+        a11 = zp * tx * tx + zn * ty * ty
+        a12 = (zp - zn) * tx * ty
+        a22 = zp * ty * ty + zn * tx * tx
+        cstep[0, 3 * i] += a11
+        cstep[1, 3 * i] += a12
+        cstep[0, 3 * i + 1] += a22
+        l11 = math.sqrt(a11)
+        l21 = a12 / l11
+        nodefac[i, 0] = l11
+        nodefac[i, 1] = l21
+        nodefac[i, 2] = math.sqrt(max(a22 - l21 * l21, 0.0))
+
+
+@njit(cache=True, nogil=True)
+def _director_impulse(nodefac, z, out):
+    for i in range(nodefac.shape[0]):
+        zx = z[3 * i]
+        zy = z[3 * i + 1]
+        out[3 * i] += nodefac[i, 0] * zx
+        out[3 * i + 1] += nodefac[i, 1] * zx + nodefac[i, 2] * zy
+
+
+@njit(cache=True, nogil=True)
+def _noise_covariance(cb, kmb, kT, h, free, out):
+    """Sigma = kT h (2 C + h K_m), fixed DOFs as identity, factored in place.
+    Returns (ok, log det Sigma)."""
+    for k in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[k, j] = kT * h * (2.0 * cb[k, j] + h * kmb[k, j])
+    _fix_band(out, free)
+    if not cholesky(out):
+        return False, 0.0
+    return True, _log_det_factor(out)
+
+
+@njit(cache=True, nogil=True)
+def _jacobian(cb, kb, h, free, out):
+    """J = C + h K (fixed DOFs identity) factored in place; (ok, log det J)."""
+    for k in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[k, j] = cb[k, j] + h * kb[k, j]
+    _fix_band(out, free)
+    if not cholesky(out):
+        return False, 0.0
+    return True, _log_det_factor(out)
+
+
+@njit(cache=True, nogil=True)
+def _quadratic(factor, v, tmp):
+    """v^T A^-1 v with the factor of A."""
+    for i in range(v.shape[0]):
+        tmp[i] = v[i]
+    cholesky_solve(factor, tmp)
+    s = 0.0
+    for i in range(v.shape[0]):
+        s += v[i] * tmp[i]
+    return s
+
+
+@njit(cache=True, nogil=True)
+def _residual(cb, y, x, fy, fext, h, free, out, tmp):
+    """out = C (y - x) + h (f(y) - F) on the free DOFs (0 on fixed ones)."""
+    n = y.shape[0]
+    for i in range(n):
+        tmp[i] = y[i] - x[i] if free[i] else 0.0
+    symmetric_matvec(cb, tmp, out)
+    for i in range(n):
+        out[i] = out[i] + h * (fy[i] - fext[i]) if free[i] else 0.0
+
+
+@njit(cache=True, nogil=True)
+def _potential(e, q, fext, free):
+    u = e
+    for i in range(q.shape[0]):
+        if free[i]:
+            u -= fext[i] * q[i]
+    return u
+
+
+@njit(cache=True, nogil=True)
+def strain_increment(y, x, l0, cy, sy, cx, sx, out):
+    """The increment dq with ``_curvilinear_update(y, dq, 1) == x``: the linear map
+    A(y)^-1 applied to the change of the chain coordinates (r_0, psi, a, b) from y to x
+    (a, b the chord components in the section frame, cy, sy / cx, sx the cos/sin of the
+    elements' mean rotations at y / x). Exact inverse: the chain is rebuilt from node 0."""
+    n = y.shape[0]
+    for i in range(0, n, 3):
+        out[i + 2] = x[i + 2] - y[i + 2]
+    out[0] = x[0] - y[0]
+    out[1] = x[1] - y[1]
+    for e in range(l0.shape[0]):
+        i0 = 3 * e
+        inv = 1.0 / l0[e]
+        dxy = y[i0 + 3] - y[i0]
+        dyy = y[i0 + 4] - y[i0 + 1]
+        dxx = x[i0 + 3] - x[i0]
+        dyx = x[i0 + 4] - x[i0 + 1]
+        c = cy[e]
+        s = sy[e]
+        ay = (dxy * c + dyy * s) * inv
+        by = (-dxy * s + dyy * c) * inv
+        ax = (dxx * cx[e] + dyx * sx[e]) * inv
+        bx = (-dxx * sx[e] + dyx * cx[e]) * inv
+        dpb = 0.5 * (out[i0 + 2] + out[i0 + 5])
+        u = (ax - ay - by * dpb) * l0[e]
+        v = (bx - by + ay * dpb) * l0[e]
+        out[i0 + 3] = out[i0] + u * c - v * s
+        out[i0 + 4] = out[i0 + 1] + u * s + v * c
+
+
+@njit(cache=True, nogil=True)
+def polar_update(x, dq, l0, out):
+    """out = the increment dq taken along the polar chain coordinates: node 0's position
+    and every section rotation psi linearly, every chord's angle phi_e and length
+    rho_e l0 by their linearised increments, the chain rebuilt from node 0
+    (r_{e+1} = r_e + rho_e l0 (cos phi_e, sin phi_e)). Returns sum_e log(rho_e(out)),
+    the log of the Jacobian factor prod rho_e of q -> (r_0, psi, phi, rho)."""
+    n = x.shape[0]
+    for i in range(0, n, 3):
+        out[i + 2] = x[i + 2] + dq[i + 2]
+    out[0] = x[0] + dq[0]
+    out[1] = x[1] + dq[1]
+    logj = 0.0
+    for e in range(l0.shape[0]):
+        i0 = 3 * e
+        dx = x[i0 + 3] - x[i0]
+        dy = x[i0 + 4] - x[i0 + 1]
+        ddx = dq[i0 + 3] - dq[i0]
+        ddy = dq[i0 + 4] - dq[i0 + 1]
+        r2 = dx * dx + dy * dy
+        r = math.sqrt(r2)
+        dphi = (dx * ddy - dy * ddx) / r2
+        drho = (dx * ddx + dy * ddy) / r
+        rn = r + drho
+        if not (rn > 0.0):
+            return -np.inf
+        c = dx / r
+        s = dy / r
+        cd = math.cos(dphi)
+        sd = math.sin(dphi)
+        out[i0 + 3] = out[i0] + rn * (c * cd - s * sd)
+        out[i0 + 4] = out[i0 + 1] + rn * (s * cd + c * sd)
+        logj += math.log(rn / l0[e])
+    return logj
+
+
+@njit(cache=True, nogil=True)
+def _polar_log_jacobian(x, l0):
+    s = 0.0
+    for e in range(l0.shape[0]):
+        i0 = 3 * e
+        dx = x[i0 + 3] - x[i0]
+        dy = x[i0 + 4] - x[i0 + 1]
+        s += math.log(math.sqrt(dx * dx + dy * dy) / l0[e])
+    return s
+
+
+@njit(cache=True, nogil=True)
+def polar_increment(y, x, out):
+    """The increment dq with ``polar_update(y, dq) == x`` (exact inverse)."""
+    n = y.shape[0]
+    for i in range(0, n, 3):
+        out[i + 2] = x[i + 2] - y[i + 2]
+    out[0] = x[0] - y[0]
+    out[1] = x[1] - y[1]
+    for e in range(n // 3 - 1):
+        i0 = 3 * e
+        dxy = y[i0 + 3] - y[i0]
+        dyy = y[i0 + 4] - y[i0 + 1]
+        dxx = x[i0 + 3] - x[i0]
+        dyx = x[i0 + 4] - x[i0 + 1]
+        ry = math.sqrt(dxy * dxy + dyy * dyy)
+        rx = math.sqrt(dxx * dxx + dyx * dyx)
+        # angle of chord x relative to chord y, in (-pi, pi]
+        dphi = math.atan2(dxy * dyx - dyy * dxx, dxy * dxx + dyy * dyx)
+        drho = rx - ry
+        c = dxy / ry
+        s = dyy / ry
+        out[i0 + 3] = out[i0] + drho * c - ry * dphi * s
+        out[i0 + 4] = out[i0 + 1] + drho * s + ry * dphi * c
+
+
+@njit(cache=True, nogil=True)
+def _band_matvec(cb, kb, h, v, out, tmp):
+    """out = (C + h K) v for two lower bands."""
+    symmetric_matvec(cb, v, out)
+    symmetric_matvec(kb, v, tmp)
+    for i in range(v.shape[0]):
+        out[i] += h * tmp[i]
+
+
+@njit(cache=True, nogil=True)
+def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
+             params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
+             residual_tol, reversibility_check, record_every, record_dofs, records, status):
+    """Advance realization b by ``noise.shape[1]`` Metropolis-adjusted steps of length dt.
+
+    Arrays: q, fq (B, n) in/out (fq = f(q) on return); counters (B, N_COUNTERS) int64;
+    noise (B, steps, n + nel m + 3 nel + 1) standard normals (drag noise | element drag
+    factors | stress noise | acceptance variate); records (B, steps // record_every,
+    len(record_dofs)) out; status (B,) out. cband (6, n) drag band and sband (4, n) its
+    lower noise factor, efac (nel, 6, m) element factors, S S^T + sum G G^T = C;
+    aniso (nel, 2) [zeta_par, zeta_perp] per element (then cband/sband hold the rest and
+    the translational drag is built about the nodal directors) or shape (0, 2).
+    """
+    n = q.shape[1]
+    nsteps = noise.shape[1]
+    nel = l0.shape[0]
+    nrec_dofs = record_dofs.shape[0]
+    anisotropic = aniso.shape[0] > 0
+    work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
+            np.zeros(6), np.zeros(4), np.zeros((4, 4)))
+    ws = np.zeros((7, n))
+    kscratch = np.zeros((6, n))
+    hscratch = np.zeros((6, n))
+    ky = np.zeros((6, n))
+    kx = np.zeros((6, n))
+    km = np.zeros((6, n))
+    sig_x = np.zeros((6, n))
+    sig_y = np.zeros((6, n))
+    jac = np.zeros((6, n))
+    cx = cband.copy()
+    cy = cband.copy()
+    nodefac_x = np.zeros((n // 3, 3))
+    nodefac_y = np.zeros((n // 3, 3))
+    eta = np.zeros(n)
+    xi = np.zeros(n)
+    y = np.zeros(n)
+    fy = np.zeros(n)
+    fdummy = np.zeros(n)
+    phi = np.zeros(n)
+    tmp = np.zeros(n)
+    tmp2 = np.zeros(n)
+    xr = np.zeros(n)
+    grad = np.zeros((3, 6))
+    stiff = np.zeros((3, 3))
+    channels = np.ones(3)
+    nth = n + nel * efac.shape[2]
+    cpb = np.zeros(nel)
+    spb = np.zeros(nel)
+    cn = np.zeros(nel)
+    sn = np.zeros(nel)
+    ctmp = np.zeros(nel)
+    stmp = np.zeros(nel)
+    cr = np.zeros(nel)
+    sr = np.zeros(nel)
+    h = dt
+    status[b] = STATUS_OK
+    x = q[b]
+    fx = fq[b]
+    # cache of the current state: f, U, K, C, Sigma factor, log det J_rev
+    mean_rotation_trig(x, cpb, spb)
+    ex = beam_force_tangent_cs(x, cpb, spb, l0, params, response, measure, fx, kx, work)
+    ux = _potential(ex, x, fext, free)
+    if anisotropic:
+        director_drag(x, aniso, cband, cx, nodefac_x, l0)
+    material_band(x, l0, params, response, measure, km, work, grad, stiff)
+    ok_s, ldsx = _noise_covariance(cx, km, kT, h, free, sig_x)
+    ok_j, ldjx = _jacobian(cx, kx, h, free, jac)
+    rec = 0
+    amp = math.sqrt(2.0 * kT * h)
+    for k in range(nsteps):
+        # ---- proposal noise eta ~ N(0, Sigma(x))
+        _impulse(sband, efac, noise[b, k, :nth], eta)
+        if anisotropic:
+            _director_impulse(nodefac_x, noise[b, k, :nth], eta)
+        for i in range(n):
+            eta[i] *= amp
+        _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
+                     noise[b, k, nth:nth + 3 * nel], xi, work, grad, stiff)
+        for i in range(n):
+            eta[i] = eta[i] + xi[i] if free[i] else 0.0
+        z_accept = noise[b, k, nth + 3 * nel]
+        accept = False
+        # ---- implicit solve C(x)(y - x) + h (f(y) - F) = eta
+        solved, its, safe = _solve_step(x, fx, eta, h, 1.0, fext, cx, free, l0, params,
+                                        response, measure, pos_tol, rot_tol, pos_limit,
+                                        max_full, max_safe, False, y, fdummy, ws, kscratch,
+                                        hscratch, work, cpb, spb, cn, sn, ctmp, stmp)
+        counters[b, C_NEWTON] += its
+        if safe:
+            counters[b, C_SAFE] += 1
+        if not solved:
+            counters[b, C_NEWTON_FAIL] += 1
+        else:
+            # polish the root to the noise scale: |Sigma^-1/2 (Phi_x(y) - eta)| <= tol
+            good = False
+            for polish in range(4):
+                ey = beam_force_tangent_cs(y, cn, sn, l0, params, response, measure, fy, ky, work)
+                _residual(cx, y, x, fy, fext, h, free, phi, tmp)
+                for i in range(n):
+                    tmp2[i] = phi[i] - eta[i]
+                res = math.sqrt(max(_quadratic(sig_x, tmp2, tmp), 0.0))
+                if res <= residual_tol:
+                    good = True
+                    break
+                if polish == 3 or not math.isfinite(res):
+                    break
+                if not _jacobian(cx, ky, h, free, jac)[0]:
+                    break
+                for i in range(n):
+                    tmp2[i] = -tmp2[i]
+                cholesky_solve(jac, tmp2)
+                for i in range(n):
+                    if free[i]:
+                        y[i] += tmp2[i]
+                mean_rotation_trig(y, cn, sn)
+                counters[b, C_NEWTON] += 1
+            if not good:
+                counters[b, C_RESID] += 1
+            else:
+                ok_jy, ldjy = _jacobian(cx, ky, h, free, jac)
+                if not ok_jy:
+                    counters[b, C_INDEF] += 1
+                else:
+                    uy = _potential(ey, y, fext, free)
+                    # forward density: Phi_x(y) under Sigma(x)
+                    qf = _quadratic(sig_x, phi, tmp)
+                    # reverse: C(y), Sigma(y), Phi_y(x), J_y(x) = C(y) + h K(x)
+                    if anisotropic:
+                        director_drag(y, aniso, cband, cy, nodefac_y, l0)
+                    else:
+                        for kk in range(6):
+                            for j in range(n):
+                                cy[kk, j] = cx[kk, j]
+                    material_band(y, l0, params, response, measure, km, work, grad, stiff)
+                    ok_sy, ldsy = _noise_covariance(cy, km, kT, h, free, sig_y)
+                    _residual(cy, x, y, fx, fext, h, free, xi, tmp)
+                    qr = _quadratic(sig_y, xi, tmp)
+                    if anisotropic:
+                        ok_jr, ldjr = _jacobian(cy, kx, h, free, hscratch)
+                    else:
+                        ok_jr, ldjr = True, ldjx
+                    log_a = (-(uy - ux) / kT - 0.5 * qr - 0.5 * ldsy + 0.5 * qf + 0.5 * ldsx
+                             + ldjr - ldjy)
+                    if ok_sy and ok_jr and math.isfinite(log_a):
+                        # u = Phi(z) < a  <=>  log u < log a
+                        u = 0.5 * math.erfc(-z_accept / math.sqrt(2.0))
+                        accept = u > 0.0 and math.log(u) < log_a
+                    if accept and reversibility_check:
+                        okr, itr, safer = _solve_step(y, fy, xi, h, 1.0, fext, cy, free, l0,
+                                                      params, response, measure, pos_tol,
+                                                      rot_tol, pos_limit, max_full, max_safe,
+                                                      False, xr, fdummy, ws, kscratch,
+                                                      hscratch, work, cn, sn, cr, sr, ctmp,
+                                                      stmp)
+                        counters[b, C_NEWTON] += itr
+                        back = okr
+                        if okr:
+                            for i in range(n):
+                                if free[i]:
+                                    tol = rot_tol if (i % 3) == 2 else pos_tol
+                                    if not (abs(xr[i] - x[i]) <= 1e3 * tol):
+                                        back = False
+                        if not back:
+                            accept = False
+                            counters[b, C_REVERSE] += 1
+                    if accept:
+                        for i in range(n):
+                            x[i] = y[i]
+                            fx[i] = fy[i]
+                        for e in range(nel):
+                            cpb[e] = cn[e]
+                            spb[e] = sn[e]
+                        ux = uy
+                        ldsx = ldsy
+                        ldjx = ldjy
+                        for kk in range(6):
+                            for j in range(n):
+                                sig_x[kk, j] = sig_y[kk, j]
+                                cx[kk, j] = cy[kk, j]
+                                kx[kk, j] = ky[kk, j]
+                        if anisotropic:
+                            for i in range(n // 3):
+                                for c in range(3):
+                                    nodefac_x[i, c] = nodefac_y[i, c]
+        if not accept:
+            counters[b, C_REJECT] += 1
+        counters[b, C_STEPS] += 1
+        if record_every > 0 and (k + 1) % record_every == 0:
+            for j in range(nrec_dofs):
+                records[b, rec, j] = x[record_dofs[j]]
+            rec += 1
+
+
+@njit(cache=True, nogil=True)
+def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free,
+                    l0, params, response, measure, record_every, record_dofs, records, status):
+    """Metropolis-adjusted steps with the chain-coordinate proposal (no Newton solve).
+
+    The linear backward-Euler increment dq = J(x)^-1 [h (F - f(x)) + eta],
+    J = C + h K_m, eta ~ N(0, Sigma(x)), is taken along the chain coordinates
+    (r_0, psi, a, b) (``_curvilinear_update``) instead of the Cartesian DOFs. In those
+    coordinates a linear material's energy is exactly quadratic and the Jacobian of
+    q -> (r_0, psi, a, b) is constant, so the proposal density of y is
+    N(J(x) dq - h (F - f(x)); Sigma(x)) |det J(x)| (up to that constant), and the
+    reverse increment is dq' = :func:`strain_increment` (y -> x). For a linear model
+    with a constant friction metric this is exact (accept rate 1); the rest is
+    corrected by Metropolis-Hastings (module docstring). Valid when the fixed DOFs all
+    belong to node 0 (free, grafted), which the caller checks.
+    """
+    n = q.shape[1]
+    nsteps = noise.shape[1]
+    nel = l0.shape[0]
+    nrec_dofs = record_dofs.shape[0]
+    anisotropic = aniso.shape[0] > 0
+    work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
+            np.zeros(6), np.zeros(4), np.zeros((4, 4)))
+    km_x = np.zeros((6, n))
+    km_y = np.zeros((6, n))
+    sig_x = np.zeros((6, n))
+    sig_y = np.zeros((6, n))
+    jac_x = np.zeros((6, n))
+    jac_y = np.zeros((6, n))
+    cx = cband.copy()
+    cy = cband.copy()
+    nodefac_x = np.zeros((n // 3, 3))
+    nodefac_y = np.zeros((n // 3, 3))
+    eta = np.zeros(n)
+    xi = np.zeros(n)
+    dq = np.zeros(n)
+    y = np.zeros(n)
+    fy = np.zeros(n)
+    phi = np.zeros(n)
+    tmp = np.zeros(n)
+    tmp2 = np.zeros(n)
+    grad = np.zeros((3, 6))
+    stiff = np.zeros((3, 3))
+    channels = np.ones(3)
+    nth = n + nel * efac.shape[2]
+    cpb = np.zeros(nel)
+    spb = np.zeros(nel)
+    cn = np.zeros(nel)
+    sn = np.zeros(nel)
+    h = dt
+    status[b] = STATUS_OK
+    x = q[b]
+    fx = fq[b]
+    mean_rotation_trig(x, cpb, spb)
+    ux = _potential(beam_force(x, l0, params, response, measure, fx, work), x, fext, free)
+    if anisotropic:
+        director_drag(x, aniso, cband, cx, nodefac_x, l0)
+    material_band(x, l0, params, response, measure, km_x, work, grad, stiff)
+    ok_s, ldsx = _noise_covariance(cx, km_x, kT, h, free, sig_x)
+    ok_j, ldjx = _jacobian(cx, km_x, h, free, jac_x)
+    logj_x = _polar_log_jacobian(x, l0)
+    rec = 0
+    amp = math.sqrt(2.0 * kT * h)
+    for k in range(nsteps):
+        _impulse(sband, efac, noise[b, k, :nth], eta)
+        if anisotropic:
+            _director_impulse(nodefac_x, noise[b, k, :nth], eta)
+        for i in range(n):
+            eta[i] *= amp
+        _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
+                     noise[b, k, nth:nth + 3 * nel], xi, work, grad, stiff)
+        for i in range(n):
+            eta[i] = eta[i] + xi[i] if free[i] else 0.0
+            dq[i] = h * (fext[i] - fx[i]) + eta[i] if free[i] else 0.0
+        cholesky_solve(jac_x, dq)
+        for i in range(n):
+            if not free[i]:
+                dq[i] = 0.0
+        logj_y = polar_update(x, dq, l0, y)
+        mean_rotation_trig(y, cn, sn)
+        counters[b, C_NEWTON] += 1
+        accept = False
+        uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
+        if anisotropic:
+            director_drag(y, aniso, cband, cy, nodefac_y, l0)
+        material_band(y, l0, params, response, measure, km_y, work, grad, stiff)
+        ok_sy, ldsy = _noise_covariance(cy, km_y, kT, h, free, sig_y)
+        ok_jy, ldjy = _jacobian(cy, km_y, h, free, jac_y)
+        if ok_sy and ok_jy and math.isfinite(uy):
+            # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
+            polar_increment(y, x, tmp2)
+            for i in range(n):
+                if not free[i]:
+                    tmp2[i] = 0.0
+            symmetric_matvec(cy, tmp2, phi)
+            symmetric_matvec(km_y, tmp2, tmp)
+            for i in range(n):
+                phi[i] = phi[i] + h * tmp[i] + h * (fy[i] - fext[i]) if free[i] else 0.0
+            qr = _quadratic(sig_y, phi, tmp)
+            qf = _quadratic(sig_x, eta, tmp)
+            log_a = (-(uy - ux) / kT - 0.5 * qr - 0.5 * ldsy + ldjy
+                     + 0.5 * qf + 0.5 * ldsx - ldjx + 2.0 * (logj_y - logj_x))
+            if math.isfinite(log_a):
+                u = 0.5 * math.erfc(-noise[b, k, nth + 3 * nel] / math.sqrt(2.0))
+                accept = u > 0.0 and math.log(u) < log_a
+        else:
+            counters[b, C_INDEF] += 1
+        if accept:
+            for i in range(n):
+                x[i] = y[i]
+                fx[i] = fy[i]
+            for e in range(nel):
+                cpb[e] = cn[e]
+                spb[e] = sn[e]
+            ux = uy
+            ldsx = ldsy
+            ldjx = ldjy
+            logj_x = logj_y
+            for kk in range(6):
+                for j in range(n):
+                    sig_x[kk, j] = sig_y[kk, j]
+                    jac_x[kk, j] = jac_y[kk, j]
+                    cx[kk, j] = cy[kk, j]
+                    km_x[kk, j] = km_y[kk, j]
+            if anisotropic:
+                for i in range(n // 3):
+                    for c in range(3):
+                        nodefac_x[i, c] = nodefac_y[i, c]
+        else:
+            counters[b, C_REJECT] += 1
+        counters[b, C_STEPS] += 1
+        if record_every > 0 and (k + 1) % record_every == 0:
+            for j in range(nrec_dofs):
+                records[b, rec, j] = x[record_dofs[j]]
+            rec += 1
+
+
+@njit(cache=True, nogil=True)
+def run_block(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
+              params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
+              residual_tol, reversibility_check, strain_proposal, record_every, record_dofs, records,
+              status):
+    """Advance B realizations one after the other (arguments: :func:`_run_one`;
+    ``strain_proposal``: use :func:`_run_one_strain`)."""
+    for b in range(q.shape[0]):
+        if strain_proposal:
+            _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
+                            free, l0, params, response, measure, record_every, record_dofs,
+                            records, status)
+            continue
+        _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
+                 params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
+                 residual_tol, reversibility_check, record_every, record_dofs, records, status)
+    return 0
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def run_block_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free,
+                       l0, params, response, measure, pos_tol, rot_tol, pos_limit, max_full,
+                       max_safe, residual_tol, reversibility_check, strain_proposal, record_every,
+                       record_dofs, records, status):
+    """As :func:`run_block`, realizations spread over threads (bitwise the same numbers)."""
+    for b in prange(q.shape[0]):
+        if strain_proposal:
+            _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
+                            free, l0, params, response, measure, record_every, record_dofs,
+                            records, status)
+            continue
+        _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
+                 params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
+                 residual_tol, reversibility_check, record_every, record_dofs, records, status)
+    return 0
+
+
+FULL = False
+
+
+def log_acceptance_reference(filament, drag_matrix, kT, h, x, y, eta, loads=None):
+    """numpy twin of the acceptance ratio, for the tests: log a of the proposal x -> y
+    made with impulse eta (dense matrices on the free DOFs; isotropic constant drag).
+
+    drag_matrix: dense C (n, n). Returns (log_a, residual) with residual
+    Phi_x(y) - eta (should be ~0 for a solved proposal).
+    """
+    free = filament.free_mask
+    f = filament.internal_force
+    k_full = filament.tangent_stiffness
+    F = np.zeros_like(x) if loads is None else loads
+    c = drag_matrix[np.ix_(free, free)]
+
+    def sigma(q):
+        km = (filament.tangent_stiffness(q) if FULL else filament.material_stiffness(q))[np.ix_(free, free)]
+        return kT * h * (2.0 * c + h * km)
+
+    def logn(v, s):
+        sign, ld = np.linalg.slogdet(s)
+        return -0.5 * v @ np.linalg.solve(s, v) - 0.5 * ld
+
+    def u(q):
+        return filament.energy(q) - F[free] @ q[free]
+
+    phi_f = c @ (y - x)[free] + h * (f(y) - F)[free]
+    phi_r = c @ (x - y)[free] + h * (f(x) - F)[free]
+    jf = np.linalg.slogdet(c + h * k_full(y)[np.ix_(free, free)])[1]
+    jr = np.linalg.slogdet(c + h * k_full(x)[np.ix_(free, free)])[1]
+    log_a = (-(u(y) - u(x)) / kT + logn(phi_r, sigma(y)) - logn(phi_f, sigma(x)) + jr - jf)
+    return log_a, phi_f - eta[free]

@@ -1,0 +1,113 @@
+"""The Metropolis-adjusted step samples the exact Boltzmann distribution of the
+discretised model at any time step (docs/model.md section 6, docs/THEORY.md section 10).
+
+References: the exact discrete chain (independent strains; polyfem.theory.chain), checked
+against its own direct sampler; kernel pieces against closed forms and their inverses."""
+import numpy as np
+import pytest
+
+from polyfem import theory
+from polyfem.dynamics.drag import Drag
+from polyfem.dynamics.integrator import MetropolisAdjusted
+from polyfem.dynamics.model import BrownianFilament
+from polyfem.kernels import metropolis
+from polyfem.material import make_material
+from polyfem.statistics import mean
+
+from conftest import KT
+from simulation import microtubule, quiet
+
+quiet()
+
+SECTION_I = 1.66897e-8  # microtubule tube, um^4
+
+
+def flexible(length, elements, ratio, boundary="free"):
+    """A filament of L/lp = ratio (lp = EI/kT, the 2-D persistence length EI/kT)."""
+    lp = length / ratio
+    return microtubule(length, elements, boundary=boundary,
+                       material=make_material("isotropic", E=lp * KT / SECTION_I, nu=0.3))
+
+
+def tau1(fil, zeta):
+    return zeta * fil.length ** 4 / (fil.bending_stiffness * 4.730041 ** 4)
+
+
+def test_polar_increment_is_the_exact_inverse_of_the_polar_update():
+    fil = flexible(10.0, 12, 3.0)
+    model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT)
+    rng = np.random.default_rng(4)
+    for seed in range(5):
+        x = model.new_realization(seed, initial="equilibrium").q
+        dq = rng.standard_normal(x.size) * 0.05
+        y = np.empty_like(x)
+        metropolis.polar_update(x, dq, fil.element_lengths, y)
+        back = np.empty_like(x)
+        metropolis.polar_increment(x, y, back)
+        assert np.allclose(back, dq, atol=1e-12, rtol=0)
+
+
+def test_material_stiffness_is_the_tangent_of_the_unstressed_state_and_the_skfem_form():
+    fil = flexible(10.0, 8, 1.0)
+    q0 = fil.reference_state()
+    km = fil.material_stiffness(q0)
+    assert np.allclose(km, fil.tangent_stiffness(q0), rtol=1e-12, atol=1e-9)
+    assert np.allclose(km, fil.linear_stiffness().toarray(), rtol=1e-9, atol=1e-9)
+    # positive semi-definite at a deflected state (the geometric part is excluded)
+    model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT)
+    q = model.new_realization(1, initial="equilibrium").q
+    assert np.linalg.eigvalsh(fil.material_stiffness(q)).min() > -1e-9
+
+
+def test_chain_sampler_matches_the_closed_form_mean_square_end_to_end():
+    """Two independent computations of the oracle: direct sampling and the closed form."""
+    fil = flexible(10.0, 20, 4.0)
+    args = (fil.length, fil.elements, fil.axial_stiffness, fil.shear_stiffness,
+            fil.bending_stiffness, KT)
+    stats = theory.chain_end_to_end_statistics(*args, samples=400_000, rng=3)
+    value, se = stats["mean_square"]
+    exact = theory.chain_mean_square_end_to_end(*args)
+    assert se / exact < 0.0025
+    assert abs(value - exact) < 4 * se
+
+
+def run_metropolis(fil, dt, steps, realizations, seed, every, rotational="rayleigh"):
+    model = BrownianFilament(fil, Drag(2e-3, rotational=rotational), KT, MetropolisAdjusted())
+    rs = [model.new_realization(s, initial="equilibrium")
+          for s in np.random.SeedSequence(seed).spawn(realizations)]
+    rec = model.advance(rs, steps, dt, record_every=every, record_dofs=np.arange(fil.n_dofs))
+    return model, rs, rec
+
+
+def test_linear_limit_is_accepted_almost_always():
+    """For a nearly straight filament with resolved rotations the proposal is the exactly
+    reversible linear scheme: rejections come only from the (tiny) nonlinearity."""
+    fil = flexible(10.0, 10, 1e-3)
+    model, rs, _ = run_metropolis(fil, tau1(fil, 2e-3) / 100, 2000, 2, 1, 100,
+                                  rotational=0.1)
+    acc = np.mean([r.statistics.acceptance_rate for r in rs])
+    assert acc > 0.99, acc
+
+
+@pytest.mark.slow
+def test_flexible_free_filament_is_exact_at_a_coarse_step():
+    """L = 2 lp, N = 10, dt = tau_1/10 (the theta method is 2-3 % low here): <R^2> and
+    <kappa^2> against the exact chain, SE <= 0.25 %."""
+    fil = flexible(10.0, 10, 2.0)
+    dt = tau1(fil, 2e-3) / 10
+    model, rs, rec = run_metropolis(fil, dt, 200_000, 4, 11, 20)
+    n = fil.elements
+    dx = rec[:, :, 3 * n] - rec[:, :, 0]
+    dy = rec[:, :, 3 * n + 1] - rec[:, :, 1]
+    r2 = mean(list(dx ** 2 + dy ** 2))
+    args = (fil.length, n, fil.axial_stiffness, fil.shear_stiffness, fil.bending_stiffness, KT)
+    exact = theory.chain_mean_square_end_to_end(*args)
+    assert r2.standard_error / exact < 0.0025
+    assert r2.agrees_with(exact, n_se=4), (r2, exact)
+    psi = rec[:, :, 2::3]
+    kappa = np.diff(psi, axis=2) / fil.element_lengths[0]
+    k2 = mean(list((kappa ** 2).mean(axis=2)))
+    k2_exact = theory.chain_mean_square_curvature(fil.element_lengths[0],
+                                                  fil.bending_stiffness, KT)
+    assert k2.standard_error / k2_exact < 0.0025
+    assert k2.agrees_with(k2_exact, n_se=4), (k2, k2_exact)
