@@ -1,0 +1,130 @@
+"""Builders (describe -> build): the filament, drag, schedule, observables and
+simulation of a scene point; only the observables the scene asks for are built."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from ..errors import ParameterError
+from .static_task import StaticTask
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .points import ScenePoint
+
+
+def build_filament(point: ScenePoint):
+    """The :class:`~polyfem.beam.Filament` of a point (section, material,
+    boundary, strain measure and, if asked, the Abaqus shear compensation)."""
+    from ..beam import Filament, abaqus_shear_factor
+
+    v = point.values
+    section = point.section()
+    factor = None
+    if v["section"]["abaqus_shear_compensation"]:
+        factor = abaqus_shear_factor(point.physics["element_length"], section)
+    return Filament(v["filament"]["length"], v["filament"]["elements"], point.material(),
+                    section=section, boundary=v["boundary"]["kind"],
+                    strain_measure=v["filament"]["strain_measure"],
+                    shear_stiffness_factor=factor)
+
+
+def _largest_dt(point: ScenePoint) -> float:
+    s = point.seconds
+    if point.values["run"]["schedule"] == "paper":
+        return max(s["run.largest_dt"], s["run.equilibration_dt"], s["run.dt"])
+    return max(s["run.dt"], s["run.equilibration_dt"] or 0.0)
+
+
+def build_drag(point: ScenePoint, filament):
+    """The :class:`~polyfem.dynamics.drag.Drag` of a point (``default_drag`` policy)."""
+    from ..dynamics.drag import ROTATIONAL_TIME_PER_STEP, Drag, default_drag
+
+    fluid = point.values["fluid"]
+    zeta = point.physics["drag_coefficient"]
+    rot = fluid["rotational_drag"]
+    largest = _largest_dt(point)
+    extra = dict(kind=fluid["drag_matrix"], anisotropic=fluid["friction"] == "anisotropic",
+                 parallel_ratio=fluid["parallel_drag_ratio"])
+    if rot == "thermalized":
+        return Drag(zeta, rotational="thermalized",
+                    rotational_time=ROTATIONAL_TIME_PER_STEP * largest, **extra)
+    return default_drag(filament, fluid["kT"], largest, coefficient=zeta,
+                        viscosity=fluid["viscosity"], rotational=rot, **extra)
+
+
+def build_schedule(point: ScenePoint):
+    """Constant or paper schedule with the point's resolved times (s)."""
+    from ..dynamics.schedule import ConstantSchedule, PaperSchedule
+
+    s = point.seconds
+    if point.values["run"]["schedule"] == "paper":
+        return PaperSchedule(point.tau_c, s["run.duration"], s["run.equilibration"],
+                             s["run.equilibration_dt"], s["run.dt"], s["run.largest_dt"],
+                             point.values["run"]["steps_per_decade"])
+    dt = s["run.dt"]
+    return ConstantSchedule(dt, point.steps() * dt, s["run.equilibration"],
+                            s["run.equilibration_dt"] or 0.0)
+
+
+def build_observables(point: ScenePoint) -> list:
+    """Only the observables the scene asks for."""
+    from ..observables import EndToEnd, EndToEndMSD, Shape, TipPosition
+
+    obs = point.values["observe"]
+    s = point.seconds
+    out = []
+    if "tip" in obs:
+        out.append(TipPosition(every=s["observe.tip.every"]))
+    if "end_to_end" in obs:
+        out.append(EndToEnd(every=s["observe.end_to_end.every"]))
+    if "end_to_end_msd" in obs:
+        m = obs["end_to_end_msd"]
+        out.append(EndToEndMSD(every=s["observe.end_to_end_msd.every"], estimator=m["estimator"],
+                               points_per_level=m["points_per_level"],
+                               coarsening=m["coarsening"],
+                               max_lag=s["observe.end_to_end_msd.max_lag"]))
+    if "shape" in obs:
+        out.append(Shape(every=s["observe.shape.every"]))
+    return out
+
+
+def _load_vector(point: ScenePoint, filament):
+    from ..static import tip_load_vector
+
+    fx, fy = point.values["loads"]["tip_force"]
+    m = point.values["loads"]["tip_moment"]
+    if fx == 0 and fy == 0 and m == 0:
+        return None
+    return tip_load_vector(filament, (fx, fy), m)
+
+
+def build_simulation(point: ScenePoint):
+    """The :class:`~polyfem.simulation.Simulation` of a Brownian point."""
+    from ..dynamics.integrator import ThetaMethod
+    from ..dynamics.model import BrownianFilament
+    from ..simulation import Simulation
+
+    if point.physics["mode"] != "brownian":
+        raise ParameterError(f"run.mode: build_simulation needs 'brownian'; got "
+                             f"{point.physics['mode']!r} (use build_static)")
+    filament = build_filament(point)
+    drag = build_drag(point, filament)
+    channels = {"bending": ("bending",), "none": (), "bending+shear": ("shear", "bending"),
+                "all": ("axial", "shear", "bending")}[point.values["run"]["equilibrium_correction"]]
+    model = BrownianFilament(filament, drag, point.values["fluid"]["kT"],
+                             ThetaMethod(theta=point.values["run"]["theta"],
+                                         equilibrium_correction=channels),
+                             loads=_load_vector(point, filament))
+    return Simulation(model, build_schedule(point), build_observables(point),
+                      initial=point.values["run"]["initial"])
+
+
+def build_static(point: ScenePoint) -> StaticTask:
+    """The static solve of a point (``run.mode = "static"``) as a task."""
+    v = point.values
+    return StaticTask(build_filament(point), v["loads"]["tip_force"], v["loads"]["tip_moment"],
+                      v["run"]["load_steps"])
+
+
+def build_task(point: ScenePoint):
+    """:func:`build_simulation` or :func:`build_static`, by ``run.mode``."""
+    return build_static(point) if point.physics["mode"] == "static" else build_simulation(point)

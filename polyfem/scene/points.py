@@ -1,0 +1,230 @@
+"""Scene points: one fully resolved parameter combination of a scene (a sweep point)."""
+from __future__ import annotations
+
+import copy
+import re
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping
+
+from ..errors import ParameterError
+from .schema import _TIME_KEYS, OBSERVABLE_NAMES
+from .times import parse_time
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .parsing import Scene
+
+
+class ScenePoint:
+    """One fully resolved parameter combination of a scene.
+
+    Attributes
+    ----------
+    index : int
+        Position in the sweep (0 without a sweep).
+    parameters : dict
+        The swept values of this point, ``{"filament.length": 5.0, ...}`` (``{}``).
+    values : dict
+        The nested scene with the sweep values substituted (times as given,
+        canonical form).
+    seconds : dict
+        Every time key resolved to s, ``{"run.dt": 7.8e-5, ...}`` (None where
+        not used).
+    tau_c : float
+        Relaxation time (s) of ``run.tau_convention``; ``tau_exact`` and
+        ``tau_paper`` are both kept.
+    physics : dict
+        Plain physical parameters (what :mod:`polyfem.compare` needs):
+        ``boundary``, ``length`` (um), ``elements``, ``bending_stiffness``
+        (pN um^2), ``shear_stiffness`` (pN, the one simulated, times
+        ``shear_stiffness_factor``), ``shear_stiffness_physical`` (pN),
+        ``axial_stiffness`` (pN), ``kT`` (pN um), ``drag_coefficient``
+        (pN s/um^2), ``area`` (um^2), ``second_moment`` (um^4), ...
+    """
+
+    def __init__(self, scene: "Scene", index: int, parameters: Dict[str, Any]):
+        self.scene = scene
+        self.index = index
+        self.parameters = dict(parameters)
+        self.values = _substitute(scene.data, parameters)
+        self._resolve()
+
+    # -- access ------------------------------------------------------------------
+    def get(self, path: str, default=None):
+        """The (canonical) value at a dotted path, e.g. ``point.get("filament.length")``."""
+        node = self.values
+        for p in path.split("."):
+            if not isinstance(node, dict) or p not in node:
+                return default
+            node = node[p]
+        return node
+
+    @property
+    def label(self) -> str:
+        """``"filament.length=5, material.chi=0"`` (empty without a sweep)."""
+        return ", ".join(f"{k}={_fmt_param(v)}" for k, v in self.parameters.items())
+
+    @property
+    def observables(self) -> List[str]:
+        """Names of the observed quantities, in schema order."""
+        obs = self.values.get("observe", {})
+        return [n for n in OBSERVABLE_NAMES if n in obs]
+
+    def material(self):
+        """The material plugin instance of this point."""
+        from ..material import get_material
+
+        model = self.values["material"]["model"]
+        cls = get_material(model)
+        # with a sweep over models the table holds the union of their parameters
+        params = {k: v for k, v in self.values["material"].items()
+                  if k in cls.parameters and v is not None}
+        return cls(**params)
+
+    def section(self):
+        """The cross-section of this point."""
+        from ..section import make_section
+
+        s = self.values["section"]
+        kw = {"outer_radius": s["outer_radius"], "shear_coefficient": s["shear_coefficient"]}
+        if s["shape"] == "hollow-circle":
+            kw["inner_radius"] = s["inner_radius"]
+        return make_section(s["shape"], **kw)
+
+    def __repr__(self):
+        return f"<ScenePoint {self.index}: {self.label or 'no sweep'}; tau_c = {self.tau_c:.4g} s>"
+
+    # -- resolution ------------------------------------------------------------
+    def _where(self) -> str:
+        return f" (sweep point {self.index}: {self.label})" if self.parameters else ""
+
+    def _resolve(self):
+        from ..dynamics.drag import slender_body_drag
+        from .. import theory
+
+        v = self.values
+        where = self._where()
+        try:
+            section = self.section()
+        except ParameterError as exc:
+            raise ParameterError(_prefixed("section", str(exc)) + where) from None
+        try:
+            material = self.material()
+        except ParameterError as exc:
+            raise ParameterError(_prefixed("material", str(exc)) + where) from None
+        ea, kga, ei = material.section_stiffnesses(section)
+        length = v["filament"]["length"]
+        elements = v["filament"]["elements"]
+        l0 = length / elements
+        factor = 1.0
+        if v["section"]["abaqus_shear_compensation"]:
+            factor = float(theory.abaqus_slenderness_factor(l0, section.area,
+                                                            section.second_moment))
+        fluid = v["fluid"]
+        if fluid["drag"] == "slender-body":
+            try:
+                zeta = slender_body_drag(fluid["viscosity"], length, section.diameter)
+            except ParameterError as exc:
+                raise ParameterError(f"fluid.drag: {exc}{where}") from None
+        else:
+            zeta = float(fluid["drag"])
+        kind = v["boundary"]["kind"]
+        kT = fluid["kT"]
+        tau_exact = theory.longest_relaxation_time(kind, length, ei, zeta,
+                                                   shear_stiffness=kga * factor)
+        tau_paper = theory.longest_relaxation_time(kind, length, ei, zeta, convention="paper")
+        self.tau_exact = float(tau_exact)
+        self.tau_paper = float(tau_paper)
+        self.tau_c = self.tau_exact if v["run"]["tau_convention"] == "exact" else self.tau_paper
+        self.physics = {
+            "mode": v["run"]["mode"],
+            "boundary": kind,
+            "length": float(length),
+            "elements": int(elements),
+            "element_length": float(l0),
+            "strain_measure": v["filament"]["strain_measure"],
+            "bending_stiffness": float(ei),
+            "shear_stiffness": float(kga * factor),
+            "shear_stiffness_physical": float(kga),
+            "shear_stiffness_factor": factor,
+            "shear_correction_factor": float(section.shear_correction_factor(
+                material.poisson_ratio)),
+            "abaqus_shear_compensation": bool(v["section"]["abaqus_shear_compensation"]),
+            "axial_stiffness": float(ea),
+            "young_modulus": float(material.young_modulus),
+            "shear_modulus": float(material.shear_modulus),
+            "area": float(section.area),
+            "second_moment": float(section.second_moment),
+            "diameter": float(section.diameter),
+            "kT": float(kT),
+            "persistence_length": float(ei / kT),
+            "drag_coefficient": float(zeta),
+            "tip_force": list(v["loads"]["tip_force"]),
+            "tip_moment": float(v["loads"]["tip_moment"]),
+            "tau_c": self.tau_c,
+            "tau_exact": self.tau_exact,
+            "tau_paper": self.tau_paper,
+            "tau_convention": v["run"]["tau_convention"],
+            "observables": self.observables,
+        }
+        self.seconds = {}
+        for path in _TIME_KEYS:
+            val = self.get(path)
+            self.seconds[path] = None if val is None else parse_time(val, path).seconds(self.tau_c)
+        self._check_times(where)
+
+    def _check_times(self, where):
+        s = self.seconds
+        if self.physics["mode"] != "brownian":
+            return
+        dt, duration = s["run.dt"], s["run.duration"]
+        if dt > duration:
+            raise ParameterError(f"run.dt: must not exceed run.duration ({duration:.4g} s); got "
+                                 f"{dt:.4g} s{where}")
+        steps = duration / dt
+        if steps > 1e11:
+            raise ParameterError(f"run.duration: {steps:.3g} steps of run.dt per realization is "
+                                 f"more than 1e11; use a larger dt or a shorter duration{where}")
+        for path in ("observe.tip.every", "observe.end_to_end.every",
+                     "observe.end_to_end_msd.every", "observe.shape.every",
+                     "observe.end_to_end_msd.max_lag"):
+            t = s.get(path)
+            if t is not None and t > duration:
+                raise ParameterError(f"{path}: must not exceed run.duration ({duration:.4g} s); "
+                                     f"got {t:.4g} s{where}")
+
+    def steps(self) -> int:
+        """Collection steps per realization (run.duration rounded to whole steps of
+        run.dt; the paper schedule's growing steps are counted)."""
+        if self.values["run"]["schedule"] == "paper":
+            from .builders import build_schedule
+
+            return sum(seg.steps for seg in build_schedule(self).segments() if seg.collect)
+        return max(1, int(round(self.seconds["run.duration"] / self.seconds["run.dt"])))
+
+
+def _fmt_param(v) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_fmt_param(x) for x in v) + "]"
+    return str(v)
+
+
+def _prefixed(table: str, message: str) -> str:
+    """Put a key path in front of a plugin's message: 'material.E: must be ...'."""
+    m = re.match(rf"^({table}\.[A-Za-z_][\w\-]*) (.*)$", message)
+    if m:
+        return f"{m.group(1)}: {m.group(2)}"
+    if message.startswith(f"{table} "):
+        message = message[len(table) + 1:]
+    return f"{table}: {message}"
+
+
+def _substitute(data: dict, parameters: Mapping[str, Any]) -> dict:
+    out = copy.deepcopy(data)
+    for path, value in parameters.items():
+        node = out
+        parts = path.split(".")
+        for p in parts[:-1]:
+            node = node[p]
+        node[parts[-1]] = copy.deepcopy(value)
+    return out

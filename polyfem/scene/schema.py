@@ -1,0 +1,283 @@
+"""The scene schema: every allowed key with its type, unit, default, range and doc.
+
+``docs/scenes.md`` is generated from :data:`KEYS`
+(:func:`polyfem.scene.reference.keys_markdown`). Units: um, s, pN; kBT in
+pN um; moduli pN/um^2; viscosity and drag per length pN s/um^2.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Tuple
+
+from .. import units
+
+#: Marker included in the canonical serialisation (changes invalidate old hashes).
+SCENE_FORMAT = "polyfem-scene/1"
+
+#: Required plugin parameters that a scene fills in when omitted: the seed
+#: paper's Young's modulus (pN/um^2) for plugins naming it E or E1.
+MATERIAL_PARAMETER_DEFAULTS = {"E": units.MICROTUBULE_YOUNG_MODULUS,
+                               "E1": units.MICROTUBULE_YOUNG_MODULUS}
+
+
+_MISSING = object()
+
+
+@dataclass(frozen=True)
+class Key:
+    """One allowed scene key.
+
+    Attributes
+    ----------
+    path : str
+        Dotted path, e.g. ``"filament.length"``.
+    kind : str
+        ``"number"``, ``"integer"``, ``"string"``, ``"boolean"``, ``"choice"``,
+        ``"time"``, ``"pair"`` (two numbers), ``"number-or-choice"``,
+        ``"integer-or-choice"``.
+    default
+        The value used when the key is absent (None: "not set", documented in
+        ``default_doc``).
+    doc : str
+        What the key means.
+    unit : str
+        Unit of a number or time.
+    low, high, low_open, high_open
+        Range of numbers (and times, in s once resolved).
+    choices : tuple
+        Allowed strings.
+    sweep : bool
+        A list of values is a sweep (cartesian product over all swept keys).
+    hashed : bool
+        Part of the canonical scene hash (False only for keys that change how
+        or how many realizations are run, never what one computes).
+    default_doc : str
+        The default as documented, where it depends on other keys.
+    """
+
+    path: str
+    kind: str
+    default: Any
+    doc: str
+    unit: str = ""
+    low: Optional[float] = None
+    high: Optional[float] = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple = ()
+    sweep: bool = True
+    hashed: bool = True
+    default_doc: str = ""
+
+    @property
+    def table(self) -> str:
+        return self.path.rsplit(".", 1)[0] if "." in self.path else ""
+
+    @property
+    def name(self) -> str:
+        return self.path.rsplit(".", 1)[-1]
+
+    def range_text(self) -> str:
+        """The allowed values, for the documentation."""
+        if self.kind == "choice":
+            return _choices(self)
+        parts = [_range_phrase(self, unit=False)] if (self.low is not None or self.high is not None) else []
+        parts += [repr(c) for c in self.choices]
+        return " or ".join(parts)
+
+
+_K = Key
+_POS = dict(low=0.0, low_open=True)
+_NONNEG = dict(low=0.0)
+
+#: Every allowed key, table by table (material plugin parameters come from
+#: the plugin and are validated by it; see docs/scenes.md).
+KEYS: Tuple[Key, ...] = (
+    _K("title", "string", "polyfem scene", "Free text shown in summaries and reports.",
+       sweep=False, hashed=False),
+    # [filament]
+    _K("filament.length", "number", 10.0, "Contour length L.", "um", **_POS),
+    _K("filament.elements", "integer", 20, "Number of two-node elements N (the seed paper: 20).",
+       low=2, high=100000),
+    _K("filament.strain_measure", "choice", "reissner",
+       "Element strains: 'reissner' (geometrically exact, default) or 'chord' (Crisfield's "
+       "chord frame; a documented negative control, docs/model.md section 1).",
+       choices=("reissner", "chord")),
+    # [section]
+    _K("section.shape", "choice", "hollow-circle", "Cross-section shape.",
+       choices=("hollow-circle", "circle")),
+    _K("section.outer_radius", "number", units.MICROTUBULE_OUTER_RADIUS,
+       "Outer radius r_o (the radius of a 'circle').", "um", **_POS),
+    _K("section.inner_radius", "number", None,
+       "Inner radius r_i of a 'hollow-circle' (not allowed for 'circle').", "um",
+       low=0.0, default_doc=f"{units.MICROTUBULE_INNER_RADIUS} for 'hollow-circle'"),
+    _K("section.shear_coefficient", "number", None,
+       "Shear correction factor k_s; default Cowper's value for the shape and Poisson ratio "
+       "(0.58238 for the microtubule tube at nu = 0.3, THEORY.md section 4).", "",
+       low=0.0, high=1.0, low_open=True, default_doc="Cowper"),
+    _K("section.abaqus_shear_compensation", "boolean", False,
+       "Multiply k_sGA of every element by Abaqus's slenderness factor "
+       "f_p = 1/(1 + 0.25 l0^2 A/(12 I)) (polyfem.beam.abaqus_shear_factor). An emulation "
+       "of that solver's default, to test the hypothesis of THEORY.md section 3.1 for the "
+       "seed paper's chi = 6 result; not physics. For the whole emulation also set "
+       "section.shear_coefficient = 0.53, Abaqus's shear factor of a PIPE section."),
+    # [material]
+    _K("material.model", "string", "isotropic",
+       "Material plugin name (`polyfem materials` lists them with their parameters); the "
+       "plugin's parameters follow in the same table.", sweep=True),
+    # [fluid]
+    _K("fluid.viscosity", "number", units.WATER_VISCOSITY, "Solvent viscosity eta.",
+       "pN s/um^2", **_POS),
+    _K("fluid.kT", "number", units.KBT_PAPER, "Thermal energy kBT.", "pN um", **_POS),
+    _K("fluid.drag", "number-or-choice", "slender-body",
+       "Translational drag per unit length zeta: 'slender-body' = 4 pi eta/ln(L/d) "
+       "(seed paper, THEORY.md section 5) or a number.", "pN s/um^2",
+       choices=("slender-body",), **_POS),
+    _K("fluid.drag_matrix", "choice", "lumped",
+       "Quadrature of the drag (mass) form: 'lumped' (diagonal) or 'consistent'.",
+       choices=("lumped", "consistent")),
+    _K("fluid.rotational_drag", "number-or-choice", "auto",
+       "Rotational drag per unit length: 'auto' (thermalized rotations when the rms thermal "
+       "shear angle per element exceeds 0.03 rad, else 'rayleigh'), 'rayleigh' (zeta I/A, the "
+       "seed paper's), 'none', 'thermalized' (relaxation time 10 x the largest step; "
+       "docs/model.md section 6) or a number.", "pN s",
+       choices=("auto", "rayleigh", "none", "thermalized"), **_NONNEG),
+    _K("fluid.friction", "choice", "isotropic",
+       "'isotropic' (zeta along and across the filament, the seed paper) or 'anisotropic' "
+       "(Cyron & Wall 2010: zeta across, parallel_drag_ratio x zeta along the local tangent; "
+       "needs drag_matrix = 'lumped'; leaves the equilibrium unchanged).",
+       choices=("isotropic", "anisotropic")),
+    _K("fluid.parallel_drag_ratio", "number", 0.5,
+       "Anisotropic friction: zeta_parallel / zeta_perpendicular (slender body: 1/2).", "",
+       low=0.0, low_open=True),
+    # [boundary]
+    _K("boundary.kind", "choice", "grafted",
+       "Boundary conditions: 'free', 'hinged' (both ends held in y, THEORY.md section 1) or "
+       "'grafted' (node 0 clamped).", choices=("free", "hinged", "grafted")),
+    # [loads]
+    _K("loads.tip_force", "pair", (0.0, 0.0), "Dead tip force [Fx, Fy].", "pN"),
+    _K("loads.tip_moment", "number", 0.0, "Dead tip moment M (positive bends toward +y).",
+       "pN um"),
+    # [run]
+    _K("run.mode", "choice", "brownian",
+       "'brownian' (Brownian dynamics, measures [observe]) or 'static' (one static "
+       "equilibrium under [loads]; needs grafted ends).", choices=("static", "brownian"),
+       sweep=False),
+    _K("run.integrator", "choice", "theta", "Time integrator (the one-step theta method).",
+       choices=("theta",)),
+    _K("run.theta", "number", 1.0,
+       "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "
+       "undamped, THEORY.md section 6).", low=0.5, high=1.0),
+    _K("run.schedule", "choice", "constant",
+       "'constant' (one dt while collecting) or 'paper' (the seed paper's variable steps: "
+       "finest dt growing tenfold per decade up to largest_dt).",
+       choices=("constant", "paper"), sweep=False),
+    _K("run.dt", "time", None, "Time step while collecting (the finest step with the 'paper' "
+       "schedule).", "s", **_POS, default_doc="'tau/1000' (constant), '1e-5 tau' (paper)"),
+    _K("run.duration", "time", "30 tau",
+       "Collection time per realization (after equilibration), rounded to whole steps.", "s",
+       **_POS),
+    _K("run.equilibration", "time", None, "Equilibration time before collecting.", "s",
+       **_NONNEG, default_doc="'5 tau' (constant), '1 tau' (paper)"),
+    _K("run.equilibration_dt", "time", None, "Time step during equilibration.", "s", **_POS,
+       default_doc="run.dt (constant), 'tau/100' (paper)"),
+    _K("run.largest_dt", "time", None, "'paper' schedule only: the step stops growing here.",
+       "s", **_POS, default_doc="'tau/100' (paper)"),
+    _K("run.steps_per_decade", "integer", None, "'paper' schedule only: steps per decade of "
+       "collection time.", low=1, high=10 ** 7, default_doc="90 (paper)"),
+    _K("run.equilibrium_correction", "choice", "bending",
+       "Strain channels whose discrete-FDT correction is on (docs/model.md section 5): "
+       "'bending' (default: exact equilibrium of every bending mode at any dt), 'none' (plain "
+       "fluctuation-dissipation noise; with rotational_drag = 'rayleigh' this is the seed "
+       "paper's 'rotations damped, not thermalized'), 'bending+shear', or 'all' (exact for the "
+       "linear regime only).", choices=("bending", "none", "bending+shear", "all")),
+    _K("run.initial", "choice", "equilibrium",
+       "Initial state: 'equilibrium' (a draw from the discrete model's equilibrium; exact for "
+       "free and grafted ends, linearised for hinged) or 'straight' (the seed paper).",
+       choices=("equilibrium", "straight")),
+    _K("run.tau_convention", "choice", "exact",
+       "tau_c used for 'tau' in time expressions: 'exact' (lowest exact mode, with the "
+       "Timoshenko correction) or 'paper' (the seed paper's q_1*, swapped for hinged and free "
+       "ends, THEORY.md section 1).", choices=("exact", "paper")),
+    _K("run.load_steps", "integer", 10, "Static mode: initial number of load increments.",
+       low=1, high=100000),
+    # [ensemble]
+    _K("ensemble.realizations", "integer", 10,
+       "Number of realizations (the cap when target_relative_error is given).",
+       low=1, high=1000000, sweep=False, hashed=False),
+    _K("ensemble.seed", "integer", 0, "Root seed of every random stream.",
+       low=0, high=2 ** 63 - 1, sweep=False),
+    _K("ensemble.workers", "integer-or-choice", "auto",
+       "Worker processes: 'auto' = all cores available to the process or a number.",
+       low=1, high=4096, choices=("auto",), sweep=False, hashed=False),
+    _K("ensemble.executor", "choice", "processes",
+       "'serial', 'processes' or 'dask' (a local dask cluster, or the cluster at "
+       "ensemble.scheduler).", choices=("serial", "processes", "dask"), sweep=False,
+       hashed=False),
+    _K("ensemble.scheduler", "string", None, "Dask scheduler address, e.g. "
+       "'tcp://host:8786' (executor 'dask').", sweep=False, hashed=False,
+       default_doc="none (local cluster)"),
+    _K("ensemble.target_relative_error", "number", None,
+       "Stop when the relative standard error of the stop_on quantity reaches this "
+       "(realizations is then the cap).", low=0.0, high=1.0, low_open=True, high_open=True,
+       sweep=False, hashed=False, default_doc="none (run all realizations)"),
+    _K("ensemble.min_realizations", "integer", 10,
+       "With target_relative_error: realizations before the rule is first evaluated "
+       "(capped at realizations).", low=2, high=1000000, sweep=False, hashed=False),
+    _K("ensemble.stop_on", "choice", "auto",
+       "Quantity of target_relative_error: 'tip' (<y^2> of the tip, equivalently lp to first "
+       "order), 'end_to_end' (Var R) or 'end_to_end_msd' (the MSD plateau, lags >= 2 tau_c); "
+       "'auto' takes the first observed of these.",
+       choices=("auto", "tip", "end_to_end", "end_to_end_msd"), sweep=False, hashed=False),
+    # [observe.*] (a table's presence switches the observable on)
+    _K("observe.tip.every", "time", 0.0, "Tip (x, y) sampling interval (0: every step).", "s",
+       **_NONNEG, sweep=False),
+    _K("observe.end_to_end.every", "time", 0.0,
+       "End-to-end distance R sampling interval (0: every step).", "s", **_NONNEG, sweep=False),
+    _K("observe.end_to_end_msd.every", "time", 0.0,
+       "Sampling interval of R for the MSD (0: every step).", "s", **_NONNEG, sweep=False),
+    _K("observe.end_to_end_msd.estimator", "choice", "auto",
+       "'multi-tau' (time-origin averaged, needs the constant schedule), 'single-origin' (the "
+       "seed paper's <[R(t) - R(0)]^2>) or 'auto' (multi-tau for constant, single-origin for "
+       "paper).", choices=("auto", "multi-tau", "single-origin"), sweep=False),
+    _K("observe.end_to_end_msd.max_lag", "time", 0.0, "Largest lag kept (0: all).", "s",
+       **_NONNEG, sweep=False),
+    _K("observe.end_to_end_msd.points_per_level", "integer", 16,
+       "Multi-tau: lags per level.", low=2, high=4096, sweep=False),
+    _K("observe.end_to_end_msd.coarsening", "integer", 2, "Multi-tau: coarsening factor.",
+       low=2, high=64, sweep=False),
+    _K("observe.shape.every", "time", "tau/10", "Full configurations sampling interval "
+       "(0: every step).", "s", **_NONNEG, sweep=False),
+)
+
+_BY_PATH: Dict[str, Key] = {k.path: k for k in KEYS}
+TABLES = ("filament", "section", "material", "fluid", "boundary", "loads", "run", "ensemble",
+          "observe")
+OBSERVABLE_NAMES = ("tip", "end_to_end", "end_to_end_msd", "shape")
+_TIME_KEYS = tuple(k.path for k in KEYS if k.kind == "time")
+_PAPER_ONLY = ("run.largest_dt", "run.steps_per_decade")
+_SCHEDULE_DEFAULTS = {
+    "constant": {"run.dt": "tau/1000", "run.equilibration": "5 tau"},
+    "paper": {"run.dt": "1e-5 tau", "run.equilibration": "1 tau",
+              "run.equilibration_dt": "tau/100", "run.largest_dt": "tau/100",
+              "run.steps_per_decade": 90},
+}
+
+
+def _keys_in(table: str) -> List[Key]:
+    return [k for k in KEYS if k.table == table]
+
+
+def _range_phrase(key: Key, unit: bool = True) -> str:
+    """'(0, inf) um' or '[2, 100000]'."""
+    lo = "(" if (key.low is None or key.low_open) else "["
+    hi = ")" if (key.high is None or key.high_open) else "]"
+    fmt = (lambda v: str(int(v))) if key.kind.startswith("integer") else (lambda v: f"{v:g}")
+    lo_v = "-inf" if key.low is None else fmt(key.low)
+    hi_v = "inf" if key.high is None else fmt(key.high)
+    suffix = f" {key.unit}" if unit and key.unit and not key.kind.startswith("integer") else ""
+    return f"{lo}{lo_v}, {hi_v}{hi}{suffix}"
+
+
+def _choices(key: Key) -> str:
+    return ", ".join(repr(c) for c in key.choices)

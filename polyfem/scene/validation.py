@@ -1,0 +1,318 @@
+"""Validation of a raw scene tree against the schema.
+
+Unknown keys, wrong types and out-of-range values are collected, each message
+naming the key's path, the reason and the valid choices, and raised together
+as one :class:`~polyfem.errors.ParameterError` before any work.
+"""
+from __future__ import annotations
+
+import json
+import math
+from numbers import Integral, Real
+from typing import Any, Dict, List, Optional, Tuple
+
+from .. import units
+from ..errors import ParameterError
+from .schema import (_BY_PATH, _PAPER_ONLY, _SCHEDULE_DEFAULTS, MATERIAL_PARAMETER_DEFAULTS,
+                     OBSERVABLE_NAMES, TABLES, Key, _choices, _keys_in, _range_phrase)
+from .times import TIME_HINT, parse_time
+
+def _got(value) -> str:
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        return "a list"
+    return repr(value)
+
+
+def _number_ok(key: Key, v: float) -> bool:
+    if not math.isfinite(v):
+        return False
+    if key.low is not None and (v <= key.low if key.low_open else v < key.low):
+        return False
+    if key.high is not None and (v >= key.high if key.high_open else v > key.high):
+        return False
+    return True
+
+
+def _expected(key: Key) -> str:
+    """What a value of ``key`` must be, for messages."""
+    alt = f" or one of {_choices(key)}" if key.choices else ""
+    return {"string": "a string", "boolean": "true or false", "time": TIME_HINT,
+            "pair": f"two numbers [x, y] ({key.unit})", "choice": f"one of {_choices(key)}",
+            "integer": f"an integer in {_range_phrase(key)}",
+            "integer-or-choice": f"an integer in {_range_phrase(key)}{alt}",
+            }.get(key.kind, f"a number in {_range_phrase(key)}{alt}")
+
+
+def _check_value(key: Key, value, path: Optional[str] = None):
+    """Validate one (non-sweep) value of ``key``; return its canonical form."""
+    path = path or key.path
+    kind = key.kind
+    if kind == "time":
+        t = parse_time(value, path)
+        if t.value < 0 or (key.low_open and t.value == 0):
+            bound = "> 0" if key.low_open else ">= 0"
+            raise ParameterError(f"{path}: expected a time {bound}; got {value!r}")
+        return t.canonical()
+    real = isinstance(value, Real) and not isinstance(value, bool)
+    if kind == "string":
+        ok = isinstance(value, str)
+    elif kind == "boolean":
+        ok = isinstance(value, bool)
+    elif kind == "pair":
+        ok = (isinstance(value, (list, tuple)) and len(value) == 2
+              and all(isinstance(v, Real) and not isinstance(v, bool)
+                      and math.isfinite(float(v)) for v in value))
+        if ok:
+            return [float(value[0]), float(value[1])]
+    elif isinstance(value, str) and key.choices:       # "choice" and "...-or-choice"
+        ok = value in key.choices
+    elif kind.startswith("integer"):
+        ok = real and isinstance(value, Integral) and _number_ok(key, float(value))
+        if ok:
+            return int(value)
+    elif kind.startswith("number"):
+        ok = real and _number_ok(key, float(value))
+        if ok:
+            return float(value)
+    else:
+        ok = False
+    if not ok:
+        got = repr(value) if kind == "pair" and isinstance(value, list) else _got(value)
+        raise ParameterError(f"{path}: expected {_expected(key)}; got {got}")
+    return value
+
+
+def _is_sweep(key: Key, value) -> bool:
+    if not isinstance(value, list):
+        return False
+    if key.kind == "pair":
+        return bool(value) and all(isinstance(v, (list, tuple)) for v in value)
+    return True
+
+
+def _check_entry(key: Key, value, path: str, errors: List[str], sweeps: Dict[str, list]):
+    """Validate a value (or a sweep list); returns the canonical value (lists for sweeps)."""
+    if _is_sweep(key, value):
+        if not key.sweep:
+            errors.append(f"{path}: expected {_expected(key)}; got a list (this key cannot be "
+                          "swept)")
+            return None
+        if not value:
+            errors.append(f"{path}: a sweep needs at least one value; got []")
+            return None
+        out = []
+        for i, v in enumerate(value):
+            try:
+                out.append(_check_value(key, v, f"{path}[{i}]"))
+            except ParameterError as exc:
+                errors.append(str(exc))
+                return None
+        if len({json.dumps(v) for v in out}) != len(out):
+            errors.append(f"{path}: sweep values must be distinct; got {value!r}")
+            return None
+        sweeps[path] = out
+        return out
+    try:
+        return _check_value(key, value, path)
+    except ParameterError as exc:
+        errors.append(str(exc))
+        return None
+
+
+def _validate(raw: dict) -> Tuple[dict, Dict[str, list]]:
+    errors: List[str] = []
+    sweeps: Dict[str, list] = {}
+    data: Dict[str, Any] = {}
+    top_known = ["title"] + list(TABLES)
+    for name, value in raw.items():
+        if name not in top_known:
+            errors.append(f"{name}: unknown key; valid top-level keys and tables: "
+                          f"{', '.join(top_known)}")
+        elif name != "title" and not isinstance(value, dict):
+            errors.append(f"{name}: expected a table ([{name}]); got {_got(value)}")
+    data["title"] = _check_entry(_BY_PATH["title"], raw.get("title", _BY_PATH["title"].default),
+                                 "title", errors, sweeps)
+    for table in TABLES:
+        given = raw.get(table, {})
+        if not isinstance(given, dict):
+            continue
+        if table == "material":
+            data[table] = _validate_material(given, errors, sweeps)
+        elif table == "observe":
+            data[table] = _validate_observe(given, errors, sweeps)
+        else:
+            data[table] = _validate_table(table, given, errors, sweeps)
+    if not errors:
+        _cross_checks(data, raw, errors)
+    if errors:
+        raise ParameterError("; ".join(errors))
+    return data, sweeps
+
+
+def _validate_table(table: str, given: dict, errors, sweeps) -> dict:
+    keys = {k.name: k for k in _keys_in(table)}
+    out = {}
+    for name, value in given.items():
+        if name not in keys:
+            errors.append(f"{table}.{name}: unknown key; valid keys in [{table}]: "
+                          f"{', '.join(keys)}")
+    for name, key in keys.items():
+        if name in given:
+            out[name] = _check_entry(key, given[name], key.path, errors, sweeps)
+        else:
+            d = key.default
+            out[name] = list(d) if isinstance(d, tuple) else (
+                parse_time(d).canonical() if key.kind == "time" and d is not None else d)
+    return out
+
+
+def _validate_material(given: dict, errors, sweeps) -> dict:
+    from ..material import available_materials, get_material
+
+    key = _BY_PATH["material.model"]
+    model = _check_entry(key, given.get("model", key.default), "material.model", errors, sweeps)
+    models = model if isinstance(model, list) else [model]
+    out: Dict[str, Any] = {"model": model}
+    classes = []
+    for m in models:
+        if m is None:
+            return out
+        try:
+            classes.append(get_material(m))
+        except ParameterError:
+            errors.append(f"material.model: expected one of "
+                          f"{', '.join(repr(k) for k in available_materials())}; got {m!r}")
+            return out
+    allowed = {}
+    for cls in classes:
+        allowed.update(cls.parameters)
+    for name, value in given.items():
+        if name == "model":
+            continue
+        path = f"material.{name}"
+        if name not in allowed:
+            errors.append(f"{path}: unknown key for material {models[0]!r}; valid: model, "
+                          f"{', '.join(allowed)}")
+            continue
+        if isinstance(value, list):
+            if not value:
+                errors.append(f"{path}: a sweep needs at least one value; got []")
+                continue
+            vals = []
+            for i, v in enumerate(value):
+                if isinstance(v, bool) or not isinstance(v, Real):
+                    errors.append(f"{path}[{i}]: expected a number ({allowed[name].unit or '-'}); "
+                                  f"got {_got(v)}")
+                    break
+                vals.append(float(v))
+            else:
+                if len(set(vals)) != len(vals):
+                    errors.append(f"{path}: sweep values must be distinct; got {value!r}")
+                    continue
+                sweeps[path] = vals
+                out[name] = vals
+            continue
+        if isinstance(value, bool) or not isinstance(value, Real):
+            errors.append(f"{path}: expected a number ({allowed[name].unit or '-'}); got "
+                          f"{_got(value)}")
+            continue
+        out[name] = float(value)
+    # plugin defaults (and the scene's E/E1 default), so explicit defaults hash equally
+    for cls in classes:
+        for name, spec in cls.parameters.items():
+            if name in out:
+                continue
+            if spec.default is not None:
+                out[name] = float(spec.default)
+            elif name in MATERIAL_PARAMETER_DEFAULTS:
+                out[name] = float(MATERIAL_PARAMETER_DEFAULTS[name])
+            else:
+                out[name] = None
+    return out
+
+
+def _validate_observe(given: dict, errors, sweeps) -> dict:
+    out = {}
+    for name, value in given.items():
+        if name not in OBSERVABLE_NAMES:
+            errors.append(f"observe.{name}: unknown observable; valid: "
+                          f"{', '.join(OBSERVABLE_NAMES)}")
+            continue
+        if not isinstance(value, dict):
+            errors.append(f"observe.{name}: expected a table (e.g. {name} = {{}}); got "
+                          f"{_got(value)}")
+            continue
+        out[name] = _validate_table(f"observe.{name}", value, errors, sweeps)
+    return {n: out[n] for n in OBSERVABLE_NAMES if n in out}
+
+
+def _cross_checks(data: dict, raw: dict, errors: List[str]):
+    run = data["run"]
+    sched = run["schedule"]
+    given_run = raw.get("run", {}) if isinstance(raw.get("run"), dict) else {}
+    for path in _PAPER_ONLY:
+        name = path.split(".")[1]
+        if sched != "paper" and name in given_run:
+            errors.append(f"{path}: only used with run.schedule = 'paper'; got run.schedule = "
+                          f"{sched!r}")
+    for path, default in _SCHEDULE_DEFAULTS[sched].items():
+        name = path.split(".")[1]
+        if run.get(name) is None:
+            run[name] = parse_time(default).canonical() if isinstance(default, str) else default
+    if sched == "constant" and run["equilibration_dt"] is None:
+        run["equilibration_dt"] = run["dt"]
+    sec = data["section"]
+    given_sec = raw.get("section", {}) if isinstance(raw.get("section"), dict) else {}
+    if sec["shape"] == "circle" and "inner_radius" in given_sec:
+        errors.append("section.inner_radius: not used with section.shape = 'circle' (give "
+                      "outer_radius only)")
+    if sec["shape"] == "hollow-circle" and sec["inner_radius"] is None:
+        sec["inner_radius"] = units.MICROTUBULE_INNER_RADIUS
+    if sec["shape"] == "circle":
+        sec["inner_radius"] = None
+    mode = run["mode"]
+    obs = data["observe"]
+    if mode == "brownian" and not obs:
+        errors.append("observe: nothing to measure; add at least one of [observe.tip], "
+                      "[observe.end_to_end], [observe.end_to_end_msd], [observe.shape]")
+    if mode == "static":
+        if obs:
+            errors.append("observe: run.mode = 'static' measures the static tip pose; remove "
+                          f"the [observe] tables ({', '.join(obs)})")
+        kinds = data["boundary"]["kind"]
+        for kind in (kinds if isinstance(kinds, list) else [kinds]):
+            if kind != "grafted":
+                errors.append(f"boundary.kind: run.mode = 'static' needs 'grafted' ends (a "
+                              f"{kind!r} filament has a rigid-body mode and no static "
+                              "equilibrium); got " + repr(kind))
+    msd = obs.get("end_to_end_msd")
+    if msd is not None:
+        if msd["estimator"] == "auto":
+            msd["estimator"] = "multi-tau" if sched == "constant" else "single-origin"
+        elif msd["estimator"] == "multi-tau" and sched == "paper":
+            errors.append("observe.end_to_end_msd.estimator: 'multi-tau' needs a constant step "
+                          "during collection (run.schedule = 'constant'); use 'single-origin' "
+                          "with the paper schedule")
+    fluid = data["fluid"]
+    frictions = fluid["friction"] if isinstance(fluid["friction"], list) else [fluid["friction"]]
+    matrices = fluid["drag_matrix"] if isinstance(fluid["drag_matrix"], list) else [
+        fluid["drag_matrix"]]
+    if "anisotropic" in frictions and "consistent" in matrices:
+        errors.append("fluid.drag_matrix: anisotropic friction needs 'lumped'; got 'consistent'")
+    ens = data["ensemble"]
+    if ens["scheduler"] is not None and ens["executor"] != "dask":
+        errors.append(f"ensemble.scheduler: only used with ensemble.executor = 'dask'; got "
+                      f"executor {ens['executor']!r}")
+    if ens["executor"] == "serial" and ens["workers"] not in ("auto", 1):
+        errors.append(f"ensemble.workers: must be 1 or 'auto' with executor 'serial'; got "
+                      f"{ens['workers']!r}")
+    stop_on = ens["stop_on"]
+    if stop_on != "auto" and stop_on not in obs:
+        errors.append(f"ensemble.stop_on: {stop_on!r} is not observed; observed: "
+                      f"{', '.join(obs) or 'nothing'}")
+    if ens["target_relative_error"] is not None and mode == "brownian" and stop_on == "auto" \
+            and not any(n in obs for n in ("tip", "end_to_end", "end_to_end_msd")):
+        errors.append("ensemble.target_relative_error: needs one of [observe.tip], "
+                      "[observe.end_to_end] or [observe.end_to_end_msd] to measure")
