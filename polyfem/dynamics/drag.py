@@ -255,7 +255,7 @@ def thermal_shear_angle(filament, kT: float) -> float:
     return float(np.sqrt(kT / ga_l0.min()))
 
 
-def default_drag(filament, kT: float, time_step: float, *, coefficient=None,
+def default_drag(filament, kT: float, time_step: float | None = None, *, coefficient=None,
                  viscosity: float = 1e-3, rotational="auto", kind: str = "lumped",
                  anisotropic: bool = False, parallel_ratio: float = 0.5) -> Drag:
     """The drag polyfem uses unless told otherwise.
@@ -263,7 +263,8 @@ def default_drag(filament, kT: float, time_step: float, *, coefficient=None,
     ``coefficient`` defaults to the slender-body zeta = 4 pi eta/ln(L/d).
     ``rotational="auto"`` chooses "thermalized" (tau_r = ROTATIONAL_TIME_PER_STEP
     x time_step, time_step being the largest step of the run) when the thermal
-    shear angle exceeds THERMALIZE_ABOVE_SHEAR_ANGLE, else "rayleigh". The
+    shear angle exceeds THERMALIZE_ABOVE_SHEAR_ANGLE, else "rayleigh" (which
+    needs no time_step: it may then be None). The
     reasons and the measured effects on equilibrium and dynamics are in
     docs/model.md, section 6.
     """
@@ -272,6 +273,12 @@ def default_drag(filament, kT: float, time_step: float, *, coefficient=None,
     extra = dict(kind=kind, anisotropic=anisotropic, parallel_ratio=parallel_ratio)
     if rotational == "auto":
         if kT > 0 and thermal_shear_angle(filament, kT) > THERMALIZE_ABOVE_SHEAR_ANGLE:
+            if time_step is None:
+                raise ParameterError(
+                    f"time_step: the default drag thermalizes the rotations of this filament "
+                    f"(rms thermal shear angle {thermal_shear_angle(filament, kT):.3g} rad > "
+                    f"{THERMALIZE_ABOVE_SHEAR_ANGLE:g}) with tau_r = {ROTATIONAL_TIME_PER_STEP:g} "
+                    "x the largest time step; give the largest time step (s)")
             return Drag(coefficient, rotational="thermalized",
                         rotational_time=ROTATIONAL_TIME_PER_STEP * time_step, **extra)
         return Drag(coefficient, rotational="rayleigh", **extra)

@@ -22,7 +22,7 @@ import numpy as np
 from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
 from ..kernels import stepper
-from .drag import Drag
+from .drag import Drag, default_drag
 from .integrator import ThetaMethod
 
 __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
@@ -94,17 +94,30 @@ class BrownianFilament:
     Parameters
     ----------
     filament : Filament
-    drag : Drag
+    drag : Drag, optional
         Drag per unit length (pN s/um^2), rotational drag, lumped/consistent.
+        Default: :func:`~polyfem.dynamics.drag.default_drag` for ``kT`` and
+        ``time_step``.
     kT : float
         Thermal energy, pN um (> 0; 0 switches the noise off for relaxation tests).
     integrator : ThetaMethod, optional
     loads : array (3(N+1),), optional
         Dead loads (pN, pN um) held constant.
+    time_step : float, optional
+        Largest time step of the run (s), for the default drag only (needed
+        where it thermalizes the rotations); a Simulation checks it against
+        its schedule.
     """
 
-    def __init__(self, filament: Filament, drag: Drag, kT: float,
-                 integrator: Optional[ThetaMethod] = None, loads=None, threads: bool = False):
+    def __init__(self, filament: Filament, drag: Optional[Drag] = None,
+                 kT: Optional[float] = None, integrator: Optional[ThetaMethod] = None,
+                 loads=None, threads: bool = False, *, time_step: Optional[float] = None):
+        if kT is None:
+            raise ParameterError("kT must be given: the thermal energy in pN um (e.g. 4.045e-3)")
+        #: the largest step (s) the default drag was built for (None: drag given)
+        self.time_step = None if drag is not None else time_step
+        if drag is None:
+            drag = default_drag(filament, kT, time_step)
         self.filament = filament
         self.drag = drag
         #: advance batches of realizations on numba threads (same numbers as serial)
