@@ -24,18 +24,9 @@ Run:  python examples/ex06_custom_material.py          (about 1 core-minute)
 """
 from __future__ import annotations
 
+import polyfem as pf
 from polyfem import theory
-from polyfem.beam import Filament
-from polyfem.dynamics.drag import default_drag
-from polyfem.dynamics.integrator import ThetaMethod
-from polyfem.dynamics.model import BrownianFilament
-from polyfem.dynamics.schedule import ConstantSchedule
-from polyfem.ensemble import run_ensemble
-from polyfem.material import Material, Parameter, make_material, register_material
-from polyfem.observables import TipPosition
-from polyfem.section import HollowCircle
-from polyfem.simulation import Simulation
-
+from polyfem.material import Material, Parameter
 
 class SlidingProtofilaments(Material):
     """Linear transversely isotropic material with G12 = E1 / sliding_ratio.
@@ -72,23 +63,25 @@ class SlidingProtofilaments(Material):
 def main(realizations: int = 24, duration_in_tau: float = 100.0, elements: int = 20,
          seed: int = 6, verbose: bool = True) -> dict:
     """Run the example; returns the measured and predicted tip variances (um^2)."""
-    register_material(SlidingProtofilaments.model, SlidingProtofilaments)
-    material = make_material("sliding-protofilaments", sliding_ratio=1e5)
+    pf.register_material(SlidingProtofilaments.model, SlidingProtofilaments)
+    material = pf.make_material("sliding-protofilaments", sliding_ratio=1e5)
 
     kT = 4.045e-3                      # pN um
     length = 5.0                       # um
-    filament = Filament(length, elements, material, section=HollowCircle(), boundary="grafted")
+    filament = pf.Filament(length, elements, material, section=pf.HollowCircle(),
+                           boundary="grafted")
     ei, kga = filament.bending_stiffness, filament.shear_stiffness
-    drag0 = default_drag(filament, kT, 1.0)          # slender-body zeta of this filament
-    tau = theory.longest_relaxation_time("grafted", length, ei, drag0.coefficient,
-                                         shear_stiffness=kga)
+    zeta = pf.slender_body_drag(1e-3, length, filament.section.diameter)  # water, pN s/um^2
+    tau = theory.longest_relaxation_time("grafted", length, ei, zeta, shear_stiffness=kga)
     dt = tau / 100
-    drag = default_drag(filament, kT, dt)
-    model = BrownianFilament(filament, drag, kT, ThetaMethod(theta=1.0))
-    schedule = ConstantSchedule(dt, duration_in_tau * tau, equilibration=2 * tau)
-    simulation = Simulation(model, schedule, [TipPosition(every=tau / 20)])
+    # shear-soft: the default drag thermalizes rotations over ten steps of dt
+    model = pf.BrownianFilament(filament, kT=kT, integrator=pf.ThetaMethod(theta=1.0),
+                                time_step=dt)
+    drag = model.drag
+    schedule = pf.ConstantSchedule(dt, duration_in_tau * tau, equilibration=2 * tau)
+    simulation = pf.Simulation(model, schedule, [pf.TipPosition(every=tau / 20)])
 
-    ensemble = run_ensemble(simulation, realizations, seed=seed, executor="serial")
+    ensemble = pf.run_ensemble(simulation, realizations, seed=seed, executor="serial")
     tip = simulation.summarize(ensemble.results)["tip"]
 
     timoshenko = theory.timoshenko_tip_variance(length, ei, kga, kT, elements=elements)

@@ -39,7 +39,7 @@ class Simulation:
         self.model = model
         self.schedule = schedule
         self.observables = list(observables)
-        self.initial = check_choice("run.initial_state", initial, ["straight", "equilibrium"])
+        self.initial = check_choice("run.initial", initial, ["straight", "equilibrium"])
         self.chunk_steps = int(chunk_steps)
         names = [o.name for o in self.observables]
         if len(set(names)) != len(names):
@@ -51,6 +51,7 @@ class Simulation:
                     "observe.end_to_end_msd.estimator 'multi-tau' needs a constant step during "
                     "collection (run.schedule = 'constant'); with the paper's variable schedule "
                     "use estimator = 'single-origin'")
+        _check_time_step(model, schedule)
         fil = model.filament
         self._dofs = [np.asarray(o.dofs(fil), dtype=np.int64) for o in self.observables]
         union = sorted(set(np.concatenate(self._dofs).tolist())) if self._dofs else []
@@ -123,3 +124,17 @@ class Simulation:
             "wall_time_s": float(sum(float(r.get("stats.wall_time", 0.0)) for r in results)),
         }
         return summary
+
+
+def _check_time_step(model, schedule) -> None:
+    """The default drag of ``model`` thermalizes rotations over ``time_step``: the
+    schedule must step with it (the time step is given once, and checked)."""
+    built_for = getattr(model, "time_step", None)
+    if getattr(model.drag, "rotational", None) != "thermalized" or built_for is None:
+        return
+    largest = max(seg.dt for seg in schedule.segments())
+    if not math.isclose(built_for, largest, rel_tol=1e-9):
+        raise ParameterError(
+            f"time_step: the model's default drag was built for a largest step of "
+            f"{built_for:.6g} s; the schedule's largest step is {largest:.6g} s (give "
+            "BrownianFilament the same time_step)")
