@@ -17,7 +17,7 @@ import json
 import sys
 import time
 
-from polyfem.stress import stress_case
+from polyfem.stiff_cases import stiff_case
 
 
 def main(argv=None):
@@ -38,7 +38,7 @@ def main(argv=None):
     print("-" * len(hdr))
     t0 = time.time()
     for chi, llp, dtt, th in itertools.product(chis, llps, dts, thetas):
-        r = stress_case(chi, llp, dtt, th, steps=args.steps)
+        r = stiff_case(chi, llp, dtt, th, steps=args.steps)
         rows.append(r)
         chi_s = "iso" if chi is None else f"{chi:g}"
         print(f"{chi_s:>4} {llp:>7.0e} {dtt:>7.0e} {th:>5.2f} {r['rotational_drag']:>11} "

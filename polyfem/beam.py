@@ -12,7 +12,7 @@ import numpy as np
 
 from . import kernels
 from .boundary import BoundaryConditions
-from .errors import ParameterError, check_choice
+from .errors import ParameterError, check_choice, check_real
 from .forms.reference import STRAIN_MEASURES
 from .geometry import Centreline
 from .material import ConstitutiveLaw, Material
@@ -26,17 +26,20 @@ def abaqus_shear_factor(element_length, section: CrossSection, scf: float = 0.25
 
     f_p = 1 / (1 + xi SCF l^2 A / (12 I)) with xi = 1 (first-order elements, B21)
     and SCF = 0.25 by default, for each element length l (um):
-    :func:`polyfem.theory.abaqus_slenderness_factor` (THEORY.md section 3.1;
-    Abaqus Analysis User's Guide, "Transverse shear stiffness in beams").
+    THEORY.md section 3.1; Abaqus Analysis User's Guide, "Transverse shear
+    stiffness in beams" (:func:`polyfem.theory.abaqus_slenderness_factor` is
+    the oracle's independent copy, which the tests compare with this one).
     This is an *emulation of that solver's default*, for testing the
     hypothesis that it explains the seed paper's chi = 6 result; it is not
     physics and is off unless asked for.
     """
-    from .theory import abaqus_slenderness_factor
-
+    scf = check_real("scf", scf, low=0)
     lengths = np.atleast_1d(np.asarray(element_length, dtype=float))
-    factors = np.array([abaqus_slenderness_factor(l, section.area, section.second_moment, scf)
-                        for l in lengths])
+    if not np.all(lengths > 0):
+        raise ParameterError(f"element_length must be > 0 um; got {element_length!r}")
+    a, i = float(section.area), float(section.second_moment)
+    factors = np.array([1.0 / (1.0 + scf * length * length * a / (12.0 * i))
+                        for length in lengths.tolist()])
     return factors.reshape(np.shape(element_length))
 
 

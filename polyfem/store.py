@@ -45,8 +45,8 @@ import h5py
 import numpy as np
 
 from polyfem.errors import ParameterError, check_choice, check_integer
+from polyfem.estimate import Estimate
 from polyfem.seeding import check_seed, point_seed
-from polyfem.statistics import Estimate
 
 __all__ = [
     "FORMAT",

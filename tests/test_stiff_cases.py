@@ -5,7 +5,7 @@ import itertools
 
 import pytest
 
-from polyfem.stress import stress_case
+from polyfem.stiff_cases import stiff_case
 
 CORNERS = list(itertools.product([None, 8], [1e-4, 10.0], [1e-6, 1.0], [0.5, 1.0]))
 
@@ -13,7 +13,7 @@ CORNERS = list(itertools.product([None, 8], [1e-4, 10.0], [1e-6, 1.0], [0.5, 1.0
 @pytest.mark.parametrize("chi,length_over_lp,dt_over_tau,theta", CORNERS)
 def test_extreme_case_finishes_or_stops_cleanly_inside_equipartition(chi, length_over_lp,
                                                                       dt_over_tau, theta):
-    r = stress_case(chi, length_over_lp, dt_over_tau, theta, steps=200)
+    r = stiff_case(chi, length_over_lp, dt_over_tau, theta, steps=200)
     assert r["finite"]
     if r["outcome"] == "ok":
         assert 0.0 < r["energy_ratio"] <= 1.5, r

@@ -99,6 +99,7 @@ class ScenePoint:
     def _resolve(self):
         from ..dynamics.drag import slender_body_drag
         from .. import theory
+        from ..beam import abaqus_shear_factor
 
         v = self.values
         where = self._where()
@@ -116,8 +117,7 @@ class ScenePoint:
         l0 = length / elements
         factor = 1.0
         if v["section"]["abaqus_shear_compensation"]:
-            factor = float(theory.abaqus_slenderness_factor(l0, section.area,
-                                                            section.second_moment))
+            factor = float(abaqus_shear_factor(l0, section))
         fluid = v["fluid"]
         if fluid["drag"] == "slender-body":
             try:

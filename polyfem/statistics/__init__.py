@@ -65,9 +65,10 @@ the pooled mean over all samples (each realization weighted by its length
     plateau, and it also covers realizations that are short compared with
     tau_int.
 """
-from .correlated import autocorrelation, blocking_standard_error, integrated_autocorrelation_time
+from ..estimate import Estimate
+from .correlated import (UnreliableEstimateWarning, autocorrelation, blocking_standard_error,
+                         integrated_autocorrelation_time)
 from .distributions import HistogramDensity, KSResult, histogram_density, ks_test, ks_test_gaussian
-from .estimate import Estimate, UnreliableEstimateWarning
 from .estimators import (RunningMoments, delta_method, ensemble_mean, mean, mean_square,
                          persistence_length_from_tip, ratio, variance)
 from .stopping import paper_stopping_rule, target_relative_error_reached

@@ -11,7 +11,50 @@ import scipy.stats
 
 from polyfem.errors import ParameterError, check_integer, check_real
 
-from .estimate import UnreliableEstimateWarning, _realizations
+
+class UnreliableEstimateWarning(RuntimeWarning):
+    """The data are too short for the error estimate to be trusted.
+
+    Raised (as a warning) when Sokal's window or Jonsson's blocking criterion
+    cannot be satisfied: the series is not much longer than its correlation
+    time, and the SE returned is then probably too small.
+    """
+
+
+# ---------------------------------------------------------------------------
+# input handling
+# ---------------------------------------------------------------------------
+def _realizations(x, name: str = "x") -> list[np.ndarray]:
+    """Return the data as a list of 1-D float64 arrays (one per realization)."""
+    if isinstance(x, np.ndarray):
+        rows = [x] if x.ndim == 1 else (list(x) if x.ndim == 2 else None)
+        if rows is None:
+            raise ParameterError(
+                f"{name} must be a 1-D series, a 2-D array (realizations, samples) "
+                f"or a list of 1-D arrays; got an array of shape {x.shape}")
+    else:
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (ValueError, TypeError):
+            arr = None
+        if arr is not None and arr.ndim in (1, 2):
+            rows = [arr] if arr.ndim == 1 else list(arr)
+        else:
+            rows = list(x)
+    out = []
+    for i, r in enumerate(rows):
+        a = np.ascontiguousarray(r, dtype=float)
+        if a.ndim != 1 or a.size == 0:
+            raise ParameterError(
+                f"{name}: realization {i} must be a non-empty 1-D array; "
+                f"got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ParameterError(f"{name}: realization {i} contains NaN or inf")
+        out.append(a)
+    if not out:
+        raise ParameterError(f"{name} must contain at least one realization; got none")
+    return out
+
 
 #: blocking warns when the chosen level has fewer blocks than this (SE of the
 #: SE above 40 %, series shorter than ~100 tau_int)

@@ -12,8 +12,7 @@ import scipy.stats
 
 from polyfem.errors import check_integer, check_real
 
-from .correlated import integrated_autocorrelation_time
-from .estimate import _realizations
+from .correlated import _realizations, integrated_autocorrelation_time
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ import numpy as np
 
 from polyfem.errors import ParameterError, check_choice, check_integer, check_real
 
-from .correlated import _blocking_se, _sokal
-from .estimate import Estimate, _realizations
+from ..estimate import Estimate
+from .correlated import _blocking_se, _realizations, _sokal
 
 _METHODS = ("blocking", "autocorrelation", "iid")
 _COMBINE = ("auto", "within", "between")

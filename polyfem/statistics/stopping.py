@@ -13,7 +13,7 @@ import numpy as np
 
 from polyfem.errors import ParameterError, check_integer, check_real
 
-from .estimate import Estimate
+from ..estimate import Estimate
 from .estimators import ensemble_mean
 
 

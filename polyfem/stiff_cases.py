@@ -30,10 +30,10 @@ from .material import make_material
 from .section import HollowCircle
 from .units import KBT_PAPER
 
-__all__ = ["stress_case"]
+__all__ = ["stiff_case"]
 
 
-def stress_case(chi: Optional[float], length_over_lp: float, dt_over_tau: float, theta: float,
+def stiff_case(chi: Optional[float], length_over_lp: float, dt_over_tau: float, theta: float,
                 steps: int = 400, elements: int = 20, length: float = 10.0, seed: int = 0,
                 kT: float = KBT_PAPER) -> dict:
     """Run one stiff/extreme case; never raises for numerical failure (reported)."""
