@@ -100,6 +100,7 @@ class Simulation:
         out["stats.steps"] = np.int64(s.steps)
         out["stats.newton_iterations"] = np.int64(s.newton_iterations)
         out["stats.rejected_solves"] = np.int64(s.rejected_solves)
+        out["stats.metropolis_rejections"] = np.int64(s.rejections)
         out["stats.safeguarded_solves"] = np.int64(s.safeguarded_solves)
         out["stats.simulated_time"] = np.float64(r.time)
         out["stats.wall_time"] = np.float64(time.perf_counter() - t0)
@@ -121,6 +122,9 @@ class Simulation:
             "steps": steps,
             "newton_per_step": newton / max(steps, 1),
             "rejected_solves": sum(int(r.get("stats.rejected_solves", 0)) for r in results),
+            "integrator": type(self.model.integrator).__name__,
+            "acceptance_rate": 1.0 - sum(int(r.get("stats.metropolis_rejections", 0))
+                                         for r in results) / max(steps, 1),
             "wall_time_s": float(sum(float(r.get("stats.wall_time", 0.0)) for r in results)),
         }
         return summary

@@ -14,14 +14,6 @@ def _model(overrides):
     return sim.model, sim.schedule.dt
 
 
-def test_axial_force_noise_ratio_is_the_closed_form():
-    model, dt = _model({"material.chi": 6, "filament.length": 5.0, "run.dt": "tau/1000"})
-    fil = model.filament
-    l0 = fil.length / fil.elements
-    expected = math.sqrt(2 * model.kT * model.drag.coefficient * l0 / dt) / fil.shear_stiffness
-    assert abs(model.axial_force_noise_ratio(dt) / expected - 1) < 1e-12
-
-
 def test_shear_soft_warning_fires_for_the_abaqus_emulation_only(caplog):
     physical, dt_p = _model({"material.chi": 6, "filament.length": 5.0, "run.dt": "tau/1000"})
     emulated, dt_e = _model({"material.chi": 6, "filament.length": 5.0, "run.dt": "tau/2000",

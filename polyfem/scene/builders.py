@@ -99,7 +99,7 @@ def _load_vector(point: ScenePoint, filament):
 
 def build_simulation(point: ScenePoint):
     """The :class:`~polyfem.simulation.Simulation` of a Brownian point."""
-    from ..dynamics.integrator import ThetaMethod
+    from ..dynamics.integrator import MetropolisAdjusted, ThetaMethod
     from ..dynamics.model import BrownianFilament
     from ..simulation import Simulation
 
@@ -110,9 +110,12 @@ def build_simulation(point: ScenePoint):
     drag = build_drag(point, filament)
     channels = {"bending": ("bending",), "none": (), "bending+shear": ("shear", "bending"),
                 "all": ("axial", "shear", "bending")}[point.values["run"]["equilibrium_correction"]]
-    model = BrownianFilament(filament, drag, point.values["fluid"]["kT"],
-                             ThetaMethod(theta=point.values["run"]["theta"],
-                                         equilibrium_correction=channels),
+    if point.values["run"]["integrator"] == "metropolis":
+        integrator = MetropolisAdjusted()
+    else:
+        integrator = ThetaMethod(theta=point.values["run"]["theta"],
+                                 equilibrium_correction=channels)
+    model = BrownianFilament(filament, drag, point.values["fluid"]["kT"], integrator,
                              loads=_load_vector(point, filament))
     return Simulation(model, build_schedule(point), build_observables(point),
                       initial=point.values["run"]["initial"])

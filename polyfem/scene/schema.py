@@ -163,8 +163,11 @@ KEYS: Tuple[Key, ...] = (
        "'brownian' (Brownian dynamics, measures [observe]) or 'static' (one static "
        "equilibrium under [loads]; needs grafted ends).", choices=("static", "brownian"),
        sweep=False),
-    _K("run.integrator", "choice", "theta", "Time integrator (the one-step theta method).",
-       choices=("theta",)),
+    _K("run.integrator", "choice", "theta",
+       "'theta' (the one-step theta method, run.theta) or 'metropolis' (the "
+       "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
+       "model at any dt; rejections slow the dynamics, docs/model.md section 10).",
+       choices=("theta", "metropolis")),
     _K("run.theta", "number", 1.0,
        "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "
        "undamped, THEORY.md section 6).", low=0.5, high=1.0),
