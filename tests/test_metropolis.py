@@ -95,7 +95,7 @@ def test_flexible_free_filament_is_exact_at_a_coarse_step():
     <kappa^2> against the exact chain, SE <= 0.25 %."""
     fil = flexible(10.0, 10, 2.0)
     dt = tau1(fil, 2e-3) / 10
-    model, rs, rec = run_metropolis(fil, dt, 200_000, 4, 11, 20)
+    model, rs, rec = run_metropolis(fil, dt, 260_000, 4, 11, 20)
     n = fil.elements
     dx = rec[:, :, 3 * n] - rec[:, :, 0]
     dy = rec[:, :, 3 * n + 1] - rec[:, :, 1]
@@ -111,3 +111,26 @@ def test_flexible_free_filament_is_exact_at_a_coarse_step():
                                                   fil.bending_stiffness, KT)
     assert k2.standard_error / k2_exact < 0.0025
     assert k2.agrees_with(k2_exact, n_se=4), (k2, k2_exact)
+
+
+@pytest.mark.slow
+def test_grafted_chi6_tip_variance_is_exact_at_a_coarse_step():
+    """The paper's shear-soft microtubule (chi = 6, L = 10 um, N = 20) at dt = tau_c/10,
+    where the theta method's shear channel is biased (-10.8 % measured, issue 14): the tip
+    <y^2> against the exact Reissner chain, SE <= 0.25 %."""
+    from simulation import grafted_relaxation_time
+
+    fil = microtubule(10.0, 20, chi=6, boundary="grafted")
+    dt = grafted_relaxation_time(fil, 2e-3) / 10
+    model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT, MetropolisAdjusted())
+    rs = [model.new_realization(s, initial="equilibrium")
+          for s in np.random.SeedSequence(23).spawn(4)]
+    rec = model.advance(rs, 900_000, dt, record_every=5,
+                        record_dofs=np.array([3 * fil.elements + 1]))
+    est = mean(list(rec[:, :, 0] ** 2))
+    exact = theory.reissner_chain_tip_moments(fil.length, fil.elements, fil.bending_stiffness,
+                                              KT, shear_stiffness=fil.shear_stiffness
+                                              ).mean_square_y
+    assert est.standard_error / exact < 0.0025, est
+    assert est.agrees_with(exact, n_se=4), (est, exact)
+    assert min(r.statistics.acceptance_rate for r in rs) > 0.99

@@ -59,6 +59,9 @@ COUNTER_NAMES = ("steps", "newton_iterations", "newton_failures", "rejections",
 N_COUNTERS = len(COUNTER_NAMES)
 C_STEPS, C_NEWTON, C_NEWTON_FAIL, C_REJECT, C_INDEF, C_SAFE, C_FAILED, C_REVERSE, C_RESID = range(9)
 STATUS_OK = 0
+#: proposal coordinates of the chain step: polar chords (True) or section-frame chord
+#: components a, b (False; the Reissner strains, in which a linear law is quadratic)
+POLAR = False
 
 
 @njit(cache=True, nogil=True)
@@ -571,7 +574,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     material_band(x, l0, params, response, measure, km_x, work, grad, stiff)
     ok_s, ldsx = _noise_covariance(cx, km_x, kT, h, free, sig_x)
     ok_j, ldjx = _jacobian(cx, km_x, h, free, jac_x)
-    logj_x = _polar_log_jacobian(x, l0)
+    logj_x = _polar_log_jacobian(x, l0) if POLAR else 0.0
     rec = 0
     amp = math.sqrt(2.0 * kT * h)
     for k in range(nsteps):
@@ -589,8 +592,12 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         for i in range(n):
             if not free[i]:
                 dq[i] = 0.0
-        logj_y = polar_update(x, dq, l0, y)
-        mean_rotation_trig(y, cn, sn)
+        if POLAR:
+            logj_y = polar_update(x, dq, l0, y)
+            mean_rotation_trig(y, cn, sn)
+        else:
+            _curvilinear_update(x, dq, 1.0, l0, free, y, cpb, spb, cn, sn)
+            logj_y = 0.0
         counters[b, C_NEWTON] += 1
         accept = False
         uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
@@ -601,7 +608,10 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         ok_jy, ldjy = _jacobian(cy, km_y, h, free, jac_y)
         if ok_sy and ok_jy and math.isfinite(uy):
             # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
-            polar_increment(y, x, tmp2)
+            if POLAR:
+                polar_increment(y, x, tmp2)
+            else:
+                strain_increment(y, x, l0, cn, sn, cpb, spb, tmp2)
             for i in range(n):
                 if not free[i]:
                     tmp2[i] = 0.0
