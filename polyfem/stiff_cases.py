@@ -25,7 +25,7 @@ from .beam import Filament
 from .dynamics.drag import default_drag, slender_body_drag
 from .dynamics.integrator import ThetaMethod
 from .dynamics.model import BrownianFilament
-from .errors import ConvergenceError
+from .errors import ConvergenceError, ParameterError
 from .material import make_material
 from .section import HollowCircle
 from .units import KBT_PAPER
@@ -69,7 +69,8 @@ def stiff_case(chi: Optional[float], length_over_lp: float, dt_over_tau: float, 
                 ys.append(rec[0, -1, 0])
                 energies.append(fil.energy(r.q))
         out["outcome"] = "ok"
-    except ConvergenceError as exc:
+    except (ConvergenceError, ParameterError) as exc:
+        # ParameterError: refused before any step (BrownianFilament.check_stability)
         out["outcome"] = f"error: {exc}"
     out["wall_s"] = time.perf_counter() - t0
     st = r.statistics

@@ -199,10 +199,29 @@ def test_msd_summary_and_single_origin_json_is_strict(tmp_path, capsys):
         10.0 ** 4 / (90 * s["theory"]["persistence_length"] ** 2))
 
 
-def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys):
+def test_an_unstable_theta_is_refused_before_any_work(tmp_path, capsys):
+    """theta = 1/2 at a step far above the stiff modes' relaxation time: one line naming
+    run.theta and a setting that works, exit 2, no results file."""
+    scene = tmp_path / "unstable.toml"
+    scene.write_text("[filament]\nlength = 10.0\nelements = 20\n[run]\ntheta = 0.5\n"
+                     "dt = 1e-2\nduration = 5.0\nequilibration = 0\n[ensemble]\n"
+                     "realizations = 2\nexecutor = 'serial'\n[observe]\ntip = {}\n")
+    out = tmp_path / "unstable.h5"
+    capsys.readouterr()
+    assert main(["run", str(scene), "-o", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "run.theta = 0.5" in err and "run.theta = 1" in err, err
+
+
+def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys,
+                                                                              monkeypatch):
     """theta = 1/2 with a coarse step pumps the undamped stiff modes (THEORY.md 6):
-    the energy guard stops realization 1; realization 0 stays in the file."""
+    with the up-front refusal switched off, the energy guard stops realization 1;
+    realization 0 stays in the file."""
+    from polyfem.dynamics.model import BrownianFilament
     from polyfem.store import Store
+
+    monkeypatch.setattr(BrownianFilament, "check_stability", lambda self, dt: None)
 
     scene = tmp_path / "unstable.toml"
     scene.write_text("[filament]\nlength = 10.0\nelements = 20\n[run]\ntheta = 0.5\n"

@@ -193,6 +193,43 @@ class BrownianFilament:
         force = math.sqrt(2.0 * self.kT * self.drag.coefficient * l0 / dt)
         return force / self.filament.shear_stiffness
 
+    def stiffest_rate(self) -> float:
+        """Upper estimate of the fastest linear relaxation rate lambda_max (1/s) of the
+        free DOFs about the straight state: max_i 2 K_ii / C_ii (Gershgorin-type bound of
+        the generalised eigenproblem K v = lambda C v for a diagonally dominant C)."""
+        if getattr(self, "_lambda_max", None) is None:
+            fil = self.filament
+            _, _, kb = fil.force_and_tangent_band(fil.reference_state())
+            kd = kb[0]
+            cd = self.drag_band[0].copy()
+            if self.drag.anisotropic:
+                cd = cd + np.repeat(self.drag.coefficient * fil.element_lengths.mean(), cd.size)
+            free = self.free
+            self._lambda_max = float(np.max(2.0 * kd[free] / np.maximum(cd[free], 1e-300)))
+        return self._lambda_max
+
+    def check_stability(self, dt: float) -> None:
+        """Refuse, before any work, a theta scheme that cannot be stable at this dt: with
+        theta < 1 the stiffest mode's amplification per step is
+        r = (1 - (1 - theta) lambda h)/(1 + theta lambda h) (THEORY.md section 6), which
+        tends to -(1 - theta)/theta: at theta near 1/2 the stiff axial and rotational
+        modes are left undamped and the nonlinear beam pumps energy into them.
+        Raises ParameterError naming run.theta and a setting that works."""
+        if self.metropolis or self.kT <= 0:
+            return  # without noise nothing excites the undamped stiff modes
+        theta = self.integrator.theta
+        if theta >= 1.0:
+            return
+        lam_h = self.stiffest_rate() * dt
+        r = (1.0 - (1.0 - theta) * lam_h) / (1.0 + theta * lam_h)
+        if lam_h > 10.0 and abs(r) > 0.8:
+            safe_dt = 2.0 / self.stiffest_rate()
+            raise ParameterError(
+                f"run.theta = {theta:g} with run.dt = {dt:.3g} s leaves the stiffest mode "
+                f"undamped (lambda dt = {lam_h:.3g}, amplification {r:+.3f} per step): the "
+                "nonlinear beam is unstable there; use run.theta = 1 (the default), or "
+                f"run.theta >= 0.75 with run.dt < {safe_dt:.3g} s")
+
     # ------------------------------------------------------------------ initial states
     def linear_covariance(self) -> np.ndarray:
         """kT K^-1 on the free DOFs about the straight state (zero on rigid modes)."""
@@ -320,6 +357,9 @@ class BrownianFilament:
         """
         steps = check_integer("steps", steps, low=0)
         dt = check_real("run.dt", dt, low=0.0, low_open=True, unit="s")
+        if ("stability", dt) not in self._warned:
+            self.check_stability(dt)
+            self._warned.add(("stability", dt))
         kick = self.thermal_kick(dt)
         if kick > 0.5 and dt not in self._warned:
             self._warned.add(dt)
