@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 from ..errors import check_integer, check_real
 
-__all__ = ["ThetaMethod", "MetropolisAdjusted"]
+__all__ = ["ThetaMethod", "MetropolisAdjusted", "EquilibriumSampler"]
 
 
 @dataclass(frozen=True)
@@ -139,3 +139,23 @@ class MetropolisAdjusted:
                 "residual_tolerance": self.residual_tolerance,
                 "reversibility_check": self.reversibility_check, "proposal": self.proposal,
                 "max_newton": self.max_newton, "max_safeguarded": self.max_safeguarded}
+
+
+@dataclass(frozen=True)
+class EquilibriumSampler:
+    """Independent exact draws from the equilibrium of the discretised model, no dynamics.
+
+    For free and grafted ends with a linear Reissner law the element strains are
+    independent Gaussians in equilibrium (docs/THEORY.md sections 7 and 10): every
+    "step" is a fresh draw of (eps, gamma, kappa) and the chain is rebuilt from node 0.
+    Only static observables make sense (tip cloud, end-to-end distribution, shape);
+    time correlations (MSDs) are refused by the scene. Scene:
+    ``run.integrator = "equilibrium"``.
+    """
+
+    theta = 1.0
+    equilibrium_correction = ()
+
+    def describe(self) -> dict:
+        return {"integrator": "equilibrium",
+                "method": "independent strain draws (exact for free/grafted, linear law)"}

@@ -23,7 +23,7 @@ from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
 from ..kernels import metropolis, stepper
 from .drag import Drag, default_drag
-from .integrator import MetropolisAdjusted, ThetaMethod
+from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
 
 __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
 
@@ -146,6 +146,15 @@ class BrownianFilament:
         self.kT = check_real("fluid.kT", kT, low=0.0, unit="pN um")
         self.integrator = integrator or ThetaMethod()
         self.metropolis = isinstance(self.integrator, MetropolisAdjusted)
+        self.sampler = isinstance(self.integrator, EquilibriumSampler)
+        if self.sampler:
+            from ..kernels import MODE_FAST
+            if filament.boundary.kind not in ("free", "grafted") or filament.measure_code != MODE_FAST:
+                raise ParameterError(
+                    "run.integrator = 'equilibrium' draws independent Gaussian strains, exact "
+                    "only for 'free' or 'grafted' ends, Reissner strains and a linear law; got "
+                    f"boundary {filament.boundary.kind!r}, strains {filament.strain_measure!r} "
+                    "(use run.integrator = 'metropolis' for an exact equilibrium otherwise)")
         fixed = np.flatnonzero(~filament.free_mask)
         #: the chain-coordinate proposal needs every fixed DOF on node 0 (free, grafted)
         self.strain_proposal = bool(self.metropolis and np.all(fixed < 3)
@@ -305,6 +314,46 @@ class BrownianFilament:
         out[0::3] = x
         return out
 
+    def equilibrium_samples(self, gen, size: int) -> np.ndarray:
+        """``size`` independent exact equilibrium states (size, n) of the free or grafted
+        chain with a linear Reissner law: eps, gamma, kappa independent Gaussians of
+        variance kT/(k l0) (docs/THEORY.md section 10), the chain rebuilt from node 0 (node
+        0 and psi_0 at the reference: the rigid-body gauge of a free chain)."""
+        fil = self.filament
+        l0 = fil.element_lengths
+        z = gen.standard_normal((size, 3, fil.elements))
+        sd = np.sqrt(self.kT / (fil.params * l0[:, None]))  # (nel, 3)
+        eps, gamma, kappa = (z[:, i] * sd[:, i] for i in range(3))
+        q0 = fil.reference_state()
+        out = np.empty((size, fil.n_dofs))
+        psi = q0[2] + np.concatenate([np.zeros((size, 1)), np.cumsum(l0 * kappa, axis=1)], axis=1)
+        pbar = 0.5 * (psi[:, 1:] + psi[:, :-1])
+        c, s = np.cos(pbar), np.sin(pbar)
+        out[:, 2::3] = psi
+        out[:, 0] = q0[0]
+        out[:, 1] = q0[1]
+        out[:, 3::3] = q0[0] + np.cumsum(l0 * ((1 + eps) * c - gamma * s), axis=1)
+        out[:, 4::3] = q0[1] + np.cumsum(l0 * ((1 + eps) * s + gamma * c), axis=1)
+        return out
+
+    def _advance_by_sampling(self, realizations, steps, dt, record_every, rec_dofs):
+        """:meth:`advance` for :class:`EquilibriumSampler`: independent draws; only the
+        recorded states and the final one are drawn (the others are never observed)."""
+        nrec = steps // record_every if record_every else 0
+        out = np.zeros((len(realizations), nrec, rec_dofs.size))
+        for i, r in enumerate(realizations):
+            if nrec:
+                draws = self.equilibrium_samples(r.generator, nrec)
+                out[i] = draws[:, rec_dofs]
+                last = draws[-1]
+            else:
+                last = self.equilibrium_samples(r.generator, 1)[0]
+            r.q = last.copy()
+            r.fq = self.filament.internal_force(r.q)
+            r.counters[0] += steps
+            r.time += steps * dt
+        return out
+
     def _strain_space_sample(self, gen) -> np.ndarray:
         fil = self.filament
         l0 = fil.element_lengths
@@ -360,13 +409,13 @@ class BrownianFilament:
         if ("stability", dt) not in self._warned:
             self.check_stability(dt)
             self._warned.add(("stability", dt))
-        kick = self.thermal_kick(dt)
+        kick = 0.0 if self.sampler else self.thermal_kick(dt)
         if kick > 0.5 and dt not in self._warned:
             self._warned.add(dt)
             log.warning("run.dt = %.3g s gives a thermal displacement of %.2f element lengths per "
                         "step; Newton will need many iterations or step splits (aim for < 0.2: "
                         "dt < %.3g s)", dt, kick, dt * (0.2 / kick) ** 2)
-        ratio = self.axial_force_noise_ratio(dt)
+        ratio = 0.0 if (self.sampler or self.metropolis) else self.axial_force_noise_ratio(dt)
         if ratio > SHEAR_SOFT_WARNING and ("shear", dt) not in self._warned:
             self._warned.add(("shear", dt))
             log.warning("run.dt = %.3g s: the per-step axial force noise is %.3g times the shear "
@@ -377,6 +426,8 @@ class BrownianFilament:
         if record_every and steps % record_every:
             raise ParameterError(f"steps ({steps}) must be a multiple of record_every ({record_every})")
         rec_dofs = np.ascontiguousarray(record_dofs if record_dofs is not None else [], dtype=np.int64)
+        if self.sampler:
+            return self._advance_by_sampling(realizations, steps, dt, record_every, rec_dofs)
         b = len(realizations)
         nrec_total = steps // record_every if record_every else 0
         out = np.zeros((b, nrec_total, rec_dofs.size))

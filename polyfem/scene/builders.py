@@ -99,7 +99,7 @@ def _load_vector(point: ScenePoint, filament):
 
 def build_simulation(point: ScenePoint):
     """The :class:`~polyfem.simulation.Simulation` of a Brownian point."""
-    from ..dynamics.integrator import MetropolisAdjusted, ThetaMethod
+    from ..dynamics.integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
     from ..dynamics.model import BrownianFilament
     from ..simulation import Simulation
 
@@ -112,6 +112,8 @@ def build_simulation(point: ScenePoint):
                 "all": ("axial", "shear", "bending")}[point.values["run"]["equilibrium_correction"]]
     if point.values["run"]["integrator"] == "metropolis":
         integrator = MetropolisAdjusted()
+    elif point.values["run"]["integrator"] == "equilibrium":
+        integrator = EquilibriumSampler()
     else:
         integrator = ThetaMethod(theta=point.values["run"]["theta"],
                                  equilibrium_correction=channels)

@@ -166,8 +166,10 @@ KEYS: Tuple[Key, ...] = (
     _K("run.integrator", "choice", "theta",
        "'theta' (the one-step theta method, run.theta) or 'metropolis' (the "
        "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
-       "model at any dt; rejections slow the dynamics, docs/model.md section 10).",
-       choices=("theta", "metropolis")),
+       "model at any dt; rejections slow the dynamics, docs/model.md section 10) or "
+       "'equilibrium' (independent exact draws of the discretised model's equilibrium, no "
+       "dynamics: free or grafted ends, linear law, static observables only).",
+       choices=("theta", "metropolis", "equilibrium")),
     _K("run.theta", "number", 1.0,
        "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "
        "undamped, THEORY.md section 6).", low=0.5, high=1.0),

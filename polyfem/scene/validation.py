@@ -287,6 +287,16 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
                 errors.append(f"boundary.kind: run.mode = 'static' needs 'grafted' ends (a "
                               f"{kind!r} filament has a rigid-body mode and no static "
                               "equilibrium); got " + repr(kind))
+    if run.get("integrator") == "equilibrium":
+        if "end_to_end_msd" in obs:
+            errors.append("observe.end_to_end_msd: run.integrator = 'equilibrium' draws "
+                          "independent states (no dynamics); remove the MSD or use 'theta' or "
+                          "'metropolis'")
+        kinds = data["boundary"]["kind"]
+        for kind in (kinds if isinstance(kinds, list) else [kinds]):
+            if kind not in ("free", "grafted"):
+                errors.append("boundary.kind: run.integrator = 'equilibrium' is exact for "
+                              f"'free' or 'grafted' ends; got {kind!r} (use 'metropolis')")
     msd = obs.get("end_to_end_msd")
     if msd is not None:
         if msd["estimator"] == "auto":

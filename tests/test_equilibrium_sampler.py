@@ -1,0 +1,86 @@
+"""run.integrator = "equilibrium": independent exact draws of the discretised model's
+equilibrium (free and grafted ends), held against closed forms of the exact chain."""
+import numpy as np
+import pytest
+
+from polyfem import theory
+from polyfem.dynamics.integrator import EquilibriumSampler
+from polyfem.dynamics.model import BrownianFilament
+from polyfem.errors import ParameterError
+from polyfem.material import make_material
+from polyfem.run import run_scene
+
+from conftest import KT
+from simulation import microtubule
+
+
+def test_grafted_chi6_tip_variance_matches_the_exact_reissner_chain():
+    fil = microtubule(10.0, 20, chi=6, boundary="grafted")
+    model = BrownianFilament(fil, kT=KT, integrator=EquilibriumSampler(), time_step=1e-3)
+    q = model.equilibrium_samples(np.random.default_rng(5), 400_000)
+    y2 = q[:, -2] ** 2
+    value, se = y2.mean(), y2.std(ddof=1) / np.sqrt(y2.size)
+    exact = theory.reissner_chain_tip_moments(10.0, 20, fil.bending_stiffness, KT,
+                                              shear_stiffness=fil.shear_stiffness).mean_square_y
+    assert se / exact < 0.0025
+    assert abs(value - exact) < 4 * se, (value, se, exact)
+
+
+def test_free_flexible_chain_end_to_end_moments_match_the_exact_chain():
+    """L = 4 lp, N = 40 (actin-like): <R^2> against the closed form, <R> and Var R against
+    the oracle's own direct sampler (polyfem.theory.chain, written separately)."""
+    lp = 2.5
+    fil = microtubule(10.0, 40, boundary="free",
+                      material=make_material("isotropic", E=lp * KT / 1.66897e-8, nu=0.3))
+    model = BrownianFilament(fil, kT=KT, integrator=EquilibriumSampler(), time_step=1e-3)
+    q = model.equilibrium_samples(np.random.default_rng(6), 400_000)
+    r = np.hypot(q[:, -3] - q[:, 0], q[:, -2] - q[:, 1])
+    args = (10.0, 40, fil.axial_stiffness, fil.shear_stiffness, fil.bending_stiffness, KT)
+    exact_r2 = theory.chain_mean_square_end_to_end(*args)
+    se_r2 = (r ** 2).std(ddof=1) / np.sqrt(r.size)
+    assert se_r2 / exact_r2 < 0.0025
+    assert abs((r ** 2).mean() - exact_r2) < 4 * se_r2
+    ref = theory.chain_end_to_end_statistics(*args, samples=400_000, rng=7)
+    m, se_m = ref["mean"]
+    assert abs(r.mean() - m) < 4 * np.hypot(se_m, r.std(ddof=1) / np.sqrt(r.size))
+    v, se_v = ref["variance"]
+    assert abs(r.var(ddof=1) - v) < 4 * np.sqrt(2) * se_v
+
+
+def test_hinged_ends_are_refused_with_the_alternative_named():
+    fil = microtubule(10.0, 10, boundary="hinged")
+    with pytest.raises(ParameterError, match="metropolis"):
+        BrownianFilament(fil, kT=KT, integrator=EquilibriumSampler(), time_step=1e-3)
+
+
+SCENE = """
+[filament]
+length = 10.0
+elements = 20
+[material]
+model = "transversely-isotropic"
+E1 = 1.3e9
+nu = 0.3
+chi = 6
+[boundary]
+kind = "grafted"
+[run]
+integrator = "equilibrium"
+dt = "tau/10"
+duration = "10000 tau"
+equilibration = 0
+[ensemble]
+realizations = 4
+seed = 3
+executor = "serial"
+[observe]
+tip = { every = "tau/10" }
+"""
+
+
+def test_a_scene_with_the_equilibrium_sampler_reproduces_the_tip_variance(tmp_path):
+    summary = run_scene(SCENE, tmp_path / "eq.h5")
+    (row,) = [r for r in summary["comparison"] if r["quantity"] == "<y_tip^2>"]
+    assert row["se"] / row["theory"] < 0.0025, row
+    assert abs(row["z"]) < 4, row
+    assert summary["work"]["integrator"] == "EquilibriumSampler"
