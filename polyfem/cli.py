@@ -168,7 +168,9 @@ def _cmd_run(args) -> int:
     summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
                         progress=None if args.no_progress else progress)
     if args.json:
-        print(json.dumps(_jsonable(summary), indent=1))
+        from .jsontree import plain
+
+        print(json.dumps(plain(summary, strict=True), indent=1))
     else:
         print(format_summary(summary, out))
     return 0
@@ -197,7 +199,9 @@ def _cmd_summary(args) -> int:
 
     summary = read_results(args.results)
     if args.json:
-        print(json.dumps(_jsonable(summary), indent=1))
+        from .jsontree import plain
+
+        print(json.dumps(plain(summary, strict=True), indent=1))
     else:
         print(format_summary(summary, args.results))
     return 0
@@ -221,10 +225,7 @@ def _cmd_materials() -> int:
         if doc:
             print(f"    {doc[0]}")
         for pname, spec in cls.parameters.items():
-            lo = "(" if (spec.low is None or spec.low_open) else "["
-            hi = ")" if (spec.high is None or spec.high_open) else "]"
-            rng = (f"{lo}{'-inf' if spec.low is None else f'{spec.low:g}'}, "
-                   f"{'inf' if spec.high is None else f'{spec.high:g}'}{hi}")
+            rng = spec.range_text()
             default = "required" if spec.default is None else f"{spec.default:g}"
             print(f"    {pname:<18} {spec.unit or '-':<9} {default:<9} {rng:<12} "
                   f"{spec.description}")
@@ -236,35 +237,10 @@ def _cmd_materials() -> int:
 # ---------------------------------------------------------------------------
 # formatting
 # ---------------------------------------------------------------------------
-def _jsonable(obj):
-    """Arrays to lists, non-finite floats to null (strict JSON)."""
-    import numpy as np
-
-    from .statistics import Estimate
-
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, Estimate):
-        return {"value": _jsonable(obj.value), "se": _jsonable(obj.standard_error)}
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def _pm(value, se) -> str:
-    from .statistics import Estimate
+    from .estimate import format_value_error
 
-    if value is None:
-        return "-"
-    if se is None or not math.isfinite(se) or se <= 0:
-        return f"{value:.6g}"
-    return str(Estimate(float(value), float(se)))
+    return format_value_error(value, se)
 
 
 def _table(rows) -> List[str]:
@@ -337,19 +313,32 @@ def format_summary(summary: dict, path=None) -> str:
     return "\n".join(lines)
 
 
+#: theory columns of the sweep table, shown where the summaries hold them (the
+#: first one present is the reference of z)
+LP_MODELS = (("persistence_length_chain", "chain"),
+             ("persistence_length_static", "static Timoshenko"),
+             ("persistence_length_abaqus", "Abaqus emulation"))
+
+
 def _sweep_table(points) -> List[str]:
+    from .compare import z_score
+
     rows = [p for p in points if p.get("persistence_length") and (p.get("theory") or {}).get("tip")]
     if not rows:
         return []
+    models = [(key, name) for key, name in LP_MODELS
+              if any(key in p["theory"]["tip"] for p in rows)]
+    widths = [max(len(name), 8) for _, name in models]
     lines = ["", "persistence length over the sweep (um):",
-             "  point  parameters                          lp measured +- SE     chain     "
-             "static Timoshenko  Abaqus emulation  z"]
+             "  point  parameters                          lp measured +- SE     "
+             + "  ".join(name.ljust(w) for (_, name), w in zip(models, widths)) + "  z"]
     for p in rows:
         lp, tt = p["persistence_length"], p["theory"]["tip"]
-        z = (lp["value"] - tt["persistence_length_chain"]) / lp["se"] if lp.get("se") else float("nan")
+        theory = [tt.get(key, float("nan")) for key, _ in models]
+        z = z_score(lp["value"], lp.get("se"), theory[0]) if models else None
         lines.append(f"  {p['index']:<5}  {p.get('label', ''):<34}  {_pm(lp['value'], lp['se']):<20}  "
-                     f"{tt['persistence_length_chain']:<8.5g}  {tt['persistence_length_static']:<17.5g}  "
-                     f"{tt.get('persistence_length_abaqus', float('nan')):<16.4g}  {z:+.2f}")
+                     + "  ".join(f"{v:<{w}.5g}" for v, w in zip(theory, widths))
+                     + f"  {float('nan') if z is None else z:+.2f}")
     return lines
 
 

@@ -30,6 +30,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 from polyfem import theory
+from polyfem.estimate import Estimate
 
 __all__ = [
     "relaxation_times", "tip_predictions", "end_to_end_predictions", "msd_predictions",
@@ -53,7 +54,7 @@ def z_score(measured, standard_error, reference):
         return None
     if not (math.isfinite(standard_error) and standard_error > 0):
         return None
-    return (float(measured) - float(reference)) / float(standard_error)
+    return Estimate(float(measured), float(standard_error)).z_score(float(reference))
 
 
 def relaxation_times(boundary, length, bending_stiffness, drag_coefficient,

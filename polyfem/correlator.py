@@ -7,12 +7,10 @@ signal uses the same data far better; this module provides
 
 * :class:`MultiTauMSD` -- a streaming multi-tau correlator on log-spaced lags
   (Ramirez, Sukumaran, Vorselaars & Likhtman, J. Chem. Phys. 133:154103,
-  2010), memory O(levels x points), cost O(points) per sample, checkpointable
-  and mergeable across realizations;
+  2010), memory O(levels x points), cost O(points) per sample;
 * :func:`msd_fft` -- the exact time-origin-averaged MSD at every lag, by FFT,
   O(n log n) (the reference in tests);
-* :func:`msd_single_origin` -- the seed paper's estimator;
-* :func:`ensemble_msd` -- mean and SE across independent realizations.
+* :func:`msd_single_origin` -- the seed paper's estimator.
 
 Coarse levels: the averaging bias and what is done about it
 -----------------------------------------------------------
@@ -57,7 +55,6 @@ at those lags.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft
@@ -69,11 +66,8 @@ __all__ = [
     "MultiTauMSD",
     "msd_fft",
     "msd_single_origin",
-    "EnsembleMSD",
-    "ensemble_msd",
 ]
 
-_STATE_VERSION = 1
 _MODES = ("corrected-average", "decimate")
 
 
@@ -224,10 +218,8 @@ class MultiTauMSD:
       - K block pairs;
     * pushing the stream in chunks of any size gives bitwise identical state.
 
-    The state is plain arrays (:meth:`state_dict`), so a run can be
-    checkpointed and resumed with identical results.  :meth:`merge` pools
-    independent realizations (pair-weighted mean); for an ensemble SE keep the
-    per-realization curves and use :func:`ensemble_msd`.
+    For an ensemble SE keep the per-realization curves (realizations are
+    independent; the observables do this).
 
     Cost: about p + (p - p/m)/(m - 1) pair updates per sample (23 for p = 16,
     m = 2).  Measured on one core: 1.5e7 samples/s (p = 16, m = 2, 20
@@ -265,7 +257,6 @@ class MultiTauMSD:
         self._pushed = np.zeros(self._levels, dtype=np.int64)
         self._sums = np.zeros(shape)
         self._counts = np.zeros(shape, dtype=np.int64)
-        self._accepts_samples = True
         mask = np.zeros(shape, dtype=bool)
         mask[0, 1:] = True
         mask[1:, self._points // self._coarsening:] = True
@@ -298,9 +289,6 @@ class MultiTauMSD:
     # -- streaming -----------------------------------------------------------
     def add(self, samples) -> None:
         """Push the next samples of the signal (1-D array or scalar)."""
-        if not self._accepts_samples:
-            raise ParameterError("this correlator is a merge of several realizations "
-                                 "and accepts no further samples")
         x = np.ascontiguousarray(np.atleast_1d(np.asarray(samples, dtype=np.float64)))
         if x.ndim != 1:
             raise ParameterError(f"samples must be a 1-D array; got shape {x.shape}")
@@ -313,7 +301,7 @@ class MultiTauMSD:
 
     @property
     def samples(self) -> int:
-        """Number of samples pushed so far (total over realizations if merged)."""
+        """Number of samples pushed so far."""
         return int(self._pushed[0])
 
     # -- results ------------------------------------------------------------
@@ -344,78 +332,6 @@ class MultiTauMSD:
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(counts > 0, self._sums[self._mask] / np.maximum(counts, 1),
                             np.nan)
-
-    # -- checkpointing and ensembles ---------------------------------------------
-    def state_dict(self) -> dict:
-        """Full state as plain numpy arrays and numbers (HDF5/npz friendly)."""
-        return {
-            "version": np.int64(_STATE_VERSION),
-            "levels": np.int64(self._levels),
-            "points_per_level": np.int64(self._points),
-            "coarsening": np.int64(self._coarsening),
-            "dt": np.float64(self._dt),
-            "mode": np.str_(self._mode),
-            "block_mean": self._block_mean.copy(),
-            "block_var": self._block_var.copy(),
-            "pushed": self._pushed.copy(),
-            "sums": self._sums.copy(),
-            "counts": self._counts.copy(),
-            "accepts_samples": np.bool_(self._accepts_samples),
-        }
-
-    @classmethod
-    def from_state_dict(cls, state) -> "MultiTauMSD":
-        """Rebuild a correlator from :meth:`state_dict` (e.g. a loaded npz)."""
-        version = int(state["version"])
-        if version != _STATE_VERSION:
-            raise ParameterError(f"state version must be {_STATE_VERSION}; got {version}")
-        out = cls(int(state["levels"]), int(state["points_per_level"]),
-                  int(state["coarsening"]), float(state["dt"]), mode=str(state["mode"]))
-        shape = (out._levels, out._points)
-        for name, dtype, shp in (("block_mean", np.float64, shape),
-                                 ("block_var", np.float64, shape),
-                                 ("sums", np.float64, shape),
-                                 ("counts", np.int64, shape),
-                                 ("pushed", np.int64, (out._levels,))):
-            arr = np.array(state[name], dtype=dtype)
-            if arr.shape != shp:
-                raise ParameterError(f"state[{name!r}] must have shape {shp}; got {arr.shape}")
-            setattr(out, f"_{name}", np.ascontiguousarray(arr))
-        out._accepts_samples = bool(state["accepts_samples"])
-        return out
-
-    def _check_compatible(self, other: "MultiTauMSD") -> None:
-        mine = (self._levels, self._points, self._coarsening, self._dt, self._mode)
-        theirs = (other._levels, other._points, other._coarsening, other._dt, other._mode)
-        if mine != theirs:
-            raise ParameterError(
-                "correlators must share (levels, points_per_level, coarsening, dt, mode) = "
-                f"{mine}; got {theirs}")
-
-    def merge(self, other: "MultiTauMSD") -> "MultiTauMSD":
-        """Pool two independent realizations: sums and counts add.
-
-        The merged MSD is the pair-weighted mean over both realizations (equal
-        weights for equal lengths).  The result accepts no further samples.
-        """
-        return MultiTauMSD.combine([self, other])
-
-    @staticmethod
-    def combine(correlators) -> "MultiTauMSD":
-        """Pool any number of independent realizations (see :meth:`merge`)."""
-        correlators = list(correlators)
-        if not correlators:
-            raise ParameterError("correlators must hold at least one correlator; got none")
-        head = correlators[0]
-        out = MultiTauMSD(head._levels, head._points, head._coarsening, head._dt,
-                          mode=head._mode)
-        for c in correlators:
-            head._check_compatible(c)
-            out._sums += c._sums
-            out._counts += c._counts
-            out._pushed += c._pushed
-        out._accepts_samples = False
-        return out
 
 
 # ---------------------------------------------------------------------------
@@ -475,8 +391,8 @@ def msd_fft(x, max_lag: int | None = None) -> np.ndarray:
 def msd_single_origin(x, lags) -> np.ndarray:
     """The seed paper's MSD estimator: one time origin per realization.
 
-    delta R^2(t) = [x(t) - x(0)]^2 (paper, eq. for <delta R^2(t_coll)>); the
-    ensemble average over realizations is taken by :func:`ensemble_msd`.
+    delta R^2(t) = [x(t) - x(0)]^2 (paper, eq. for <delta R^2(t_coll)>), one
+    curve per realization (average them over realizations).
 
     Parameters
     ----------
@@ -502,65 +418,3 @@ def msd_single_origin(x, lags) -> np.ndarray:
             or np.any(lags < 0) or np.any(lags >= n):
         raise ParameterError(f"lags must be a 1-D array of integers in [0, {n - 1}]; got {lags!r}")
     return (x[..., lags] - x[..., :1]) ** 2
-
-
-@dataclass(frozen=True)
-class EnsembleMSD:
-    """Ensemble mean of per-realization MSD curves.
-
-    Attributes
-    ----------
-    lags : ndarray or None
-        Lags of the curves (as passed in).
-    msd : ndarray
-        Mean over realizations at each lag (NaNs ignored).
-    standard_error : ndarray
-        Sample standard deviation / sqrt(realizations) at each lag (NaN where
-        fewer than two realizations have a value).
-    realizations : ndarray of int
-        Number of realizations contributing at each lag.
-    """
-
-    lags: np.ndarray | None
-    msd: np.ndarray
-    standard_error: np.ndarray
-    realizations: np.ndarray
-
-    def z_scores(self, reference) -> np.ndarray:
-        """(msd - reference) / standard_error at each lag."""
-        return (self.msd - np.asarray(reference, dtype=float)) / self.standard_error
-
-
-def ensemble_msd(curves, lags=None) -> EnsembleMSD:
-    """Mean and SE across independent realizations of MSD curves.
-
-    Each realization contributes one value per lag (time-origin averaged or
-    single-origin); realizations are independent, so SE = s / sqrt(R) per lag
-    (neighbouring lags are strongly correlated, so do not treat the lags as
-    independent tests).  NaN entries (lags a short realization did not reach)
-    are left out lag by lag.
-
-    Parameters
-    ----------
-    curves : array_like, shape (realizations, n_lags)
-    lags : array_like, optional
-        Carried into the result for convenience.
-
-    Examples
-    --------
-    >>> e = ensemble_msd([[1.0, 2.0], [3.0, 6.0]])
-    >>> e.msd.tolist(), e.standard_error.tolist()
-    ([2.0, 4.0], [1.0, 2.0])
-    """
-    c = np.asarray(curves, dtype=float)
-    if c.ndim != 2 or c.shape[0] < 1:
-        raise ParameterError(f"curves must be a 2-D array (realizations, lags); got shape {c.shape}")
-    finite = np.isfinite(c)
-    r = finite.sum(axis=0)
-    total = np.where(finite, c, 0.0).sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_ = np.where(r > 0, total / np.maximum(r, 1), np.nan)
-        dev = np.where(finite, c - mean_, 0.0)
-        var = np.where(r > 1, (dev * dev).sum(axis=0) / np.maximum(r - 1, 1), np.nan)
-        se = np.sqrt(var / r)
-    return EnsembleMSD(None if lags is None else np.asarray(lags), mean_, se, r)

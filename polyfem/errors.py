@@ -42,6 +42,20 @@ def _fmt(x) -> str:
     return repr(x) if not isinstance(x, float) else f"{x:.6g}"
 
 
+def interval_text(low=None, high=None, *, low_open: bool = False, high_open: bool = False,
+                  fmt=_fmt) -> str:
+    """An interval for messages and documentation; None is unbounded.
+
+    >>> interval_text(0, None, low_open=True)
+    '(0, inf)'
+    >>> interval_text(2, 100000, fmt=str)
+    '[2, 100000]'
+    """
+    lo = "(" if (low is None or low_open) else "["
+    hi = ")" if (high is None or high_open) else "]"
+    return f"{lo}{'-inf' if low is None else fmt(low)}, {'inf' if high is None else fmt(high)}{hi}"
+
+
 def check_real(name: str, value, *, low=None, high=None, low_open=False,
                high_open=False, unit: str = "") -> float:
     """Return ``value`` as float after checking it is a finite real in range.
@@ -53,9 +67,7 @@ def check_real(name: str, value, *, low=None, high=None, low_open=False,
     ...
     polyfem.errors.ParameterError: length must be a finite number in (0, inf) um; got -1
     """
-    lo = "(" if (low is None or low_open) else "["
-    hi = ")" if (high is None or high_open) else "]"
-    rng = f"{lo}{_fmt(low) if low is not None else '-inf'}, {_fmt(high) if high is not None else 'inf'}{hi}"
+    rng = interval_text(low, high, low_open=low_open, high_open=high_open)
     rng = rng + (f" {unit}" if unit else "")
     if isinstance(value, bool) or not isinstance(value, Real):
         raise ParameterError(f"{name} must be a finite number in {rng}; got {value!r}")
@@ -80,7 +92,7 @@ def check_integer(name: str, value, *, low=None, high=None) -> int:
     ...
     polyfem.errors.ParameterError: elements must be an integer in [2, 100000]; got 1
     """
-    rng = f"[{low if low is not None else '-inf'}, {high if high is not None else 'inf'}]"
+    rng = interval_text(low, high, fmt=str)
     if isinstance(value, bool) or not isinstance(value, Integral):
         raise ParameterError(f"{name} must be an integer in {rng}; got {value!r}")
     v = int(value)

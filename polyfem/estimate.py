@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Estimate"]
+__all__ = ["Estimate", "format_value_error"]
 
 
 @dataclass(frozen=True)
@@ -96,3 +96,17 @@ def _format_value_error(value: float, error: float) -> str:
 # ---------------------------------------------------------------------------
 # input handling
 # ---------------------------------------------------------------------------
+
+
+def format_value_error(value, error, missing: str = "-") -> str:
+    """``"0.0621 +/- 0.0012"``; the value alone (6 digits) without a positive
+    finite error; ``missing`` for no value.
+
+    >>> format_value_error(5439.2, 75.1), format_value_error(5364.0, None)
+    ('5439 +/- 75', '5364')
+    """
+    if value is None:
+        return missing
+    if error is None or not math.isfinite(error) or error <= 0:
+        return f"{value:.6g}"
+    return _format_value_error(float(value), float(error))

@@ -32,11 +32,11 @@ from typing import Callable, ClassVar, Dict, Mapping, Optional, Type
 
 import numpy as np
 
-from .errors import ParameterError, check_real
+from .errors import ParameterError, check_real, interval_text
 from .section import CrossSection
 
 __all__ = [
-    "Parameter", "Material", "LinearElasticMaterial", "ConstitutiveLaw", "LinearLaw",
+    "Parameter", "Material", "ConstitutiveLaw", "LinearLaw",
     "response_function", "linear_response", "register_material", "unregister_material",
     "available_materials",
     "get_material", "make_material", "ENTRY_POINT_GROUP",
@@ -120,6 +120,11 @@ class Parameter:
     high: Optional[float] = None
     low_open: bool = False
     high_open: bool = False
+
+    def range_text(self) -> str:
+        """The allowed values, e.g. ``'(0, inf)'``."""
+        return interval_text(self.low, self.high, low_open=self.low_open,
+                             high_open=self.high_open, fmt=lambda v: f"{v:g}")
 
 
 class ConstitutiveLaw:
@@ -289,15 +294,12 @@ class Material(ABC):
         return self.describe()
 
 
-class LinearElasticMaterial(Material):
-    """Helper base for linear materials defined by E1, G12 and nu."""
-
-
 # ---------------------------------------------------------------------------------
 # registry
 _runtime_registry: Dict[str, Type[Material]] = {}
 _entry_point_cache: Optional[Dict[str, object]] = None
 _failed_plugins: Dict[str, str] = {}
+_loaded_plugins: Dict[str, Type[Material]] = {}
 
 
 def register_material(name: str, cls: Type[Material]) -> None:
@@ -316,8 +318,7 @@ def _entry_points() -> Dict[str, object]:
     global _entry_point_cache
     if _entry_point_cache is None:
         eps = metadata.entry_points()
-        group = eps.select(group=ENTRY_POINT_GROUP) if hasattr(eps, "select") else eps.get(ENTRY_POINT_GROUP, [])
-        _entry_point_cache = {ep.name: ep for ep in group}
+        _entry_point_cache = {ep.name: ep for ep in eps.select(group=ENTRY_POINT_GROUP)}
     return _entry_point_cache
 
 
@@ -325,7 +326,25 @@ def refresh_registry() -> None:
     """Forget the cached entry points (after installing a plugin in-process)."""
     global _entry_point_cache
     _entry_point_cache = None
+    _loaded_plugins.clear()
     _failed_plugins.clear()
+
+
+def _load_plugin(name: str, ep) -> Optional[Type[Material]]:
+    """The class of entry point ``ep`` (loaded once), or None if it fails to load."""
+    if name in _loaded_plugins:
+        return _loaded_plugins[name]
+    try:
+        cls = ep.load()
+        if not (isinstance(cls, type) and issubclass(cls, Material)):
+            raise TypeError(f"{ep.value} is not a polyfem.material.Material subclass")
+    except Exception as exc:  # a broken plugin must not break the others
+        _failed_plugins[name] = f"{type(exc).__name__}: {exc}"
+        log.warning("material plugin %r failed to load: %s", name, exc)
+        return None
+    _failed_plugins.pop(name, None)
+    _loaded_plugins[name] = cls
+    return cls
 
 
 def available_materials() -> Dict[str, Type[Material]]:
@@ -333,35 +352,33 @@ def available_materials() -> Dict[str, Type[Material]]:
     logged and skipped (see :func:`failed_materials`), never breaking the others."""
     out: Dict[str, Type[Material]] = {}
     for name, ep in _entry_points().items():
-        try:
-            cls = ep.load()
-            if not (isinstance(cls, type) and issubclass(cls, Material)):
-                raise TypeError(f"{ep.value} is not a polyfem.material.Material subclass")
+        cls = _load_plugin(name, ep)
+        if cls is not None:
             out[name] = cls
-        except Exception as exc:  # a broken plugin must not break the others
-            _failed_plugins[name] = f"{type(exc).__name__}: {exc}"
-            log.warning("material plugin %r failed to load: %s", name, exc)
     out.update(_runtime_registry)
     return dict(sorted(out.items()))
 
 
 def failed_materials() -> Dict[str, str]:
-    """Plugins that failed to load in the last :func:`available_materials` call."""
+    """Plugins that failed to load (in the last attempt to load each)."""
     return dict(_failed_plugins)
 
 
 def get_material(name: str) -> Type[Material]:
-    """The material class registered as ``name``; unknown names list the known ones."""
+    """The material class registered as ``name`` (loading only that plugin);
+    unknown names list the known ones."""
     if name in _runtime_registry:
         return _runtime_registry[name]
-    known = available_materials()
-    if name not in known:
+    ep = _entry_points().get(name)
+    cls = _load_plugin(name, ep) if ep is not None else None
+    if cls is None:
+        known = available_materials()
         extra = ""
         if name in _failed_plugins:
             extra = f" (plugin {name!r} is installed but failed to load: {_failed_plugins[name]})"
         raise ParameterError(
             f"material.model must be one of {', '.join(repr(k) for k in known)}; got {name!r}{extra}")
-    return known[name]
+    return cls
 
 
 def make_material(model: str, **parameters) -> Material:

@@ -47,13 +47,9 @@ def _fmt(v, digits=6):
 
 
 def _pm(value, se) -> str:
-    from .statistics import Estimate
+    from .estimate import format_value_error
 
-    if value is None:
-        return ""
-    if se is None or not math.isfinite(se) or se <= 0:
-        return _fmt(value)
-    return str(Estimate(float(value), float(se))).replace("+/-", "±")
+    return format_value_error(value, se, missing="").replace("+/-", "±")
 
 
 def _md(text: str) -> str:

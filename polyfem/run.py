@@ -38,6 +38,8 @@ import numpy as np
 
 from . import compare
 from .errors import ConvergenceError, ParameterError
+from .jsontree import plain
+from .ensemble.executors import available_cores
 from .scene import Scene, ScenePoint, build_task, load_scene
 
 __all__ = ["run_scene", "read_results", "point_summary", "resolve_executor", "stop_rule_for",
@@ -57,24 +59,16 @@ def resolve_executor(scene: Scene, executor=None, workers=None):
     ens = scene.data["ensemble"]
     kind = ens["executor"] if executor is None else executor
     if kind == "dask":
-        kind = ens["scheduler"] or "local-dask"
+        kind = ens["scheduler"] or "dask"
     if workers is None:
         workers = ens["workers"]
     if workers == "auto":
         workers = None if kind != "serial" else 1
-        if kind in ("processes", "local-dask"):
-            workers = _available_cores()
+        if kind in ("processes", "dask"):
+            workers = available_cores()
     if kind == "serial":
         workers = 1
     return kind, workers
-
-
-def _available_cores() -> int:
-    """Cores this process may run on (respects CPU affinity, e.g. in containers)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):  # pragma: no cover - not on Linux
-        return os.cpu_count() or 1
 
 
 class _MeanOf:
@@ -285,27 +279,16 @@ def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dic
     out["compute_time_s"] = float(sum(t for t in result.realization_times if math.isfinite(t)))
     out["versions"] = {"polyfem": prov.get("polyfem"), "git_revision": prov.get("git_revision"),
                        "git_dirty": prov.get("git_dirty"), **(prov.get("packages") or {})}
-    return _clean(out)
+    return plain(out)
 
 
 def _run_summary(scene: Scene, prov: Mapping) -> dict:
-    return _clean({"title": scene.title, "scene": scene.to_dict(), "scene_hash": scene.hash,
+    return plain({"title": scene.title, "scene": scene.to_dict(), "scene_hash": scene.hash,
                    "sweep": [{"key": k, "values": v} for k, v in scene.sweep],
                    "n_points": len(scene.points), "source": scene.source,
                    "versions": {"polyfem": prov.get("polyfem"),
                                 "git_revision": prov.get("git_revision"),
                                 **(prov.get("packages") or {})}})
-
-
-def _clean(obj):
-    """Tuples to lists and numpy scalars to Python numbers (the store's JSON tree)."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def read_results(path) -> dict:

@@ -46,6 +46,7 @@ import numpy as np
 
 from polyfem.errors import ParameterError, check_choice, check_integer
 from polyfem.estimate import Estimate
+from polyfem.jsontree import plain
 from polyfem.seeding import check_seed, point_seed
 
 __all__ = [
@@ -96,17 +97,9 @@ def sha256_hex(canonical) -> str:
 # ---------------------------------------------------------------------------
 # JSON helpers
 # ---------------------------------------------------------------------------
-def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
-
-
 def _dumps(obj, name: str, sort_keys: bool = False) -> str:
     try:
-        return json.dumps(obj, sort_keys=sort_keys, default=_json_default)
+        return json.dumps(plain(obj, arrays=True), sort_keys=sort_keys)
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"{name} must be JSON-serializable; {exc}") from None
 
@@ -124,17 +117,19 @@ def _utc_now() -> str:
 # ---------------------------------------------------------------------------
 # datasets
 # ---------------------------------------------------------------------------
-def _check_name(name, what: str) -> str:
+def check_name(name, what: str, error=ParameterError) -> str:
+    """A dataset or attribute name: a non-empty string without '/' (raises ``error``)."""
     if not isinstance(name, str) or name in ("", ".", "..") or "/" in name:
-        raise ParameterError(
+        raise error(
             f"{what} must be a non-empty string without '/' (not '.' or '..'); got {name!r}")
     return name
 
 
-def _numeric_array(value, what: str) -> np.ndarray:
+def numeric_array(value, what: str, error=ParameterError) -> np.ndarray:
+    """``value`` as a numeric array (bool, int, float, complex; raises ``error``)."""
     a = np.asarray(value)
     if a.dtype.kind not in "biufc":
-        raise ParameterError(
+        raise error(
             f"{what} must be a number or a numeric (bool, int, float, complex) array; "
             f"got dtype {a.dtype}")
     return a
@@ -179,7 +174,7 @@ def _attr_value(value, what: str):
     if isinstance(value, Real):
         return float(value)
     if isinstance(value, (np.ndarray, list, tuple)):
-        a = _numeric_array(value, what)
+        a = numeric_array(value, what)
         if a.ndim != 1:
             raise ParameterError(f"{what} must be a scalar, a string or a 1-D numeric array; "
                                  f"got shape {a.shape}")
@@ -204,7 +199,7 @@ def _encode_summary(obj, path: str, arrays: dict):
     if isinstance(obj, Mapping):
         out = {}
         for key, value in obj.items():
-            _check_name(key, f"summary key at {where!r}")
+            check_name(key, f"summary key at {where!r}")
             if key.startswith("$"):
                 raise ParameterError(
                     f"summary keys must not start with '$'; got {key!r} at {where!r}")
@@ -221,7 +216,7 @@ def _encode_summary(obj, path: str, arrays: dict):
     if isinstance(obj, np.ndarray):
         if obj.ndim == 0:
             return _encode_summary(obj[()], path, arrays)
-        arrays[path] = _numeric_array(obj, f"summary array {where!r}")
+        arrays[path] = numeric_array(obj, f"summary array {where!r}")
         return {"$array": path}
     if obj is None or isinstance(obj, (str, bool)):
         return obj
@@ -371,11 +366,11 @@ class Point:
                 f"arrays must be a dict of name -> array; got {type(arrays).__name__}")
         data = {}
         for key, value in arrays.items():
-            _check_name(key, "realization array name")
-            data[key] = _numeric_array(value, f"realization {index}: {key!r}")
+            check_name(key, "realization array name")
+            data[key] = numeric_array(value, f"realization {index}: {key!r}")
         extra = {}
         for key, value in (attrs or {}).items():
-            _check_name(key, "realization attribute name")
+            check_name(key, "realization attribute name")
             if key in _RESERVED_ATTRS:
                 raise ParameterError(
                     f"realization attribute {key!r} is reserved "

@@ -132,7 +132,7 @@ def test_scikit_fem_dof_map_is_interleaved_chain_order(tube):
 
 
 def test_one_point_drag_matrix_would_be_singular_and_two_point_is_not(tube):
-    """SKFEM-NOTES trap: the drag (mass) form must not use the one-point rule."""
+    """scikit-fem trap: the drag (mass) form must not use the one-point rule."""
     fil = Filament(1.0, 4, microtubule_material(), tube)
     mesh = fil.centreline.mesh()
     for kind in ["consistent", "lumped"]:

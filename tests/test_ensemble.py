@@ -322,7 +322,7 @@ def test_tqdm_progress_shows_done_and_total():
 @pytest.mark.parametrize("kwargs, message", [
     ({"realizations": 0}, r"realizations must be an integer in \[1, 1000000\]; got 0"),
     ({"realizations": 2.5}, "realizations must be an integer"),
-    ({"executor": "threads"}, "executor must be one of 'serial', 'processes', 'local-dask'"),
+    ({"executor": "threads"}, "executor must be one of 'serial', 'processes', 'dask'"),
     ({"executor": 3}, "executor must be one of"),
     ({"executor": "processes", "workers": 0}, r"workers must be an integer in \[1, 4096\]"),
     ({"executor": "processes", "workers": "2"}, "workers must be an integer"),
@@ -391,8 +391,8 @@ def test_serial_results_do_not_alias_a_reused_task_buffer():
 
 
 def test_local_dask_cluster_is_started_and_closed(reference):
-    res = run_ensemble(RandomWalk(), 2, SEED, executor="local-dask", workers=2)
-    assert res.executor == "local-dask" and res.workers == 2
+    res = run_ensemble(RandomWalk(), 2, SEED, executor="dask", workers=2)
+    assert res.executor == "dask" and res.workers == 2
     assert_bitwise_equal(res.results, reference.results[:2])
 
 

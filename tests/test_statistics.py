@@ -22,7 +22,7 @@ import scipy.stats
 
 from polyfem.errors import ParameterError
 from polyfem import statistics as st
-from polyfem.statistics import Estimate, RunningMoments, UnreliableEstimateWarning
+from polyfem.statistics import Estimate, UnreliableEstimateWarning
 
 P_OUTSIDE_2SIGMA = 2 * scipy.stats.norm.sf(2.0)   # 0.0455
 
@@ -273,43 +273,6 @@ def test_ensemble_mean_has_nominal_coverage():
     assert binomial_consistent(int(np.sum(np.abs(z) > 2)), trials,
                                2 * scipy.stats.t.sf(2.0, 29))
     assert ests[0].standard_error == pytest.approx(samples[0].std(ddof=1) / math.sqrt(30))
-
-
-def test_running_moments_match_two_pass_and_merge_in_any_order():
-    rng = np.random.default_rng(17)
-    x = 1e9 + rng.standard_normal(10_001)        # large offset: naive sums lose all digits
-    chunks = np.array_split(x, [1, 5, 6, 3000, 7000])
-    sequential = RunningMoments()
-    for c in chunks:
-        sequential.add(c)
-    parts = [RunningMoments().add(c) for c in chunks]
-    tree = parts[4].merge(parts[0]).merge(parts[2].merge(parts[1])).merge(parts[5].merge(parts[3]))
-    # rounding of the chunk means at 1e9 (1e-7 absolute) limits the merged
-    # variance to ~1e-9 relative; the naive sum of squares keeps no digit at all
-    naive = (np.sum(x ** 2) - x.size * x.mean() ** 2) / (x.size - 1)
-    assert abs(naive / x.var(ddof=1) - 1) > 0.1
-    for acc in (sequential, tree):
-        assert acc.count == x.size
-        assert acc.mean == pytest.approx(x.mean(), rel=1e-15)
-        assert acc.variance == pytest.approx(x.var(ddof=1), rel=2e-8)
-    assert tree.variance == pytest.approx(sequential.variance, rel=2e-8)
-    restored = RunningMoments.from_state_dict(sequential.state_dict())
-    assert restored.variance == sequential.variance
-    assert sequential.estimate().standard_error == pytest.approx(
-        math.sqrt(x.var(ddof=1) / x.size))
-
-
-def test_running_moments_of_curves_accumulate_per_component():
-    rng = np.random.default_rng(2)
-    curves = rng.standard_normal((50, 7)) * np.arange(1, 8)
-    acc = RunningMoments(shape=(7,))
-    for c in curves[:20]:
-        acc.add(c)
-    acc.add(curves[20:])
-    assert np.allclose(acc.mean, curves.mean(axis=0), rtol=1e-13)
-    assert np.allclose(acc.variance, curves.var(axis=0, ddof=1), rtol=1e-12)
-    with pytest.raises(ParameterError):
-        acc.add(np.zeros(3))
 
 
 def test_paper_stopping_rule_stops_far_from_three_percent_accuracy():

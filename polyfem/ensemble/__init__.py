@@ -30,7 +30,7 @@ Executors
     processes needs the usual ``if __name__ == "__main__":`` guard.  Workers
     are not limited to one BLAS/numba thread each; set e.g.
     ``OMP_NUM_THREADS=1`` in the environment if the task itself is threaded.
-``"local-dask"``
+``"dask"``
     Starts a ``distributed.LocalCluster(workers, threads_per_worker=1,
     processes=True)`` and closes it afterwards.
 a ``distributed.Client``, or a scheduler address (``"tcp://host:8786"``)

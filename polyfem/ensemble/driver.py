@@ -87,11 +87,11 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
         ``realization_seeds(seed, ...)[i]``.  Optional with ``store``: the
         store's stream for that point is used, and a different one is refused.
     executor : str or distributed.Client
-        ``"serial"``, ``"processes"``, ``"local-dask"``, a dask scheduler
+        ``"serial"``, ``"processes"``, ``"dask"`` (a local cluster), a dask scheduler
         address, or a ``distributed.Client`` (module docstring).
     workers : int, optional
-        Worker processes for ``"processes"``/``"local-dask"`` (default: all
-        cores, ``os.cpu_count()``); 1 or None for ``"serial"``; for an existing
+        Worker processes for ``"processes"``/``"dask"`` (default: the cores
+        this process may run on, :func:`~polyfem.ensemble.executors.available_cores`); 1 or None for ``"serial"``; for an existing
         dask cluster it only sets how many realizations are kept in flight
         (default: the cluster's thread count).
     store : polyfem.store.Point, optional
@@ -198,7 +198,7 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
         state.advance(results)
         todo = collections.deque(i for i in range(n) if i not in results)
         if state.stop is None and todo:
-            if kind in ("processes", "local-dask"):
+            if kind in ("processes", "dask"):
                 workers = min(workers, len(todo))  # no idle processes to start
             backend = _start_backend(kind, workers, target, task)
             limit = max_in_flight or (1 if kind == "serial" else 2 * backend.workers)

@@ -19,12 +19,11 @@ from concurrent import futures as _cf
 from dataclasses import dataclass
 from typing import Mapping
 
-import numpy as np
-
 from polyfem.errors import ParameterError, check_integer
+from polyfem.store import check_name, numeric_array
 
 #: Executor names accepted as strings (besides a dask scheduler address).
-EXECUTORS = ("serial", "processes", "local-dask")
+EXECUTORS = ("serial", "processes", "dask")
 _MAX_WORKERS = 4096
 _ADDRESS = re.compile(r"^([a-z][a-z0-9+]*://\S+|[\w.\-\[\]:]+:\d+)$")
 
@@ -53,14 +52,9 @@ def _normalize(raw, index: int, copy: bool = False) -> dict:
         raise TypeError(f"task.run({index}, seed) must return a dict of name -> array or "
                         f"number; got {type(raw).__name__}")
     out = {}
-    for key, value in raw.items():
-        if not isinstance(key, str) or key in ("", ".", "..") or "/" in key:
-            raise TypeError(f"task.run({index}, seed) returned the key {key!r}; keys must be "
-                            "non-empty strings without '/'")
-        a = np.asarray(value)
-        if a.dtype.kind not in "biufc":
-            raise TypeError(f"task.run({index}, seed) returned {key!r} of dtype {a.dtype}; "
-                            "values must be numbers or numeric arrays")
+    for key, value in raw.items():  # the store's rules, checked where the task ran
+        check_name(key, f"a key returned by task.run({index}, seed)", TypeError)
+        a = numeric_array(value, f"task.run({index}, seed)[{key!r}]", TypeError)
         out[key] = a[()] if a.ndim == 0 else (a.copy() if copy else a)
     return out
 
@@ -279,6 +273,15 @@ def _dask_client_type():
     return distributed.Client
 
 
+def available_cores() -> int:
+    """Cores this process may run on (respects CPU affinity, e.g. in containers);
+    the default number of workers."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
 def _resolve_executor(executor, workers):
     """Validate executor/workers; return (kind, workers, client_or_address)."""
     if workers is not None:
@@ -289,18 +292,18 @@ def _resolve_executor(executor, workers):
                 raise ParameterError(
                     f"workers must be 1 (or None) for the serial executor; got {workers}")
             return "serial", 1, None
-        if executor in ("processes", "local-dask"):
-            return executor, workers if workers is not None else (os.cpu_count() or 1), None
+        if executor in ("processes", "dask"):
+            return executor, workers if workers is not None else available_cores(), None
         if _ADDRESS.match(executor):
             return "address", workers, executor
         raise ParameterError(
-            "executor must be one of 'serial', 'processes', 'local-dask', a dask scheduler "
+            "executor must be one of 'serial', 'processes', 'dask', a dask scheduler "
             f"address such as 'tcp://host:8786', or a distributed.Client; got {executor!r}")
     client_type = _dask_client_type()
     if client_type is not None and isinstance(executor, client_type):
         return "client", workers, executor
     raise ParameterError(
-        "executor must be one of 'serial', 'processes', 'local-dask', a dask scheduler "
+        "executor must be one of 'serial', 'processes', 'dask', a dask scheduler "
         f"address such as 'tcp://host:8786', or a distributed.Client; got {executor!r}")
 
 
@@ -311,7 +314,7 @@ def _start_backend(kind, workers, target, task):
         return _ProcessBackend(task, workers)
     import distributed
 
-    if kind == "local-dask":
+    if kind == "dask":
         cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                            processes=True, dashboard_address=":0")
         try:
@@ -320,7 +323,7 @@ def _start_backend(kind, workers, target, task):
             cluster.close()
             raise
         owned = (client, cluster)
-        name = "local-dask"
+        name = "dask"
     elif kind == "address":
         try:
             client = distributed.Client(target, timeout="20s")
@@ -342,7 +345,7 @@ def _start_backend(kind, workers, target, task):
 
 
 def _name(kind, target):
-    if kind in ("serial", "processes", "local-dask"):
+    if kind in ("serial", "processes", "dask"):
         return kind
     if kind == "address":
         return f"dask:{target}"

@@ -49,7 +49,7 @@ class EnsembleResult:
     wall_time : float
         Wall-clock time of the call, s.
     executor : str
-        ``"serial"``, ``"processes"``, ``"local-dask"`` or ``"dask:<scheduler address>"``.
+        ``"serial"``, ``"processes"``, ``"dask"`` (a local cluster) or ``"dask:<scheduler address>"``.
     workers : int
         Worker processes (or dask threads) used, at most the number of
         realizations left to compute; 0 if nothing was computed.

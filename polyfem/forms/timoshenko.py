@@ -16,7 +16,7 @@ with the nodal trapezoid rule (lumped). With
 Rayleigh damping C = (zeta / rho A) M, the rotary term is zeta_r = zeta I/A.
 
 With P1 fields the axial and bending integrands are constant per element, so
-only the shear term depends on the rule (SKFEM-NOTES.md): reduced integration
+only the shear term depends on the rule: reduced integration
 gives the cantilever compliance L^3 (1 - 1/(4N^2))/(3EI) + L/(kGA) exactly;
 full (2-point) integration locks for slender beams.
 """
@@ -48,7 +48,7 @@ def one_point_basis(mesh, full_basis=None):
     """One-point (midpoint) rule sharing the DOFs of ``full_basis``.
 
     scikit-fem's ``intorder=0/1`` still gives 2 points on lines: the rule must
-    be passed explicitly (SKFEM-NOTES.md).
+    be passed explicitly (a scikit-fem quirk, checked in tests/test_beam_element.py).
     """
     from skfem import Basis
 
@@ -127,7 +127,7 @@ def drag_matrix(mesh, drag_coefficient, rotational_drag, kind="consistent", axia
     (pN s, per unit length: drag moment per rotation rate per length) are
     scalars or per-element arrays. ``kind``: "consistent" (exact 2-point
     integration) or "lumped" (nodal quadrature). Never use the one-point rule
-    here: it makes each element block rank 1 (SKFEM-NOTES.md). ``axial_drag``
+    here: it makes each element block rank 1 (tests/test_beam_element.py). ``axial_drag``
     (default: drag_coefficient) is the drag on x, the axis of the straight
     reference state (anisotropic friction).
     """

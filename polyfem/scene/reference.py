@@ -53,10 +53,7 @@ def keys_markdown() -> str:
                     continue
                 lines.append(f"* `{name}`:")
                 for pname, spec in cls.parameters.items():
-                    lo = "(" if (spec.low is None or spec.low_open) else "["
-                    hi = ")" if (spec.high is None or spec.high_open) else "]"
-                    rng = (f"{lo}{'-inf' if spec.low is None else f'{spec.low:g}'}, "
-                           f"{'inf' if spec.high is None else f'{spec.high:g}'}{hi}")
+                    rng = spec.range_text()
                     default = (f"{spec.default:g}" if spec.default is not None else
                                (f"{MATERIAL_PARAMETER_DEFAULTS[pname]:g} (scene default)"
                                 if pname in MATERIAL_PARAMETER_DEFAULTS else "see note"))

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple
 
 from .. import units
+from ..errors import interval_text
 
 #: Marker included in the canonical serialisation (changes invalidate old hashes).
 SCENE_FORMAT = "polyfem-scene/1"
@@ -163,8 +164,6 @@ KEYS: Tuple[Key, ...] = (
        "'brownian' (Brownian dynamics, measures [observe]) or 'static' (one static "
        "equilibrium under [loads]; needs grafted ends).", choices=("static", "brownian"),
        sweep=False),
-    _K("run.integrator", "choice", "theta", "Time integrator (the one-step theta method).",
-       choices=("theta",)),
     _K("run.theta", "number", 1.0,
        "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "
        "undamped, THEORY.md section 6).", low=0.5, high=1.0),
@@ -270,13 +269,10 @@ def _keys_in(table: str) -> List[Key]:
 
 def _range_phrase(key: Key, unit: bool = True) -> str:
     """'(0, inf) um' or '[2, 100000]'."""
-    lo = "(" if (key.low is None or key.low_open) else "["
-    hi = ")" if (key.high is None or key.high_open) else "]"
     fmt = (lambda v: str(int(v))) if key.kind.startswith("integer") else (lambda v: f"{v:g}")
-    lo_v = "-inf" if key.low is None else fmt(key.low)
-    hi_v = "inf" if key.high is None else fmt(key.high)
     suffix = f" {key.unit}" if unit and key.unit and not key.kind.startswith("integer") else ""
-    return f"{lo}{lo_v}, {hi_v}{hi}{suffix}"
+    return interval_text(key.low, key.high, low_open=key.low_open, high_open=key.high_open,
+                         fmt=fmt) + suffix
 
 
 def _choices(key: Key) -> str:

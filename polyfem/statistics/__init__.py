@@ -18,8 +18,7 @@ What is here
   series or from several independent realizations of different lengths.
 * :func:`ratio`, :func:`delta_method`, :func:`persistence_length_from_tip`
   (THEORY.md section 3.1: lp = L^3 / (3 <y^2>)).
-* Ensembles of independent values: :func:`ensemble_mean`,
-  :class:`RunningMoments` (streaming, mergeable), the seed paper's stopping rule
+* Ensembles of independent values: :func:`ensemble_mean`, the seed paper's stopping rule
   :func:`paper_stopping_rule` and :func:`target_relative_error_reached`.
 * Distributions: :func:`ks_test`, :func:`ks_test_gaussian` (Kolmogorov--Smirnov
   on thinned correlated samples) and :func:`histogram_density`.
@@ -69,7 +68,7 @@ from ..estimate import Estimate
 from .correlated import (UnreliableEstimateWarning, autocorrelation, blocking_standard_error,
                          integrated_autocorrelation_time)
 from .distributions import HistogramDensity, KSResult, histogram_density, ks_test, ks_test_gaussian
-from .estimators import (RunningMoments, delta_method, ensemble_mean, mean, mean_square,
+from .estimators import (delta_method, ensemble_mean, mean, mean_square,
                          persistence_length_from_tip, ratio, variance)
 from .stopping import paper_stopping_rule, target_relative_error_reached
 
@@ -86,7 +85,6 @@ __all__ = [
     "delta_method",
     "persistence_length_from_tip",
     "ensemble_mean",
-    "RunningMoments",
     "paper_stopping_rule",
     "target_relative_error_reached",
     "KSResult",

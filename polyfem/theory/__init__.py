@@ -1,6 +1,6 @@
 """Exact theory for a 2-D semiflexible filament: the oracle the simulator is tested against.
 
-Everything here follows /work/shared/THEORY.md (section numbers are cited in
+Everything here follows docs/THEORY.md (section numbers are cited in
 each docstring) and imports nothing from polyfem except :mod:`polyfem.units`
 and :mod:`polyfem.errors`, so the oracle cannot borrow from the code it
 checks.
