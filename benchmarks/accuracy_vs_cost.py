@@ -172,7 +172,8 @@ def main(argv=None):
     # hinged MSD: discretisation bias of the MSD at three lags and of the plateau
     from polyfem.linear_response import discrete_end_to_end_msd
     print("\n== hinged L = 20 um: bias of the MSD (exact linear FE scheme vs WLC mode sum)")
-    print(f"{'N':>4} {'dt/tau':>8} " + " ".join(f"{'t=' + str(x) + 'tau':>10}" for x in (0.01, 0.1, 1.0, 30.0)))
+    times = (0.01, 0.1, 1.0, 30.0)
+    print(f"{'N':>4} {'dt/tau':>8} " + " ".join(f"{'t=' + str(x) + 'tau':>10}" for x in times))
     for n in ns:
         for d in ([1e-3] if n != 20 else dts):
             model, tau, dt, zeta = build(None, 20.0, n, d, 1.0, boundary="hinged")

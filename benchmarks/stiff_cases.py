@@ -33,7 +33,8 @@ def main(argv=None):
     if args.quick:
         chis, llps, dts = [None, 8], [1e-4, 10.0], [1e-6, 1.0]
     rows = []
-    hdr = f"{'chi':>4} {'L/lp':>7} {'dt/tau':>7} {'theta':>5} {'rotations':>11} {'it/step':>8} {'rejected':>8} {'E/bound':>8} {'wall s':>7}  outcome"
+    hdr = (f"{'chi':>4} {'L/lp':>7} {'dt/tau':>7} {'theta':>5} {'rotations':>11} {'it/step':>8} "
+           f"{'rejected':>8} {'E/bound':>8} {'wall s':>7}  outcome")
     print(hdr)
     print("-" * len(hdr))
     t0 = time.time()

@@ -28,6 +28,7 @@ import polyfem as pf
 from polyfem import theory
 from polyfem.material import Material, Parameter
 
+
 class SlidingProtofilaments(Material):
     """Linear transversely isotropic material with G12 = E1 / sliding_ratio.
 

@@ -14,7 +14,7 @@ unless the caller moves them).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, Iterable, Mapping, Tuple
+from typing import Iterable, Mapping, Tuple
 
 import numpy as np
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 from pathlib import Path
@@ -183,7 +182,8 @@ def _cmd_check(args) -> int:
     print(f"{scene.source}: valid scene {scene.title!r}, {len(scene.points)} point(s), "
           f"hash {scene.hash[:16]}")
     for p in scene.points:
-        line = f"  [{p.index}] {p.label or 'no sweep'}: tau_c = {p.tau_c:.4g} s ({p.physics['tau_convention']})"
+        line = (f"  [{p.index}] {p.label or 'no sweep'}: tau_c = {p.tau_c:.4g} s "
+                f"({p.physics['tau_convention']})")
         if p.physics["mode"] == "brownian":
             s = p.seconds
             line += (f", dt = {s['run.dt']:.3g} s, duration = {s['run.duration']:.3g} s "

@@ -349,11 +349,11 @@ def persistence_length_models(lengths, bending_stiffness, shear_stiffness, kT, e
     Timoshenko cantilever lp/(1 + 3EI/(k_sGA L^2)) (T§3.1) and ``abaqus`` the
     Abaqus f_p emulation at element length L/elements (T§3.1 hypothesis), um."""
     lengths = np.asarray(lengths, dtype=float)
-    static = [theory.effective_persistence_length(l, bending_stiffness, shear_stiffness, kT)
-              for l in lengths]
-    abaqus = [theory.abaqus_effective_persistence_length(l, elements, bending_stiffness,
+    static = [theory.effective_persistence_length(length, bending_stiffness, shear_stiffness, kT)
+              for length in lengths]
+    abaqus = [theory.abaqus_effective_persistence_length(length, elements, bending_stiffness,
                                                          shear_stiffness, kT, area, second_moment)
-              for l in lengths]
+              for length in lengths]
     return {"length": lengths, "static": np.asarray(static), "abaqus": np.asarray(abaqus)}
 
 

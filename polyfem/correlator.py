@@ -55,7 +55,6 @@ at those lags.
 """
 from __future__ import annotations
 
-
 import numpy as np
 import scipy.fft
 from numba import njit

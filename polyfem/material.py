@@ -200,7 +200,8 @@ class ConstitutiveLaw:
         return energy, stress, tangent
 
     def __repr__(self):
-        return f"ConstitutiveLaw({self.name}, EA={self.params[0]:.4g} pN, kGA={self.params[1]:.4g} pN, EI={self.params[2]:.4g} pN um^2)"
+        return (f"ConstitutiveLaw({self.name}, EA={self.params[0]:.4g} pN, "
+                f"kGA={self.params[1]:.4g} pN, EI={self.params[2]:.4g} pN um^2)")
 
 
 class LinearLaw(ConstitutiveLaw):
@@ -305,7 +306,8 @@ _loaded_plugins: Dict[str, Type[Material]] = {}
 def register_material(name: str, cls: Type[Material]) -> None:
     """Register a material class at run time under ``name`` (overrides entry points)."""
     if not (isinstance(cls, type) and issubclass(cls, Material)):
-        raise ParameterError(f"register_material({name!r}, ...): class must subclass polyfem.material.Material")
+        raise ParameterError(f"register_material({name!r}, ...): class must subclass "
+                             "polyfem.material.Material")
     _runtime_registry[name] = cls
 
 

@@ -21,13 +21,19 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import ClassVar, Dict, List, Sequence
+from typing import ClassVar, Dict, Sequence
 
 import numpy as np
 
-from .errors import ParameterError, check_choice, check_integer, check_real
-from .statistics import (Estimate, ensemble_mean, histogram_density, mean, mean_square,
-                         persistence_length_from_tip, variance)
+from .errors import check_choice, check_integer, check_real
+from .statistics import (
+    Estimate,
+    histogram_density,
+    mean,
+    mean_square,
+    persistence_length_from_tip,
+    variance,
+)
 
 __all__ = ["Observable", "TipPosition", "EndToEnd", "EndToEndMSD", "Shape", "OBSERVABLES"]
 

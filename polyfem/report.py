@@ -111,7 +111,8 @@ def write_report(results_path, directory) -> List[Path]:
     written: List[Path] = []
     per_point: dict = {p.get("index", 0): [] for p in points}
 
-    msd = plots.msd_figure(points, out / "msd.png", title=title if "MSD" in title else f"{title}: end-to-end MSD")
+    msd = plots.msd_figure(points, out / "msd.png",
+                           title=title if "MSD" in title else f"{title}: end-to-end MSD")
     if msd:
         written.append(msd)
         for p in points:

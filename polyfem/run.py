@@ -30,16 +30,15 @@ Units: um, s, pN.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
 from . import compare
+from .ensemble.executors import available_cores
 from .errors import ConvergenceError, ParameterError
 from .jsontree import plain
-from .ensemble.executors import available_cores
 from .scene import Scene, ScenePoint, build_task, load_scene
 
 __all__ = ["run_scene", "read_results", "point_summary", "resolve_executor", "stop_rule_for",

@@ -59,7 +59,7 @@ def check_seed(seed, name: str = "seed") -> int:
     Traceback (most recent call last):
     ...
     polyfem.errors.ParameterError: seed must be an integer in [0, 340282366920938463463374607431768211455]; got -1
-    """
+    """  # noqa: E501 - the doctest's expected message is one line
     return check_integer(name, seed, low=0, high=MAX_SEED)
 
 

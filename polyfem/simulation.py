@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import time
 from functools import reduce
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, Sequence
 
 import numpy as np
 

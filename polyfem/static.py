@@ -13,7 +13,7 @@ Units: forces pN, moments pN um, positions um, rotations rad.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import List, Optional, Sequence
+from typing import List, Optional
 
 import numpy as np
 from scipy.linalg import solve_banded

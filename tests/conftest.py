@@ -1,10 +1,9 @@
 """Shared fixtures: the seed paper's microtubule (THEORY.md section 5)."""
-import numpy as np
 import pytest
 
+from polyfem import units
 from polyfem.material import make_material
 from polyfem.section import HollowCircle
-from polyfem import units
 
 E_MT = units.MICROTUBULE_YOUNG_MODULUS
 KT = units.KBT_PAPER

@@ -2,15 +2,14 @@
 import warnings
 
 import numpy as np
+from conftest import KT, microtubule_material
 from scipy.linalg import eigh
 
 from polyfem import theory
 from polyfem.beam import Filament
-from polyfem.dynamics.drag import default_drag, slender_body_drag
+from polyfem.dynamics.drag import default_drag
 from polyfem.dynamics.integrator import ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
-
-from conftest import KT, microtubule_material
 
 
 def microtubule(length, elements, chi=None, boundary="grafted", strain_measure="reissner",

@@ -1,6 +1,7 @@
 """The geometrically exact element: consistency of force, tangent, kernels and forms."""
 import numpy as np
 import pytest
+from conftest import microtubule_material
 from scipy.linalg import cholesky_banded
 
 from polyfem import kernels
@@ -8,8 +9,6 @@ from polyfem.beam import Filament, band_to_dense, dense_to_band
 from polyfem.forms import reference
 from polyfem.forms.timoshenko import drag_matrix, element_matrices, shear_form
 from polyfem.material import LinearLaw, make_material
-
-from conftest import microtubule_material
 
 MEASURES = ["reissner", "chord"]
 
@@ -23,7 +22,8 @@ def _random_large_rotation_state(fil, rng, rotation_scale=4.0, jitter=0.05):
     l0 = fil.element_lengths
     pbar = 0.5 * (psi[1:] + psi[:-1])
     steps = l0[:, None] * np.stack([np.cos(pbar), np.sin(pbar)], axis=1)
-    steps = steps * (1.0 + rng.normal(0, jitter, (n - 1, 1))) + rng.normal(0, jitter, (n - 1, 2)) * l0[:, None]
+    steps = (steps * (1.0 + rng.normal(0, jitter, (n - 1, 1)))
+             + rng.normal(0, jitter, (n - 1, 2)) * l0[:, None])
     r = np.vstack([rng.normal(0, 1, 2), rng.normal(0, 1, 2) + np.cumsum(steps, axis=0)])
     q = np.empty(3 * n)
     q[0::3], q[1::3], q[2::3] = r[:, 0], r[:, 1], psi
@@ -139,6 +139,7 @@ def test_one_point_drag_matrix_would_be_singular_and_two_point_is_not(tube):
         c = drag_matrix(mesh, 1.0, 0.1, kind).toarray()
         assert np.linalg.eigvalsh(c).min() > 0
     from skfem import asm
+
     from polyfem.forms import timoshenko as t
     b1 = t.one_point_basis(mesh)
     c1 = asm(t.drag_form, b1, zeta=t._per_qp(1.0, b1), zeta_x=t._per_qp(1.0, b1),

@@ -1,13 +1,12 @@
 """Linearised modes of the beam with the drag matrix: relaxation times (issue 2, item 7)."""
 import numpy as np
 import pytest
+from conftest import microtubule_material
 from scipy.linalg import eigh
 
 from polyfem.beam import Filament
 from polyfem.dynamics.drag import Drag, slender_body_drag
 from polyfem.theory import wavenumbers
-
-from conftest import microtubule_material
 
 BOUNDARIES = ["hinged", "free", "grafted"]
 

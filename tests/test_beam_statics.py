@@ -1,6 +1,7 @@
 """Static solutions of the beam model against closed forms (issue 2, items 2-6)."""
 import numpy as np
 import pytest
+from conftest import microtubule_material
 from scipy.linalg import eigh
 from scipy.optimize import brentq
 
@@ -8,8 +9,6 @@ from polyfem.beam import Filament
 from polyfem.boundary import BoundaryConditions
 from polyfem.errors import ConvergenceError
 from polyfem.static import solve_static
-
-from conftest import microtubule_material
 
 
 @pytest.mark.parametrize("chi", [None, 6])

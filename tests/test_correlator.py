@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from polyfem.correlator import (MultiTauMSD, _accumulate_kernel, _accumulate_numpy, msd_fft,
-                                msd_single_origin)
+from polyfem.correlator import (
+    MultiTauMSD,
+    _accumulate_kernel,
+    _accumulate_numpy,
+    msd_fft,
+    msd_single_origin,
+)
 from polyfem.errors import ParameterError
 
 MODES = ("corrected-average", "decimate")

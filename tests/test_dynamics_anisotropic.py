@@ -1,14 +1,12 @@
 """Anisotropic friction (Cyron & Wall 2010; off by default): zeta_par along the
 chord, zeta_perp across it."""
 import numpy as np
-import pytest
-
-from polyfem import theory
-from polyfem.dynamics.drag import Drag, default_drag, slender_body_drag
-from polyfem.statistics import mean, mean_square
-
 from conftest import KT
 from simulation import grafted_relaxation_time, microtubule, quiet, run
+
+from polyfem import theory
+from polyfem.dynamics.drag import default_drag, slender_body_drag
+from polyfem.statistics import mean_square
 
 quiet()
 

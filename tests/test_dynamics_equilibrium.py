@@ -6,13 +6,12 @@ Every comparison: fixed seed, tolerance 4 standard errors from autocorrelation-a
 (4x in <y^2>... 2x) would fail."""
 import numpy as np
 import pytest
-
-from polyfem import theory
-from polyfem.dynamics.drag import Drag, slender_body_drag
-from polyfem.statistics import mean, mean_square, variance
-
 from conftest import KT
 from simulation import grafted_relaxation_time, microtubule, normal_modes, quiet, run
+
+from polyfem import theory
+from polyfem.dynamics.drag import slender_body_drag
+from polyfem.statistics import mean, mean_square, variance
 
 quiet()
 
@@ -188,7 +187,10 @@ def test_chi6_tip_x_distribution_converges_with_the_mesh(elements):
     chord_shortening = elements * KT / (2 * fil.shear_stiffness)
     assert chord_shortening > 100 * mx.standard_error
     exact = np.sort(_exact_chain_tip_x(fil, 200_000, np.random.default_rng(1)))
-    cdf = lambda v: np.searchsorted(exact, v) / exact.size
+
+    def cdf(v):
+        return np.searchsorted(exact, v) / exact.size
+
     p = [ks_test(xi, cdf).pvalue for xi in x]
     from scipy.stats import combine_pvalues
     assert combine_pvalues(p).pvalue > 1e-3

@@ -1,15 +1,13 @@
 """Large rotations: a free filament several persistence lengths long samples the
 exact 2-D worm-like chain (issue 3, item 5; THEORY.md section 7)."""
-import numpy as np
-import pytest
+
+from conftest import KT
+from simulation import microtubule, quiet, run
 
 from polyfem import theory
 from polyfem.dynamics.drag import Drag
 from polyfem.material import make_material
 from polyfem.statistics import mean
-
-from conftest import KT
-from simulation import microtubule, quiet, run
 
 quiet()
 

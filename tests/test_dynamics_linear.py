@@ -9,16 +9,15 @@ mode against THEORY.md section 6:
 """
 import numpy as np
 import pytest
+from conftest import KT, microtubule_material
+from simulation import normal_modes
 
 from polyfem.beam import Filament
 from polyfem.dynamics.drag import Drag, slender_body_drag
 from polyfem.dynamics.integrator import ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
 from polyfem.statistics import mean_square
-from polyfem.theory import theta_method_stationary_variance, wavenumbers
-
-from conftest import KT, microtubule_material
-from simulation import normal_modes
+from polyfem.theory import theta_method_stationary_variance
 
 LINEAR_KT = KT * 1e-10  # geometric nonlinearity ~ sqrt(kT): invisible
 
@@ -33,7 +32,8 @@ def amplitudes(model, samples, phi, c):
 def run_linear(theta, correction, dt, steps, realizations=4, seed=0, elements=8):
     fil = Filament(2.0, elements, microtubule_material(3), boundary="grafted")
     drag = Drag(slender_body_drag(1e-3, 2.0, fil.section.diameter), rotational=1e-6)
-    model = BrownianFilament(fil, drag, LINEAR_KT, ThetaMethod(theta=theta, equilibrium_correction=correction))
+    model = BrownianFilament(fil, drag, LINEAR_KT,
+                             ThetaMethod(theta=theta, equilibrium_correction=correction))
     seeds = np.random.SeedSequence(seed).spawn(realizations)
     rs = [model.new_realization(s, initial="equilibrium") for s in seeds]
     free_dofs = np.flatnonzero(model.free)

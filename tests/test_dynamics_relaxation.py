@@ -2,13 +2,12 @@
 decays as exp(-t/tau_n) (issue 3, item 3; THEORY.md section 1)."""
 import numpy as np
 import pytest
+from simulation import microtubule, normal_modes
 
 from polyfem.dynamics.drag import Drag, slender_body_drag
 from polyfem.dynamics.integrator import ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
 from polyfem.theory import relaxation_time
-
-from simulation import microtubule, normal_modes
 
 
 @pytest.mark.parametrize("boundary", ["hinged", "free", "grafted"])

@@ -7,8 +7,14 @@ import h5py
 import numpy as np
 import pytest
 
-from polyfem.ensemble import (EnsembleResult, RealizationError, paper_rule, run_ensemble,
-                              target_error_rule, tqdm_progress)
+from polyfem.ensemble import (
+    EnsembleResult,
+    RealizationError,
+    paper_rule,
+    run_ensemble,
+    target_error_rule,
+    tqdm_progress,
+)
 from polyfem.errors import ParameterError
 from polyfem.seeding import point_seed, realization_seeds
 from polyfem.store import Store, sha256_hex

@@ -6,6 +6,8 @@ realizations (16 for the MSD, so the Student-t tails of the SE estimate stay
 negligible) or autocorrelation-aware blocking (tip samples)."""
 import numpy as np
 import pytest
+from conftest import KT, microtubule_material
+from simulation import quiet
 
 from polyfem import theory
 from polyfem.beam import Filament
@@ -18,9 +20,6 @@ from polyfem.linear_response import discrete_linear_end_to_end_msd
 from polyfem.observables import EndToEndMSD, TipPosition
 from polyfem.simulation import Simulation
 from polyfem.statistics import ks_test_gaussian
-
-from conftest import KT, microtubule_material
-from simulation import quiet
 
 quiet()
 
@@ -163,7 +162,8 @@ def test_grafted_tip_y_is_gaussian_and_mean_shortening_matches(grafted_isotropic
     assert combine_pvalues(pvals).pvalue > 1e-3
     s = sim.summarize(res.results)["tip"]
     expected = theory.tip_shortening_mean(10.0, lp)
-    assert abs(s["shortening_mean"] - expected) < 4 * s["shortening_mean_se"], (s["shortening_mean"], expected)
+    assert abs(s["shortening_mean"] - expected) < 4 * s["shortening_mean_se"], \
+        (s["shortening_mean"], expected)
     x = np.concatenate([r["tip.x"] for r in res.results])
     skew = np.mean((x - x.mean()) ** 3) / x.std() ** 3
     assert skew < -1.0  # T§3.2: skewness of delta 2.77, so x is skewed to short x

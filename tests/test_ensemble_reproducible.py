@@ -4,6 +4,8 @@ import os
 
 import numpy as np
 import pytest
+from conftest import KT, microtubule_material
+from simulation import quiet
 
 from polyfem.beam import Filament
 from polyfem.dynamics.drag import default_drag
@@ -14,9 +16,6 @@ from polyfem.ensemble import RealizationError, run_ensemble
 from polyfem.observables import EndToEndMSD, TipPosition
 from polyfem.simulation import Simulation
 from polyfem.store import Store
-
-from conftest import KT, microtubule_material
-from simulation import quiet
 
 quiet()
 

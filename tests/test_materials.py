@@ -8,8 +8,14 @@ import numpy as np
 import pytest
 
 from polyfem.errors import ParameterError
-from polyfem.material import (ENTRY_POINT_GROUP, available_materials, failed_materials,
-                              get_material, make_material, refresh_registry)
+from polyfem.material import (
+    ENTRY_POINT_GROUP,
+    available_materials,
+    failed_materials,
+    get_material,
+    make_material,
+    refresh_registry,
+)
 from polyfem.section import HollowCircle, SolidCircle, cowper_hollow_circle, make_section
 
 

@@ -7,9 +7,18 @@ import pytest
 
 from polyfem import theory
 from polyfem.errors import ParameterError
-from polyfem.scene import (KEYS, keys_markdown, load_scene, load_stored_scene, parse_override,
-                           parse_scene, parse_time, build_filament, build_simulation,
-                           build_static)
+from polyfem.scene import (
+    KEYS,
+    build_filament,
+    build_simulation,
+    build_static,
+    keys_markdown,
+    load_scene,
+    load_stored_scene,
+    parse_override,
+    parse_scene,
+    parse_time,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 

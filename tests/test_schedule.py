@@ -39,6 +39,8 @@ def test_paper_schedule_single_origin_msd_follows_theory():
     sample times from 1e-3 to 20 tau, within 4 SE of the mode sum for the
     local step (each realization's squared increment is chi^2-like, so the
     SE needs many realizations to be trustworthy)."""
+    from conftest import KT, microtubule_material
+
     from polyfem.beam import Filament
     from polyfem.dynamics.drag import default_drag, slender_body_drag
     from polyfem.dynamics.integrator import ThetaMethod
@@ -46,8 +48,6 @@ def test_paper_schedule_single_origin_msd_follows_theory():
     from polyfem.ensemble import run_ensemble
     from polyfem.observables import EndToEndMSD
     from polyfem.simulation import Simulation
-
-    from conftest import KT, microtubule_material
 
     fil = Filament(20.0, 20, microtubule_material(), boundary="hinged")
     zeta = slender_body_drag(1e-3, 20.0, fil.section.diameter)

@@ -3,8 +3,16 @@ import numpy as np
 import pytest
 
 from polyfem.errors import ParameterError
-from polyfem.seeding import (MAX_SEED, SWEEP_DOMAIN, as_seed_sequence, check_seed,
-                             point_seed, realization_seed, realization_seeds, same_stream)
+from polyfem.seeding import (
+    MAX_SEED,
+    SWEEP_DOMAIN,
+    as_seed_sequence,
+    check_seed,
+    point_seed,
+    realization_seed,
+    realization_seeds,
+    same_stream,
+)
 
 
 def _draws(seed_sequence, n=8):

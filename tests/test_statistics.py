@@ -20,8 +20,8 @@ import pytest
 import scipy.signal
 import scipy.stats
 
-from polyfem.errors import ParameterError
 from polyfem import statistics as st
+from polyfem.errors import ParameterError
 from polyfem.statistics import Estimate, UnreliableEstimateWarning
 
 P_OUTSIDE_2SIGMA = 2 * scipy.stats.norm.sf(2.0)   # 0.0455

@@ -76,14 +76,14 @@ def _linear_timoshenko_cantilever_stiffness(length, elements, ei, shear):
     k l gamma^2/2 with gamma = (v2 - v1)/l - (psi1 + psi2)/2.  Returned on the
     free DOFs (v_1, psi_1, ..., v_N, psi_N).
     """
-    l = length / elements
+    le = length / elements
     ndof = 2 * (elements + 1)
     k = np.zeros((ndof, ndof))
-    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / l
-    b_shear = np.array([-1.0 / l, -0.5, 1.0 / l, -0.5])
+    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / le
+    b_shear = np.array([-1.0 / le, -0.5, 1.0 / le, -0.5])
     for e in range(elements):
         idx = slice(2 * e, 2 * e + 4)
-        k[idx, idx] += ei * l * np.outer(b_bend, b_bend) + shear * l * np.outer(b_shear, b_shear)
+        k[idx, idx] += ei * le * np.outer(b_bend, b_bend) + shear * le * np.outer(b_shear, b_shear)
     return k[2:, 2:]
 
 

@@ -140,15 +140,15 @@ def _grafted_deflection_system(anisotropy, length=10.0, elements=20):
     intensity (kT zeta Le/2)[[1, 1], [1, 1]] per element, and kT.
     """
     mt = paper_microtubule(length, anisotropy)
-    l, zeta, kT = length / elements, mt.drag_coefficient, mt.kT
+    le, zeta, kT = length / elements, mt.drag_coefficient, mt.kT
     ndof = 2 * (elements + 1)
     k = np.zeros((ndof, ndof))
-    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / l
-    b_shear = np.array([-1.0 / l, -0.5, 1.0 / l, -0.5])
+    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / le
+    b_shear = np.array([-1.0 / le, -0.5, 1.0 / le, -0.5])
     for e in range(elements):
         idx = slice(2 * e, 2 * e + 4)
-        k[idx, idx] += (mt.bending_stiffness * l * np.outer(b_bend, b_bend)
-                        + mt.shear_stiffness * l * np.outer(b_shear, b_shear))
+        k[idx, idx] += (mt.bending_stiffness * le * np.outer(b_bend, b_bend)
+                        + mt.shear_stiffness * le * np.outer(b_shear, b_shear))
     v, psi = np.arange(2, ndof, 2), np.arange(3, ndof, 2)
     schur = k[np.ix_(v, v)] - k[np.ix_(v, psi)] @ np.linalg.solve(k[np.ix_(psi, psi)],
                                                                    k[np.ix_(psi, v)])
@@ -156,9 +156,9 @@ def _grafted_deflection_system(anisotropy, length=10.0, elements=20):
     consistent, lumped, element_load = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
     for e in range(elements):
         idx = slice(e, e + 2)
-        consistent[idx, idx] += zeta * l / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
-        lumped[idx, idx] += zeta * l / 2 * np.eye(2)
-        element_load[idx, idx] += kT * zeta * l / 2 * np.ones((2, 2))
+        consistent[idx, idx] += zeta * le / 6 * np.array([[2.0, 1.0], [1.0, 2.0]])
+        lumped[idx, idx] += zeta * le / 2 * np.eye(2)
+        element_load[idx, idx] += kT * zeta * le / 2 * np.ones((2, 2))
     return schur, consistent[1:, 1:], lumped[1:, 1:], element_load[1:, 1:], kT
 
 

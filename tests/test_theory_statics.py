@@ -115,19 +115,19 @@ def _column_buckling_load(elements, ei, shear, length, kinematics):
     cross-section frame (Reissner; the second-order part of the Reissner
     strains).  v = 0 at both ends, rotations free.
     """
-    l = length / elements
+    le = length / elements
     ndof = 2 * (elements + 1)
     k = np.zeros((ndof, ndof))
     g = np.zeros((ndof, ndof))
-    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / l
-    b_shear = np.array([-1.0 / l, -0.5, 1.0 / l, -0.5])
-    b_slope = np.array([-1.0 / l, 0.0, 1.0 / l, 0.0])
+    b_bend = np.array([0.0, -1.0, 0.0, 1.0]) / le
+    b_shear = np.array([-1.0 / le, -0.5, 1.0 / le, -0.5])
+    b_slope = np.array([-1.0 / le, 0.0, 1.0 / le, 0.0])
     for e in range(elements):
         idx = slice(2 * e, 2 * e + 4)
-        k[idx, idx] += ei * l * np.outer(b_bend, b_bend) + shear * l * np.outer(b_shear, b_shear)
-        g[idx, idx] += l * np.outer(b_slope, b_slope)
+        k[idx, idx] += ei * le * np.outer(b_bend, b_bend) + shear * le * np.outer(b_shear, b_shear)
+        g[idx, idx] += le * np.outer(b_slope, b_slope)
         if kinematics == "reissner":
-            g[idx, idx] -= l * np.outer(b_shear, b_shear)
+            g[idx, idx] -= le * np.outer(b_shear, b_shear)
     keep = [i for i in range(ndof) if i not in (0, ndof - 2)]
     # K is positive definite here: solve G phi = mu K phi, P_cr = 1/max(mu)
     kk, gg = k[np.ix_(keep, keep)], g[np.ix_(keep, keep)]

@@ -91,8 +91,9 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
         address, or a ``distributed.Client`` (module docstring).
     workers : int, optional
         Worker processes for ``"processes"``/``"dask"`` (default: the cores
-        this process may run on, :func:`~polyfem.ensemble.executors.available_cores`); 1 or None for ``"serial"``; for an existing
-        dask cluster it only sets how many realizations are kept in flight
+        this process may run on,
+        :func:`~polyfem.ensemble.executors.available_cores`); 1 or None for
+        ``"serial"``; for an existing dask cluster it only sets how many realizations are kept in flight
         (default: the cluster's thread count).
     store : polyfem.store.Point, optional
         Results are written there as each realization finishes.  Completed

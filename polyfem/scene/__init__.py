@@ -41,10 +41,17 @@ Modules: :mod:`~polyfem.scene.schema` (the keys), :mod:`~polyfem.scene.times`
 :mod:`~polyfem.scene.builders`, :mod:`~polyfem.scene.static_task` and
 :mod:`~polyfem.scene.reference` (docs/scenes.md).
 """
-from .builders import (build_drag, build_filament, build_observables, build_schedule,
-                       build_simulation, build_static, build_task)
-from .parsing import Scene, default_scene_path, load_scene, load_stored_scene, parse_scene
+from .builders import (
+                       build_drag,
+                       build_filament,
+                       build_observables,
+                       build_schedule,
+                       build_simulation,
+                       build_static,
+                       build_task,
+)
 from .overrides import parse_override
+from .parsing import Scene, default_scene_path, load_scene, load_stored_scene, parse_scene
 from .points import ScenePoint
 from .reference import keys_markdown
 from .schema import KEYS, MATERIAL_PARAMETER_DEFAULTS, OBSERVABLE_NAMES, SCENE_FORMAT, TABLES, Key

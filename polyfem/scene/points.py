@@ -97,9 +97,9 @@ class ScenePoint:
         return f" (sweep point {self.index}: {self.label})" if self.parameters else ""
 
     def _resolve(self):
-        from ..dynamics.drag import slender_body_drag
         from .. import theory
         from ..beam import abaqus_shear_factor
+        from ..dynamics.drag import slender_body_drag
 
         v = self.values
         where = self._where()

@@ -54,7 +54,7 @@ def parse_time(value, path: str = "time") -> Time:
     Traceback (most recent call last):
     ...
     polyfem.errors.ParameterError: observe.tip.every: expected a time ('tau/1000', '30 tau', '2e-4' s or a number of seconds); got 'fast'
-    """
+    """  # noqa: E501 - the doctest's expected message is one line
     if isinstance(value, Time):
         return value
     if isinstance(value, Real) and not isinstance(value, bool):

@@ -13,9 +13,20 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from .. import units
 from ..errors import ParameterError
-from .schema import (_BY_PATH, _PAPER_ONLY, _SCHEDULE_DEFAULTS, MATERIAL_PARAMETER_DEFAULTS,
-                     OBSERVABLE_NAMES, TABLES, Key, _choices, _keys_in, _range_phrase)
+from .schema import (
+    _BY_PATH,
+    _PAPER_ONLY,
+    _SCHEDULE_DEFAULTS,
+    MATERIAL_PARAMETER_DEFAULTS,
+    OBSERVABLE_NAMES,
+    TABLES,
+    Key,
+    _choices,
+    _keys_in,
+    _range_phrase,
+)
 from .times import TIME_HINT, parse_time
+
 
 def _got(value) -> str:
     if isinstance(value, dict):

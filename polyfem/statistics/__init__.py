@@ -65,11 +65,22 @@ the pooled mean over all samples (each realization weighted by its length
     tau_int.
 """
 from ..estimate import Estimate
-from .correlated import (UnreliableEstimateWarning, autocorrelation, blocking_standard_error,
-                         integrated_autocorrelation_time)
+from .correlated import (
+                         UnreliableEstimateWarning,
+                         autocorrelation,
+                         blocking_standard_error,
+                         integrated_autocorrelation_time,
+)
 from .distributions import HistogramDensity, KSResult, histogram_density, ks_test, ks_test_gaussian
-from .estimators import (delta_method, ensemble_mean, mean, mean_square,
-                         persistence_length_from_tip, ratio, variance)
+from .estimators import (
+                         delta_method,
+                         ensemble_mean,
+                         mean,
+                         mean_square,
+                         persistence_length_from_tip,
+                         ratio,
+                         variance,
+)
 from .stopping import paper_stopping_rule, target_relative_error_reached
 
 __all__ = [
