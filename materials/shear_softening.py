@@ -13,8 +13,8 @@ For |gamma| << gamma_c it is the transversely isotropic material with G12 = G0.
 """
 import math
 
-from polyfem.errors import ParameterError
-from polyfem.material import ConstitutiveLaw, Material, Parameter, response_function
+from polyfem.material import ConstitutiveLaw, Parameter, response_function
+from polyfem_materials.transversely_isotropic import TransverselyIsotropic
 
 
 def _shear_softening(strain, params, stress, tangent):
@@ -45,7 +45,7 @@ def _shear_softening(strain, params, stress, tangent):
 shear_softening_response = response_function(_shear_softening)
 
 
-class ShearSoftening(Material):
+class ShearSoftening(TransverselyIsotropic):
     """Transversely isotropic material whose shear stiffness softens with slip.
 
     Parameters
@@ -55,44 +55,23 @@ class ShearSoftening(Material):
     chi or G12 : initial shear modulus G0 = E1/10^chi or given (pN/um^2).
     residual_fraction : r = G_inf/G0 in (0, 1].
     slip_strain : gamma_c > 0, the shear strain at which slip sets in.
+
+    The small-strain moduli (and their validation) are those of
+    :class:`~polyfem_materials.transversely_isotropic.TransverselyIsotropic`;
+    ``shear_modulus`` is the initial G0.
     """
 
     model = "shear-softening"
     parameters = {
-        "E1": Parameter("pN/um^2", "longitudinal Young's modulus", low=0.0, low_open=True),
-        "nu": Parameter("", "Poisson ratio nu12", default=0.3, low=-1.0, high=0.5,
-                        low_open=True, high_open=True),
+        **TransverselyIsotropic.parameters,
         "chi": Parameter("", "anisotropy order of the initial shear modulus", low=-3.0, high=12.0),
-        "G12": Parameter("pN/um^2", "initial longitudinal shear modulus G0", low=0.0, low_open=True),
+        "G12": Parameter("pN/um^2", "initial longitudinal shear modulus G0", low=0.0,
+                         low_open=True),
         "residual_fraction": Parameter("", "G_inf / G0", default=0.1, low=0.0, high=1.0,
                                        low_open=True),
         "slip_strain": Parameter("", "shear strain gamma_c at which slip sets in", default=0.05,
                                  low=0.0, low_open=True),
     }
-
-    def _validate(self):
-        chi, g12 = self.values.get("chi"), self.values.get("G12")
-        if (chi is None) == (g12 is None):
-            raise ParameterError(
-                "material 'shear-softening' needs exactly one of chi (in [-3, 12]) or G12 "
-                f"(pN/um^2, > 0); got chi={chi!r}, G12={g12!r}")
-        if self.values.get("E1") is None:
-            raise ParameterError("material 'shear-softening' needs parameter E1 (pN/um^2, > 0)")
-
-    @property
-    def young_modulus(self):
-        return self.values["E1"]
-
-    @property
-    def shear_modulus(self):
-        """Initial (small-strain) shear modulus G0, pN/um^2."""
-        if self.values.get("G12") is not None:
-            return self.values["G12"]
-        return self.values["E1"] / 10.0 ** self.values["chi"]
-
-    @property
-    def poisson_ratio(self):
-        return self.values["nu"]
 
     def constitutive_law(self, section):
         ea, ga, ei = self.section_stiffnesses(section)

@@ -34,10 +34,10 @@ class TransverselyIsotropic(Material):
         chi, g12 = self.values.get("chi"), self.values.get("G12")
         if (chi is None) == (g12 is None):
             raise ParameterError(
-                "material 'transversely-isotropic' needs exactly one of chi (E1/G12 = 10^chi, "
+                f"material {self.model!r} needs exactly one of chi (E1/G12 = 10^chi, "
                 f"in [-3, 12]) or G12 (pN/um^2, > 0); got chi={chi!r}, G12={g12!r}")
         if self.values.get("E1") is None:
-            raise ParameterError("material 'transversely-isotropic' needs parameter E1 (pN/um^2, > 0)")
+            raise ParameterError(f"material {self.model!r} needs parameter E1 (pN/um^2, > 0)")
 
     @property
     def young_modulus(self):
