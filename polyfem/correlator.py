@@ -221,8 +221,7 @@ class MultiTauMSD:
     independent; the observables do this).
 
     Cost: about p + (p - p/m)/(m - 1) pair updates per sample (23 for p = 16,
-    m = 2).  Measured on one core: 1.5e7 samples/s (p = 16, m = 2, 20
-    levels; 1.8e7 decimating), 2.1e7 (p = 16, m = 4), 8.7e6 (p = 32, m = 2).
+    m = 2), independent of the number of levels.
 
     Examples
     --------
