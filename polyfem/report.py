@@ -47,13 +47,9 @@ def _fmt(v, digits=6):
 
 
 def _pm(value, se) -> str:
-    from .statistics import Estimate
+    from .estimate import format_value_error
 
-    if value is None:
-        return ""
-    if se is None or not math.isfinite(se) or se <= 0:
-        return _fmt(value)
-    return str(Estimate(float(value), float(se))).replace("+/-", "±")
+    return format_value_error(value, se, missing="").replace("+/-", "±")
 
 
 def _md(text: str) -> str:
@@ -115,7 +111,8 @@ def write_report(results_path, directory) -> List[Path]:
     written: List[Path] = []
     per_point: dict = {p.get("index", 0): [] for p in points}
 
-    msd = plots.msd_figure(points, out / "msd.png", title=title if "MSD" in title else f"{title}: end-to-end MSD")
+    msd = plots.msd_figure(points, out / "msd.png",
+                           title=title if "MSD" in title else f"{title}: end-to-end MSD")
     if msd:
         written.append(msd)
         for p in points:
