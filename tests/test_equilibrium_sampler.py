@@ -2,6 +2,8 @@
 equilibrium (free and grafted ends), held against closed forms of the exact chain."""
 import numpy as np
 import pytest
+from conftest import KT
+from simulation import microtubule
 
 from polyfem import theory
 from polyfem.dynamics.integrator import EquilibriumSampler
@@ -9,9 +11,6 @@ from polyfem.dynamics.model import BrownianFilament
 from polyfem.errors import ParameterError
 from polyfem.material import make_material
 from polyfem.run import run_scene
-
-from conftest import KT
-from simulation import microtubule
 
 
 def test_grafted_chi6_tip_variance_matches_the_exact_reissner_chain():

@@ -5,6 +5,8 @@ References: the exact discrete chain (independent strains; polyfem.theory.chain)
 against its own direct sampler; kernel pieces against closed forms and their inverses."""
 import numpy as np
 import pytest
+from conftest import KT
+from simulation import microtubule, quiet
 
 from polyfem import theory
 from polyfem.dynamics.drag import Drag
@@ -13,9 +15,6 @@ from polyfem.dynamics.model import BrownianFilament
 from polyfem.kernels import metropolis
 from polyfem.material import make_material
 from polyfem.statistics import mean
-
-from conftest import KT
-from simulation import microtubule, quiet
 
 quiet()
 

@@ -2,7 +2,6 @@
 a thermal kick of more than half an element per step, and (docs/model.md section 5)
 a per-step axial force noise many times the shear stiffness."""
 import logging
-import math
 
 from polyfem.scene import build_simulation, load_scene
 
