@@ -147,37 +147,44 @@ def tip_predictions(length, elements, bending_stiffness, shear_stiffness, axial_
     return out
 
 
-def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness, kT) -> dict:
+def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness, kT,
+                           boundary="free", shear_stiffness=None,
+                           strain_measure="reissner") -> dict:
     """Equilibrium end-to-end distance R of a free, hinged or grafted filament.
 
-    R is rotation invariant and, in 2-D, the tangent angle is a Brownian path
-    for free and grafted ends alike (T§2.2), so one set of results serves
-    both; hinged ends differ only beyond leading order (T§2.2, "Subtlety").
-
-    Returns
-    -------
-    dict
-        ``shortening_mean`` L^2/(12 lp) (T§2.2), ``var`` L^4/(180 lp^2)
-        [1 - 3 eps/14] (T§2.2, T§7; eps = L/lp), ``var_stretch`` kT L/EA
-        (T§2.2, not sampled: docs/model.md section 5), ``mean_square`` <R^2>_N of
-        the discrete chain (T§7), ``mean_square_continuum`` the 2-D WLC <R^2>
-        (T§7), ``mean`` sqrt(<R^2>_N - Var R) (the chain's <R>, exact to
-        O(eps^3) relative) and ``mean_continuum`` L [1 - eps/12 + ...] (T§7).
+    Free and grafted ends with Reissner strains: the *exact discrete chain* at any
+    deflection (docs/THEORY.md section 10; strains independent): ``mean_square`` in closed
+    form (:func:`polyfem.theory.chain_mean_square_end_to_end`), ``mean`` and ``var`` by
+    direct sampling of the chain (2e6 samples, fixed seed; ``mean_se``, ``var_se`` their
+    standard errors). Hinged ends have no exact oracle here: the small-deflection series
+    (T§2.2) is given only where it holds (L/lp <= 0.1), otherwise ``mean`` and ``var`` are
+    None. Also ``mean_square_continuum`` (2-D WLC, T§7), ``var_stretch`` kT L/EA.
     """
     L, N = float(length), int(elements)
     lp = bending_stiffness / kT
-    var = float(theory.end_to_end_variance_series(L, lp))
-    r2 = float(theory.discrete_mean_square_end_to_end(L, N, lp))
-    return {
+    out = {
         "shortening_mean": float(theory.mean_shortening(L, lp)),
-        "var": var,
         "var_leading": float(theory.end_to_end_variance(L, lp)),
         "var_stretch": float(kT * L / axial_stiffness),
-        "mean_square": r2,
         "mean_square_continuum": float(theory.mean_square_end_to_end(L, lp)),
-        "mean": float(math.sqrt(r2 - var)),
         "mean_continuum": float(theory.mean_end_to_end_series(L, lp)),
     }
+    if boundary in ("free", "grafted") and strain_measure == "reissner":
+        args = (L, N, axial_stiffness, shear_stiffness, bending_stiffness, kT)
+        stats = theory.chain_end_to_end_statistics(*args, samples=2_000_000, rng=0)
+        out.update({"mean_square": float(theory.chain_mean_square_end_to_end(*args)),
+                    "mean": stats["mean"][0], "mean_se": stats["mean"][1],
+                    "var": stats["variance"][0], "var_se": stats["variance"][1],
+                    "reference": "exact discrete chain (independent strains)"})
+        return out
+    r2 = float(theory.discrete_mean_square_end_to_end(L, N, lp))
+    valid = L / lp <= 0.1
+    var = float(theory.end_to_end_variance_series(L, lp)) if valid else None
+    out.update({"mean_square": r2, "var": var,
+                "mean": float(math.sqrt(r2 - var)) if valid else None,
+                "reference": ("small-deflection series (T2.2, L/lp <= 0.1)" if valid else
+                              "no exact oracle for these ends at L/lp > 0.1")})
+    return out
 
 
 def msd_predictions(t, boundary, length, bending_stiffness, axial_stiffness, drag_coefficient,
@@ -328,9 +335,10 @@ def predictions(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
                                      shear_stiffness_physical=p.get("shear_stiffness_physical"),
                                      area=p.get("area"), second_moment=p.get("second_moment"))
     if "end_to_end" in obs:
-        out["end_to_end"] = end_to_end_predictions(p["length"], p["elements"],
-                                                   p["bending_stiffness"], p["axial_stiffness"],
-                                                   p["kT"])
+        out["end_to_end"] = end_to_end_predictions(
+            p["length"], p["elements"], p["bending_stiffness"], p["axial_stiffness"], p["kT"],
+            boundary=boundary, shear_stiffness=p.get("shear_stiffness"),
+            strain_measure=p.get("strain_measure", "reissner"))
     if "end_to_end_msd" in obs and boundary in ("free", "hinged"):
         t = None
         if measured is not None:
@@ -406,12 +414,11 @@ def comparison_rows(point: Mapping) -> list:
                          f"chain; + stretch kT L/EA = {tt['x_var_stretch']:.3g} not sampled"))
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
     if e2e and e2e.get("samples", 0) and te:
-        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], te["mean"],
-                         "discrete chain (T7)"))
-        rows.append(_row("Var R", "um^2", e2e["var"], e2e["var_se"], te["var"],
-                         f"L^4/(180lp^2) (T2.2); + stretch {te['var_stretch']:.3g} not sampled"))
+        ref = te.get("reference", "discrete chain (T7)")
+        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"), ref))
+        rows.append(_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"), ref))
         rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
-                         te["mean_square"], "discrete chain (T7)"))
+                         te["mean_square"], ref))
     msd, tm = point.get("end_to_end_msd"), th.get("end_to_end_msd")
     if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])):
         t = np.asarray(msd["t"], float)

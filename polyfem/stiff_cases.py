@@ -61,6 +61,7 @@ def stiff_case(chi: Optional[float], length_over_lp: float, dt_over_tau: float, 
     t0 = time.perf_counter()
     ys = []
     try:
+        model.check_stability(dt)  # what a scene would refuse up front
         every = max(steps // 40, 1)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -221,7 +221,7 @@ def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tm
     from polyfem.dynamics.model import BrownianFilament
     from polyfem.store import Store
 
-    monkeypatch.setattr(BrownianFilament, "check_stability", lambda self, dt: None)
+    monkeypatch.setattr(BrownianFilament, "stability_problem", lambda self, dt: None)
 
     scene = tmp_path / "unstable.toml"
     scene.write_text("[filament]\nlength = 10.0\nelements = 20\n[run]\ntheta = 0.5\n"

@@ -83,3 +83,39 @@ def test_a_scene_with_the_equilibrium_sampler_reproduces_the_tip_variance(tmp_pa
     assert row["se"] / row["theory"] < 0.0025, row
     assert abs(row["z"]) < 4, row
     assert summary["work"]["integrator"] == "EquilibriumSampler"
+
+
+FLEXIBLE = """
+[filament]
+length = 10.0
+elements = 40
+[material]
+model = "isotropic"
+E = 6.06e5
+nu = 0.3
+[boundary]
+kind = "free"
+[run]
+integrator = "equilibrium"
+dt = "tau/10"
+duration = "20000 tau"
+equilibration = 0
+[ensemble]
+realizations = 4
+seed = 5
+executor = "serial"
+[observe]
+end_to_end = { every = "tau/10" }
+"""
+
+
+def test_summary_rows_of_a_flexible_free_filament_hold_the_exact_chain(tmp_path):
+    """L = 4 lp (lp = EI/kT = 2.5 um): the <R>, Var R and <R^2> rows carry the
+    exact discrete chain (Var R is 2.7 x the stiff-limit L^4/(180 lp^2) here) and agree."""
+    summary = run_scene(FLEXIBLE, tmp_path / "flex.h5")
+    rows = {r["quantity"]: r for r in summary["comparison"]}
+    for q in ("<R>", "Var R", "<R^2>"):
+        r = rows[q]
+        assert "exact discrete chain" in r["note"], r
+        assert r["se"] / r["theory"] < 0.01, r
+        assert abs(r["z"]) < 4, r

@@ -218,26 +218,35 @@ class BrownianFilament:
         return self._lambda_max
 
     def check_stability(self, dt: float) -> None:
-        """Refuse, before any work, a theta scheme that cannot be stable at this dt: with
+        """Raise ParameterError if :meth:`stability_problem` finds one (scenes call this
+        before any work; :meth:`advance` only warns)."""
+        problem = self.stability_problem(dt)
+        if problem:
+            raise ParameterError(problem)
+
+    def stability_problem(self, dt: float):
+        """A one-line message if the theta scheme cannot be stable at this dt, else None:
+        with
         theta < 1 the stiffest mode's amplification per step is
         r = (1 - (1 - theta) lambda h)/(1 + theta lambda h) (THEORY.md section 6), which
         tends to -(1 - theta)/theta: at theta near 1/2 the stiff axial and rotational
-        modes are left undamped and the nonlinear beam pumps energy into them.
-        Raises ParameterError naming run.theta and a setting that works."""
-        if self.metropolis or self.kT <= 0:
-            return  # without noise nothing excites the undamped stiff modes
+        modes are left undamped and the nonlinear beam pumps energy into them. The
+        message names run.theta and a setting that works."""
+        if self.metropolis or self.sampler or self.kT <= 0:
+            return None  # without noise nothing excites the undamped stiff modes
         theta = self.integrator.theta
         if theta >= 1.0:
-            return
+            return None
         lam_h = self.stiffest_rate() * dt
         r = (1.0 - (1.0 - theta) * lam_h) / (1.0 + theta * lam_h)
         if lam_h > 10.0 and abs(r) > 0.8:
             safe_dt = 2.0 / self.stiffest_rate()
-            raise ParameterError(
+            return (
                 f"run.theta = {theta:g} with run.dt = {dt:.3g} s leaves the stiffest mode "
                 f"undamped (lambda dt = {lam_h:.3g}, amplification {r:+.3f} per step): the "
                 "nonlinear beam is unstable there; use run.theta = 1 (the default), or "
                 f"run.theta >= 0.75 with run.dt < {safe_dt:.3g} s")
+        return None
 
     # ------------------------------------------------------------------ initial states
     def linear_covariance(self) -> np.ndarray:
@@ -407,8 +416,10 @@ class BrownianFilament:
         steps = check_integer("steps", steps, low=0)
         dt = check_real("run.dt", dt, low=0.0, low_open=True, unit="s")
         if ("stability", dt) not in self._warned:
-            self.check_stability(dt)
             self._warned.add(("stability", dt))
+            problem = self.stability_problem(dt)
+            if problem:
+                log.warning(problem)
         kick = 0.0 if self.sampler else self.thermal_kick(dt)
         if kick > 0.5 and dt not in self._warned:
             self._warned.add(dt)

@@ -119,7 +119,10 @@ def build_simulation(point: ScenePoint):
                                  equilibrium_correction=channels)
     model = BrownianFilament(filament, drag, point.values["fluid"]["kT"], integrator,
                              loads=_load_vector(point, filament))
-    return Simulation(model, build_schedule(point), build_observables(point),
+    schedule = build_schedule(point)
+    for dt in sorted({seg.dt for seg in schedule.segments()}):
+        model.check_stability(dt)  # refused here, before any work (one line, exit 2)
+    return Simulation(model, schedule, build_observables(point),
                       initial=point.values["run"]["initial"])
 
 
