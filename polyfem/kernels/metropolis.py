@@ -51,7 +51,8 @@ from .banded import cholesky_block3 as cholesky, cholesky_solve_block3 as choles
 from .banded import lower_matvec, symmetric_matvec
 from .element import (beam_force, beam_force_tangent_cs, element_strain_gradients,
                       mean_rotation_trig)
-from .stepper import _curvilinear_update, _fdt_impulse, _impulse, _solve_step
+from .stepper import (_anisotropic_drag, _anisotropic_impulse, _curvilinear_update, _fdt_impulse,
+                      _impulse, _solve_step)
 
 COUNTER_NAMES = ("steps", "newton_iterations", "newton_failures", "rejections",
                  "indefinite_jacobians", "safeguarded_solves", "failed_step_index",
@@ -105,50 +106,6 @@ def material_band(q, l0, params, response, measure, out, work, grad, stiff):
                     for j in range(3):
                         v += gi * stiff[i, j] * grad[j, b]
                 out[a - b, i0 + b] += l0[e] * v
-
-
-@njit(cache=True, nogil=True)
-def director_drag(q, aniso, cband_const, cstep, nodefac, l0):
-    """cstep = constant drag + the lumped anisotropic translational drag about the nodal
-    section directors: node i gets sum over its elements of (l0/2) [zeta_par t_i t_i^T +
-    zeta_perp n_i n_i^T], t_i = (cos psi_i, sin psi_i); nodefac (n_nodes, 3) its 2 x 2
-    Cholesky factor (l11, l21, l22) for the noise."""
-    n = q.shape[0]
-    nn = n // 3
-    for k in range(cband_const.shape[0]):
-        for j in range(n):
-            cstep[k, j] = cband_const[k, j]
-    for i in range(nn):
-        zp = 0.0
-        zn = 0.0
-        if i > 0:
-            zp += 0.5 * l0[i - 1] * aniso[i - 1, 0]
-            zn += 0.5 * l0[i - 1] * aniso[i - 1, 1]
-        if i < nn - 1:
-            zp += 0.5 * l0[i] * aniso[i, 0]
-            zn += 0.5 * l0[i] * aniso[i, 1]
-        tx = math.cos(q[3 * i + 2])
-        ty = math.sin(q[3 * i + 2])
-        a11 = zp * tx * tx + zn * ty * ty
-        a12 = (zp - zn) * tx * ty
-        a22 = zp * ty * ty + zn * tx * tx
-        cstep[0, 3 * i] += a11
-        cstep[1, 3 * i] += a12
-        cstep[0, 3 * i + 1] += a22
-        l11 = math.sqrt(a11)
-        l21 = a12 / l11
-        nodefac[i, 0] = l11
-        nodefac[i, 1] = l21
-        nodefac[i, 2] = math.sqrt(max(a22 - l21 * l21, 0.0))
-
-
-@njit(cache=True, nogil=True)
-def _director_impulse(nodefac, z, out):
-    for i in range(nodefac.shape[0]):
-        zx = z[3 * i]
-        zy = z[3 * i + 1]
-        out[3 * i] += nodefac[i, 0] * zx
-        out[3 * i + 1] += nodefac[i, 1] * zx + nodefac[i, 2] * zy
 
 
 @njit(cache=True, nogil=True)
@@ -384,7 +341,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     ex = beam_force_tangent_cs(x, cpb, spb, l0, params, response, measure, fx, kx, work)
     ux = _potential(ex, x, fext, free)
     if anisotropic:
-        director_drag(x, aniso, cband, cx, nodefac_x, l0)
+        _anisotropic_drag(x, l0, aniso, cband, cx, nodefac_x)
     material_band(x, l0, params, response, measure, km, work, grad, stiff)
     ok_s, ldsx = _noise_covariance(cx, km, kT, h, free, sig_x)
     ok_j, ldjx = _jacobian(cx, kx, h, free, jac)
@@ -394,7 +351,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
         # ---- proposal noise eta ~ N(0, Sigma(x))
         _impulse(sband, efac, noise[b, k, :nth], eta)
         if anisotropic:
-            _director_impulse(nodefac_x, noise[b, k, :nth], eta)
+            _anisotropic_impulse(nodefac_x, noise[b, k, :nth], eta)
         for i in range(n):
             eta[i] *= amp
         _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
@@ -449,7 +406,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
                     qf = _quadratic(sig_x, phi, tmp)
                     # reverse: C(y), Sigma(y), Phi_y(x), J_y(x) = C(y) + h K(x)
                     if anisotropic:
-                        director_drag(y, aniso, cband, cy, nodefac_y, l0)
+                        _anisotropic_drag(y, l0, aniso, cband, cy, nodefac_y)
                     else:
                         for kk in range(6):
                             for j in range(n):
@@ -570,7 +527,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     mean_rotation_trig(x, cpb, spb)
     ux = _potential(beam_force(x, l0, params, response, measure, fx, work), x, fext, free)
     if anisotropic:
-        director_drag(x, aniso, cband, cx, nodefac_x, l0)
+        _anisotropic_drag(x, l0, aniso, cband, cx, nodefac_x)
     material_band(x, l0, params, response, measure, km_x, work, grad, stiff)
     ok_s, ldsx = _noise_covariance(cx, km_x, kT, h, free, sig_x)
     ok_j, ldjx = _jacobian(cx, km_x, h, free, jac_x)
@@ -580,7 +537,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     for k in range(nsteps):
         _impulse(sband, efac, noise[b, k, :nth], eta)
         if anisotropic:
-            _director_impulse(nodefac_x, noise[b, k, :nth], eta)
+            _anisotropic_impulse(nodefac_x, noise[b, k, :nth], eta)
         for i in range(n):
             eta[i] *= amp
         _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
@@ -602,7 +559,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         accept = False
         uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
         if anisotropic:
-            director_drag(y, aniso, cband, cy, nodefac_y, l0)
+            _anisotropic_drag(y, l0, aniso, cband, cy, nodefac_y)
         material_band(y, l0, params, response, measure, km_y, work, grad, stiff)
         ok_sy, ldsy = _noise_covariance(cy, km_y, kT, h, free, sig_y)
         ok_jy, ldjy = _jacobian(cy, km_y, h, free, jac_y)

@@ -353,40 +353,31 @@ def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, ou
 
 @njit(cache=True, nogil=True)
 def _anisotropic_drag(q, l0, aniso, cband_const, cstep, nodefac):
-    """cstep = constant drag + the lumped anisotropic translational drag at q:
-    node i gets sum over its elements of (l0/2) [zeta_par t t^T + zeta_perp n n^T],
-    t the element chord direction; nodefac (n_nodes, 3) its 2x2 Cholesky factor
-    (l11, l21, l22) for the noise."""
+    """cstep = constant drag + the lumped anisotropic translational drag at q, built about
+    the nodal section directors: node i gets sum over its elements of
+    (l0/2) [zeta_par t_i t_i^T + zeta_perp n_i n_i^T] with t_i = (cos psi_i, sin psi_i).
+    The mobility block of node i then depends on psi_i alone and has no psi coupling, so
+    div M = 0 exactly: no kBT div M (Ito) drift exists (docs/model.md section 8).
+    nodefac (n_nodes, 3) receives its 2 x 2 Cholesky factor (l11, l21, l22) for the noise."""
     n = q.shape[0]
     nn = n // 3
     for k in range(cband_const.shape[0]):
         for j in range(n):
             cstep[k, j] = cband_const[k, j]
     for i in range(nn):
-        nodefac[i, 0] = 0.0
-        nodefac[i, 1] = 0.0
-        nodefac[i, 2] = 0.0
-    for e in range(l0.shape[0]):
-        i0 = 3 * e
-        dx = q[i0 + 3] - q[i0]
-        dy = q[i0 + 4] - q[i0 + 1]
-        rr = math.sqrt(dx * dx + dy * dy)
-        tx = dx / rr
-        ty = dy / rr
-        w = 0.5 * l0[e]
-        zp = aniso[e, 0]
-        zn = aniso[e, 1]
-        a11 = w * (zp * tx * tx + zn * ty * ty)
-        a12 = w * (zp - zn) * tx * ty
-        a22 = w * (zp * ty * ty + zn * tx * tx)
-        for node in (e, e + 1):
-            nodefac[node, 0] += a11
-            nodefac[node, 1] += a12
-            nodefac[node, 2] += a22
-    for i in range(nn):
-        a11 = nodefac[i, 0]
-        a12 = nodefac[i, 1]
-        a22 = nodefac[i, 2]
+        zp = 0.0
+        zn = 0.0
+        if i > 0:
+            zp += 0.5 * l0[i - 1] * aniso[i - 1, 0]
+            zn += 0.5 * l0[i - 1] * aniso[i - 1, 1]
+        if i < nn - 1:
+            zp += 0.5 * l0[i] * aniso[i, 0]
+            zn += 0.5 * l0[i] * aniso[i, 1]
+        tx = math.cos(q[3 * i + 2])
+        ty = math.sin(q[3 * i + 2])
+        a11 = zp * tx * tx + zn * ty * ty
+        a12 = (zp - zn) * tx * ty
+        a22 = zp * ty * ty + zn * tx * tx
         cstep[0, 3 * i] += a11
         cstep[1, 3 * i] += a12
         cstep[0, 3 * i + 1] += a22
