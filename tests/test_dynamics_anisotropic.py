@@ -57,9 +57,9 @@ def test_anisotropic_friction_leaves_the_grafted_equilibrium_unchanged():
 def test_director_based_mobility_is_divergence_free():
     """(div M)_a = sum_b dM_ab/dq_b = 0 for the lumped anisotropic friction about the nodal
     directors (finite differences at a deflected state): no kBT div M drift exists."""
+    from polyfem.beam import band_to_dense
     from polyfem.dynamics.model import BrownianFilament
     from polyfem.kernels.stepper import _anisotropic_drag
-    from polyfem.beam import band_to_dense
 
     fil = microtubule(4.0, 6, boundary="free")
     drag = default_drag(fil, KT, 1e-4, anisotropic=True)
