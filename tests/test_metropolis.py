@@ -133,3 +133,48 @@ def test_grafted_chi6_tip_variance_is_exact_at_a_coarse_step():
     assert est.standard_error / exact < 0.0025, est
     assert est.agrees_with(exact, n_se=4), (est, exact)
     assert min(r.statistics.acceptance_rate for r in rs) > 0.99
+
+
+ABAQUS_EMULATION = """
+[filament]
+length = 5.0
+elements = 20
+[material]
+model = "transversely-isotropic"
+E1 = 1.3e9
+nu = 0.3
+chi = 6
+[section]
+abaqus_shear_compensation = true
+shear_coefficient = 0.53
+[boundary]
+kind = "grafted"
+[run]
+dt = "tau/10"
+duration = "10 tau"
+[observe]
+tip = {}
+"""
+
+
+@pytest.mark.slow
+def test_extremely_shear_soft_residual_is_removed_by_the_metropolis_step():
+    """The Abaqus shear emulation at chi = 6 (shear strains ~1-3 per element), where the
+    theta method's lp is 5-9 % off (docs/reproduction.md section 4): the Metropolis step
+    at dt = tau_c/10 gives the exact chain's tip <y^2> (SE <= 0.25 %)."""
+    from polyfem.scene import build_simulation, load_scene
+
+    sim = build_simulation(load_scene(ABAQUS_EMULATION).points[0])
+    fil, kT = sim.model.filament, sim.model.kT
+    model = BrownianFilament(fil, Drag(sim.model.drag.coefficient, rotational="rayleigh"), kT,
+                             MetropolisAdjusted())
+    rs = [model.new_realization(s, initial="equilibrium")
+          for s in np.random.SeedSequence(31).spawn(4)]
+    rec = model.advance(rs, 800_000, sim.schedule.dt, record_every=5,
+                        record_dofs=np.array([3 * fil.elements + 1]))
+    est = mean(list(rec[:, :, 0] ** 2))
+    exact = theory.reissner_chain_tip_moments(fil.length, fil.elements, fil.bending_stiffness,
+                                              kT, shear_stiffness=fil.shear_stiffness
+                                              ).mean_square_y
+    assert est.standard_error / exact < 0.0025, est
+    assert est.agrees_with(exact, n_se=4), (est, exact)
