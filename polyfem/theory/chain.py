@@ -81,7 +81,7 @@ def chain_mean_square_end_to_end(length, elements, axial_stiffness, shear_stiffn
     with |e - f|_* = |e - f| - 1/2 for e != f and 0 for e = f (the variance of
     psibar_e - psibar_f is (|e - f| - 1/2) l0^2 var_kappa).
 
-    >>> round(chain_mean_square_end_to_end(1.0, 10, None, None, 1e6, 4e-3), 6)
+    >>> float(round(chain_mean_square_end_to_end(1.0, 10, None, None, 1e6, 4e-3), 6))
     1.0
     """
     n = int(elements)
