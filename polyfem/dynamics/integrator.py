@@ -33,8 +33,9 @@ class ThetaMethod:
     Parameters
     ----------
     theta : float in [0.5, 1]
-    equilibrium_correction : bool
-        Add the discrete-FDT impulse term (exact linear equilibrium at any dt).
+    equilibrium_correction : tuple of {"axial", "shear", "bending"}
+        Strain channels that get the discrete-FDT impulse term (exact linear equilibrium
+        of those channels at any dt); default ("bending",).
     position_tolerance : float
         Newton stops when every translational correction is below this times
         the mean element length (dimensionless).
@@ -74,9 +75,13 @@ class ThetaMethod:
         check_integer("run.max_safeguarded", self.max_safeguarded, low=1, high=10000)
         check_integer("run.max_splits", self.max_splits, low=0, high=40)
 
-    @property
-    def name(self) -> str:
-        return "theta"
+    def describe(self) -> dict:
+        """Every numerical choice of the step, for the results file."""
+        return {"integrator": "theta", "theta": self.theta,
+                "equilibrium_correction": list(self.equilibrium_correction),
+                "position_tolerance": self.position_tolerance,
+                "rotation_tolerance": self.rotation_tolerance, "max_newton": self.max_newton,
+                "max_safeguarded": self.max_safeguarded, "max_splits": self.max_splits}
 
 
 @dataclass(frozen=True)

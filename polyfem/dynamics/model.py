@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -89,22 +89,6 @@ class Realization:
     @property
     def statistics(self) -> StepStatistics:
         return StepStatistics.from_counters(self.counters)
-
-    def snapshot(self) -> dict:
-        """Everything needed to resume this realization bit-for-bit."""
-        return {"q": self.q.copy(), "fq": self.fq.copy(), "time": self.time,
-                "generator": self.generator.bit_generator.state,
-                "bridge_state": int(self.bridge_state), "counters": self.counters.copy(),
-                "index": self.index}
-
-    @classmethod
-    def restore(cls, snap: dict) -> "Realization":
-        bitgen = getattr(np.random, snap["generator"]["bit_generator"])()
-        bitgen.state = snap["generator"]
-        return cls(q=np.array(snap["q"], float), fq=np.array(snap["fq"], float),
-                   time=float(snap["time"]), generator=np.random.Generator(bitgen),
-                   bridge_state=np.uint64(snap["bridge_state"]),
-                   counters=np.array(snap["counters"], np.int64), index=int(snap["index"]))
 
 
 class BrownianFilament:
@@ -281,7 +265,7 @@ class BrownianFilament:
         children with spawn keys (0,) and (1,), so the same seed always gives
         the same realization.
         """
-        check_choice("run.initial_state", initial, ["straight", "equilibrium"])
+        check_choice("run.initial", initial, ["straight", "equilibrium"])
         if isinstance(seed, np.random.Generator):
             gen = seed
             bridge = np.uint64(gen.integers(0, 2 ** 63))

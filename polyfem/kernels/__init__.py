@@ -13,16 +13,32 @@ from ._cache import fingerprinted_cache
 
 # every kernel module is compiled into a cache keyed by all kernel sources (see _cache)
 with fingerprinted_cache():
-    from .banded import (cholesky, cholesky_block3, cholesky_solve, cholesky_solve_block3,
-                         lower_matvec, symmetric_matvec)
+    from . import metropolis, rng, stepper  # noqa: F401  (imported here so they are cached alike)
+    from .banded import (
+        cholesky,
+        cholesky_block3,
+        cholesky_solve,
+        cholesky_solve_block3,
+        lower_matvec,
+        symmetric_matvec,
+    )
+    from .element import (
+        BANDWIDTH,
+        MEASURE_CODES,
+        MODE_CUSTOM_LAW,
+        MODE_FAST,
+        beam_energy,
+        beam_force,
+        beam_force_tangent,
+        element_strain_gradients,
+        element_strains,
+        make_work,
+    )
     from .metropolis import material_band
-    from .element import (BANDWIDTH, MEASURE_CODES, MODE_CUSTOM_LAW, MODE_FAST, make_work,
-                          beam_energy, beam_force, beam_force_tangent,
-                          element_strain_gradients, element_strains)
-    from . import rng, stepper, metropolis  # noqa: F401  (imported here so they are cached alike)
 
 __all__ = [
-    "BANDWIDTH", "MEASURE_CODES", "MODE_CUSTOM_LAW", "MODE_FAST", "make_work", "beam_energy", "beam_force", "beam_force_tangent",
+    "BANDWIDTH", "MEASURE_CODES", "MODE_CUSTOM_LAW", "MODE_FAST", "make_work", "beam_energy",
+    "beam_force", "beam_force_tangent",
     "element_strain_gradients", "element_strains", "cholesky", "cholesky_solve",
     "cholesky_block3", "cholesky_solve_block3",
     "lower_matvec", "symmetric_matvec", "material_band",

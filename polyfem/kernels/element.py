@@ -266,8 +266,8 @@ def _expand_tangent(kz, ke):
         for j in range(6):
             v = 0.0
             for k in range(4):
-                for l in range(4):
-                    v += t[k, i] * kz[k, l] * t[l, j]
+                for m in range(4):
+                    v += t[k, i] * kz[k, m] * t[m, j]
             ke[i, j] = v
 
 

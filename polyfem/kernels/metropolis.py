@@ -47,12 +47,18 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .banded import cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve
-from .banded import lower_matvec, symmetric_matvec
-from .element import (beam_force, beam_force_tangent_cs, element_strain_gradients,
-                      mean_rotation_trig)
-from .stepper import (_anisotropic_drag, _anisotropic_impulse, _curvilinear_update, _fdt_impulse,
-                      _impulse, _solve_step)
+from .banded import cholesky_block3 as cholesky
+from .banded import cholesky_solve_block3 as cholesky_solve
+from .banded import symmetric_matvec
+from .element import beam_force, beam_force_tangent_cs, element_strain_gradients, mean_rotation_trig
+from .stepper import (
+    _anisotropic_drag,
+    _anisotropic_impulse,
+    _curvilinear_update,
+    _fdt_impulse,
+    _impulse,
+    _solve_step,
+)
 
 COUNTER_NAMES = ("steps", "newton_iterations", "newton_failures", "rejections",
                  "indefinite_jacobians", "safeguarded_solves", "failed_step_index",

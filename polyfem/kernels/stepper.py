@@ -40,11 +40,17 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .banded import (cholesky_block3 as cholesky, cholesky_solve_block3 as cholesky_solve,
-                     lower_matvec, symmetric_matvec)
-from .element import (MODE_FAST, beam_energy, beam_force, beam_force_tangent,
-                      beam_force_tangent_cs, element_strain_gradients, make_work,
-                      mean_rotation_trig)
+from .banded import cholesky_block3 as cholesky
+from .banded import cholesky_solve_block3 as cholesky_solve
+from .banded import lower_matvec, symmetric_matvec
+from .element import (
+    MODE_FAST,
+    beam_energy,
+    beam_force,
+    beam_force_tangent_cs,
+    element_strain_gradients,
+    mean_rotation_trig,
+)
 from .rng import fill_normals
 
 N_COUNTERS = 7
@@ -432,7 +438,6 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
     the start of every step), or shape (0, 2). Noise row layout per step:
     [n normals for S | nel m for the G_e | 3 nel for the FDT term if fdt].
     """
-    nb = q.shape[0]
     n = q.shape[1]
     nsteps = noise.shape[1]
     nel = l0.shape[0]
@@ -464,99 +469,98 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
     sn = np.zeros(nel)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
-    if True:
-        status[b] = STATUS_OK
-        st[0] = bridge_state[b]
-        qb = q[b]
-        fb = fq[b]
-        mean_rotation_trig(qb, cpb, spb)
-        rec = 0
-        for k in range(nsteps):
-            # thermal impulse of the whole step: sqrt(2 kT dt) (S z + sum_e G_e z_e)
-            if anisotropic:
-                _anisotropic_drag(qb, l0, aniso, cband, cstep, nodefac)
-            _impulse(sband, efac, noise[b, k, :nth], xi)
-            if anisotropic:
-                _anisotropic_impulse(nodefac, noise[b, k, :nth], xi)
-            amp = math.sqrt(2.0 * kT * dt)
+    status[b] = STATUS_OK
+    st[0] = bridge_state[b]
+    qb = q[b]
+    fb = fq[b]
+    mean_rotation_trig(qb, cpb, spb)
+    rec = 0
+    for k in range(nsteps):
+        # thermal impulse of the whole step: sqrt(2 kT dt) (S z + sum_e G_e z_e)
+        if anisotropic:
+            _anisotropic_drag(qb, l0, aniso, cband, cstep, nodefac)
+        _impulse(sband, efac, noise[b, k, :nth], xi)
+        if anisotropic:
+            _anisotropic_impulse(nodefac, noise[b, k, :nth], xi)
+        amp = math.sqrt(2.0 * kT * dt)
+        for i in range(n):
+            xi[i] *= amp
+        # push the whole step
+        top = 0
+        stack_h[0] = dt
+        stack_d[0] = 0
+        for i in range(n):
+            stack_xi[0, i] = xi[i]
+        top = 1
+        first = True
+        failed = False
+        while top > 0:
+            top -= 1
+            h = stack_h[top]
+            depth = stack_d[top]
             for i in range(n):
-                xi[i] *= amp
-            # push the whole step
-            top = 0
-            stack_h[0] = dt
-            stack_d[0] = 0
-            for i in range(n):
-                stack_xi[0, i] = xi[i]
-            top = 1
-            first = True
-            failed = False
-            while top > 0:
-                top -= 1
-                h = stack_h[top]
-                depth = stack_d[top]
+                tmp[i] = stack_xi[top, i]
+            if fdt and theta > 0.5:
+                if first:
+                    for i in range(3 * nel):
+                        zb[i] = noise[b, k, nth + i]
+                else:
+                    fill_normals(st, zb[:3 * nel])
+                _fdt_impulse(qb, h, theta, kT, l0, params, response, measure, fdt_channels,
+                             zb[:3 * nel], xi, work, grad, stiff)
                 for i in range(n):
-                    tmp[i] = stack_xi[top, i]
-                if fdt and theta > 0.5:
-                    if first:
-                        for i in range(3 * nel):
-                            zb[i] = noise[b, k, nth + i]
-                    else:
-                        fill_normals(st, zb[:3 * nel])
-                    _fdt_impulse(qb, h, theta, kT, l0, params, response, measure, fdt_channels,
-                                 zb[:3 * nel], xi, work, grad, stiff)
-                    for i in range(n):
-                        tmp[i] += xi[i]
-                first = False
-                ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fext, cstep, free, l0, params,
-                                            response, measure, pos_tol, rot_tol, pos_limit,
-                                            max_full, max_safe, need_force, qn, fn, ws, kband,
-                                            hband, work, cpb, spb, cn, sn, ctmp, stmp)
-                counters[b, 1] += its
-                if safe:
-                    counters[b, 5] += 1
-                if ok:
-                    for i in range(n):
-                        qb[i] = qn[i]
-                    for e in range(nel):
-                        cpb[e] = cn[e]
-                        spb[e] = sn[e]
-                    if need_force:
-                        for i in range(n):
-                            fb[i] = fn[i]
-                    continue
-                counters[b, 2] += 1
-                if depth >= max_depth:
-                    failed = True
-                    break
-                # Brownian bridge: W(h/2) | W(h) ~ N(W/2, 2 kT C h/4); pending halves on the stack
-                fill_normals(st, zb[:nth])
-                _impulse(sband, efac, zb[:nth], xi)
-                if anisotropic:
-                    _anisotropic_impulse(nodefac, zb[:nth], xi)
-                amp_b = math.sqrt(2.0 * kT * h / 4.0)
+                    tmp[i] += xi[i]
+            first = False
+            ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fext, cstep, free, l0, params,
+                                        response, measure, pos_tol, rot_tol, pos_limit,
+                                        max_full, max_safe, need_force, qn, fn, ws, kband,
+                                        hband, work, cpb, spb, cn, sn, ctmp, stmp)
+            counters[b, 1] += its
+            if safe:
+                counters[b, 5] += 1
+            if ok:
                 for i in range(n):
-                    first_half = 0.5 * stack_xi[top, i] + amp_b * xi[i]
-                    second_half = stack_xi[top, i] - first_half
-                    stack_xi[top, i] = second_half
-                    stack_xi[top + 1, i] = first_half
-                stack_h[top] = 0.5 * h
-                stack_h[top + 1] = 0.5 * h
-                stack_d[top] = depth + 1
-                stack_d[top + 1] = depth + 1
-                top += 2
-                counters[b, 3] += 1
-                if depth + 1 > counters[b, 4]:
-                    counters[b, 4] = depth + 1
-            if failed:
-                status[b] = STATUS_FAILED
-                counters[b, 6] = counters[b, 0]
+                    qb[i] = qn[i]
+                for e in range(nel):
+                    cpb[e] = cn[e]
+                    spb[e] = sn[e]
+                if need_force:
+                    for i in range(n):
+                        fb[i] = fn[i]
+                continue
+            counters[b, 2] += 1
+            if depth >= max_depth:
+                failed = True
                 break
-            counters[b, 0] += 1
-            if record_every > 0 and (k + 1) % record_every == 0:
-                for j in range(nrec_dofs):
-                    records[b, rec, j] = qb[record_dofs[j]]
-                rec += 1
-        bridge_state[b] = st[0]
+            # Brownian bridge: W(h/2) | W(h) ~ N(W/2, 2 kT C h/4); pending halves on the stack
+            fill_normals(st, zb[:nth])
+            _impulse(sband, efac, zb[:nth], xi)
+            if anisotropic:
+                _anisotropic_impulse(nodefac, zb[:nth], xi)
+            amp_b = math.sqrt(2.0 * kT * h / 4.0)
+            for i in range(n):
+                first_half = 0.5 * stack_xi[top, i] + amp_b * xi[i]
+                second_half = stack_xi[top, i] - first_half
+                stack_xi[top, i] = second_half
+                stack_xi[top + 1, i] = first_half
+            stack_h[top] = 0.5 * h
+            stack_h[top + 1] = 0.5 * h
+            stack_d[top] = depth + 1
+            stack_d[top + 1] = depth + 1
+            top += 2
+            counters[b, 3] += 1
+            if depth + 1 > counters[b, 4]:
+                counters[b, 4] = depth + 1
+        if failed:
+            status[b] = STATUS_FAILED
+            counters[b, 6] = counters[b, 0]
+            break
+        counters[b, 0] += 1
+        if record_every > 0 and (k + 1) % record_every == 0:
+            for j in range(nrec_dofs):
+                records[b, rec, j] = qb[record_dofs[j]]
+            rec += 1
+    bridge_state[b] = st[0]
 
 
 @njit(cache=True, nogil=True)

@@ -17,6 +17,13 @@ microtubule  the seed paper's microtubule parameters as functions of length (sec
 
 Units: um, s, pN; energies in pN um.
 """
+from polyfem.theory.chain import (  # noqa: F401
+    chain_end_to_end_statistics,
+    chain_mean_square_curvature,
+    chain_mean_square_end_to_end,
+    chain_strain_variances,
+    sample_chain,
+)
 from polyfem.theory.grafted import (
     TipMoments,
     abaqus_effective_persistence_length,
@@ -48,10 +55,6 @@ from polyfem.theory.langevin import (
     theta_method_amplification,
     theta_method_stationary_covariance,
     theta_method_stationary_variance,
-)
-from polyfem.theory.chain import (  # noqa: F401
-    chain_end_to_end_statistics, chain_mean_square_curvature, chain_mean_square_end_to_end,
-    chain_strain_variances, sample_chain,
 )
 from polyfem.theory.microtubule import (
     FilamentParameters,

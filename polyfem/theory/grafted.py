@@ -307,13 +307,13 @@ def abaqus_slenderness_factor(element_length, area, second_moment, scf=0.25, ele
     >>> round(abaqus_slenderness_factor(0.25, 18824.0, 1.0), 4)
     0.0392
     """
-    l = check_real("element_length", element_length, low=0, low_open=True, unit="um")
+    le = check_real("element_length", element_length, low=0, low_open=True, unit="um")
     a = check_real("area", area, low=0, low_open=True, unit="um^2")
     i = check_real("second_moment", second_moment, low=0, low_open=True, unit="um^4")
     scf = check_real("scf", scf, low=0)
     order = check_integer("element_order", element_order, low=1, high=2)
     xi = 1.0 if order == 1 else 1e-4
-    return 1.0 / (1.0 + xi * scf * l * l * a / (12.0 * i))
+    return 1.0 / (1.0 + xi * scf * le * le * a / (12.0 * i))
 
 
 def abaqus_effective_persistence_length(length, elements, bending_stiffness, shear_stiffness,

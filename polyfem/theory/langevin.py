@@ -155,7 +155,8 @@ def held_force_stationary_variance(rate, noise_intensity, refresh_interval, subs
 
 
 def theta_method_stationary_covariance(stiffness, drag, time_step, theta, kT):
-    """Stationary covariance of the theta method for a linear FE system, kT sum phi phi^T / [lambda (1 + (theta - 1/2) lambda dt)].
+    """Stationary covariance of the theta method for a linear FE system,
+    kT sum phi phi^T / [lambda (1 + (theta - 1/2) lambda dt)].
 
     System C du/dt = -K u + f with per-step impulse covariance 2 kT C dt
     (noise matched to the drag).  The generalized eigenproblem
