@@ -123,6 +123,8 @@ class Simulation:
             "newton_per_step": newton / max(steps, 1),
             "rejected_solves": sum(int(r.get("stats.rejected_solves", 0)) for r in results),
             "integrator": type(self.model.integrator).__name__,
+            "integrator_settings": self.model.integrator.describe(),
+            "drag": self.model.drag.describe(),
             "acceptance_rate": 1.0 - sum(int(r.get("stats.metropolis_rejections", 0))
                                          for r in results) / max(steps, 1),
             "wall_time_s": float(sum(float(r.get("stats.wall_time", 0.0)) for r in results)),
