@@ -20,8 +20,8 @@ import numpy as np
 
 from polyfem import theory
 from polyfem.beam import Filament
-from polyfem.dynamics.drag import default_drag, slender_body_drag
-from polyfem.dynamics.integrator import ThetaMethod
+from polyfem.dynamics.drag import Drag, default_drag, slender_body_drag
+from polyfem.dynamics.integrator import MetropolisAdjusted, ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
 from polyfem.material import make_material
 from polyfem.units import KBT_PAPER
@@ -29,7 +29,7 @@ from polyfem.units import KBT_PAPER
 PAPER_SECONDS_PER_30_TAU = 45 * 60.0
 
 
-def model_for(chi, length, elements, threads=False, kick=None):
+def model_for(chi, length, elements, threads=False, kick=None, integrator="theta"):
     mat = (make_material("isotropic", E=1.3e9) if chi is None
            else make_material("transversely-isotropic", E1=1.3e9, chi=chi))
     fil = Filament(length, elements, mat, boundary="grafted")
@@ -41,8 +41,12 @@ def model_for(chi, length, elements, threads=False, kick=None):
         # step whose thermal displacement sqrt(2 kT dt/(zeta l0)) is `kick` element lengths
         l0 = length / elements
         dt = (kick * l0) ** 2 * zeta * l0 / (2 * KBT_PAPER)
-    m = BrownianFilament(fil, default_drag(fil, KBT_PAPER, dt, coefficient=zeta), KBT_PAPER,
-                         ThetaMethod(), threads=threads)
+    if integrator == "metropolis":
+        m = BrownianFilament(fil, Drag(zeta, rotational="rayleigh"), KBT_PAPER,
+                             MetropolisAdjusted(), threads=threads)
+    else:
+        m = BrownianFilament(fil, default_drag(fil, KBT_PAPER, dt, coefficient=zeta),
+                             KBT_PAPER, ThetaMethod(), threads=threads)
     return m, dt, tau
 
 
@@ -67,30 +71,35 @@ def main(argv=None):
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     rows = []
-    print(f"{'case':>26} {'batch':>6} {'threads':>7} {'us/step':>8} {'Newton/step':>11} "
-          f"{'steps/s':>9} {'s per tau':>9} {'vs paper':>9}")
+    print(f"{'case':>26} {'integrator':>10} {'batch':>6} {'threads':>7} {'us/step':>8} "
+          f"{'solves/step':>11} {'steps/s':>9} {'s per tau':>9} {'vs paper':>9}")
     for chi, length in [(None, 10.0), (6, 5.0)]:
-        for batch, threads in [(1, False), (8, False), (8, True)]:
-            model, dt, tau = model_for(chi, length, 20, threads=threads)
+        for integ, batch, threads in [("theta", 1, False), ("theta", 8, False),
+                                      ("theta", 8, True), ("metropolis", 1, False),
+                                      ("metropolis", 8, True)]:
+            model, dt, tau = model_for(chi, length, 20, threads=threads, integrator=integ)
             t, it = time_per_step(model, dt, batch, args.steps)
             per_tau = t * (tau / dt)  # wall seconds per tau of one realization
             ratio = (PAPER_SECONDS_PER_30_TAU / 30.0) / per_tau
             name = f"{'iso' if chi is None else 'chi=6'} L={length:g} N=20"
-            rows.append({"case": name, "batch": batch, "threads": threads, "us_per_step": t * 1e6,
+            rows.append({"case": name, "integrator": integ, "batch": batch, "threads": threads,
+                         "us_per_step": t * 1e6,
                          "newton_per_step": it, "steps_per_second": 1 / t,
                          "wall_seconds_per_tau": per_tau, "speedup_vs_paper": ratio,
                          "dt": dt, "tau": tau})
-            print(f"{name:>26} {batch:>6} {str(threads):>7} {t * 1e6:>8.2f} {it:>11.2f} "
+            print(f"{name:>26} {integ:>10} {batch:>6} {str(threads):>7} {t * 1e6:>8.2f} {it:>11.2f} "
                   f"{1 / t:>9.0f} {per_tau:>9.4f} {ratio:>9.0f}")
     print("\nscaling with N (iso L = 10 um, one realization, dt giving a thermal kick of"
           " 5 % of an element per step):")
     for n in [20, 80, 320, 1280]:
-        model, dt, tau = model_for(None, 10.0, n, kick=0.05)
-        t, it = time_per_step(model, dt, 1, max(200, args.steps * 20 // n), repeats=3)
-        rows.append({"case": f"iso L=10 N={n}", "batch": 1, "threads": False, "us_per_step": t * 1e6,
-                     "newton_per_step": it, "us_per_element_step": t * 1e6 / n})
-        print(f"  N = {n:>5}: {t * 1e6:9.1f} us/step, {t * 1e6 / n:6.2f} us per element-step, "
-              f"{it:.2f} Newton iterations/step")
+        for integ in ("theta", "metropolis"):
+            model, dt, tau = model_for(None, 10.0, n, kick=0.05, integrator=integ)
+            t, it = time_per_step(model, dt, 1, max(200, args.steps * 20 // n), repeats=3)
+            rows.append({"case": f"iso L=10 N={n}", "integrator": integ, "batch": 1,
+                         "threads": False, "us_per_step": t * 1e6, "newton_per_step": it,
+                         "us_per_element_step": t * 1e6 / n})
+            print(f"  N = {n:>5} {integ:>10}: {t * 1e6:9.1f} us/step, {t * 1e6 / n:6.2f} us per "
+                  f"element-step, {it:.2f} solves/step")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
