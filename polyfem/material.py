@@ -276,6 +276,25 @@ class Material(ABC):
                 ks * self.shear_modulus * section.area,
                 self.young_modulus * section.second_moment)
 
+    @property
+    def torsional_modulus(self) -> float:
+        """Modulus of torsion about the filament axis, pN/um^2 (3-D rods).
+
+        Torsion shears the section in the 1-2 and 1-3 planes, so for a
+        material that is isotropic or transversely isotropic about the
+        filament axis it is G12 (the default here); override for other
+        symmetries.
+        """
+        return self.shear_modulus
+
+    def section_stiffnesses_3d(self, section: CrossSection):
+        """(EA, k2 G12 A, k3 G12 A, G_t J, E1 I2, E1 I3) at zero strain for a 3-D rod:
+        pN, pN, pN, pN um^2, pN um^2, pN um^2 (G_t = :attr:`torsional_modulus`)."""
+        k2, k3 = section.shear_correction_factors(self.poisson_ratio)
+        e, g, a = self.young_modulus, self.shear_modulus, section.area
+        return (e * a, k2 * g * a, k3 * g * a, self.torsional_modulus * section.torsion_constant,
+                e * section.second_moment_2, e * section.second_moment_3)
+
     def constitutive_law(self, section: CrossSection) -> ConstitutiveLaw:
         """The section law; linear elastic unless overridden."""
         ea, ga, ei = self.section_stiffnesses(section)

@@ -14,8 +14,8 @@ from typing import Optional
 
 from .errors import ParameterError, check_real
 
-__all__ = ["CrossSection", "HollowCircle", "SolidCircle", "cowper_hollow_circle",
-           "make_section", "SECTION_SHAPES"]
+__all__ = ["CrossSection", "HollowCircle", "SolidCircle", "Rectangle", "cowper_hollow_circle",
+           "cowper_rectangle", "rectangle_torsion_constant", "make_section", "SECTION_SHAPES"]
 
 
 def cowper_hollow_circle(poisson_ratio: float, inner_radius: float,
@@ -34,6 +34,30 @@ def cowper_hollow_circle(poisson_ratio: float, inner_radius: float,
     m2 = (inner_radius / outer_radius) ** 2
     a = (1.0 + m2) ** 2
     return 6.0 * (1.0 + nu) * a / ((7.0 + 6.0 * nu) * a + (20.0 + 12.0 * nu) * m2)
+
+
+def cowper_rectangle(poisson_ratio: float) -> float:
+    """Cowper's shear correction factor of a rectangle, 10(1+nu)/(12+11nu) (Cowper 1966, Table 1).
+
+    >>> round(cowper_rectangle(0.3), 5)
+    0.84967
+    """
+    nu = poisson_ratio
+    return 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
+
+
+def rectangle_torsion_constant(long_side: float, short_side: float, terms: int = 50) -> float:
+    """Saint-Venant torsion constant J of a solid a x b rectangle (a >= b), um^4.
+
+    J = (a b^3/3) [1 - (192/pi^5)(b/a) sum_{n odd} tanh(n pi a/(2b))/n^5]
+    (Timoshenko & Goodier, Theory of Elasticity, section 109).
+
+    >>> round(rectangle_torsion_constant(1.0, 1.0), 5)   # square: 0.1406 a^4
+    0.14058
+    """
+    a, b = max(long_side, short_side), min(long_side, short_side)
+    s = sum(math.tanh(n * math.pi * a / (2.0 * b)) / n ** 5 for n in range(1, 2 * terms, 2))
+    return a * b ** 3 / 3.0 * (1.0 - 192.0 / math.pi ** 5 * (b / a) * s)
 
 
 @dataclass(frozen=True)
@@ -59,6 +83,28 @@ class CrossSection:
     def radius_of_gyration_squared(self) -> float:
         """I/A in um^2 (the rotary weight of the Rayleigh drag, zeta I/A)."""
         return self.second_moment / self.area
+
+    # -- three-dimensional properties (polyfem.rod3d; material axes E1 = tangent, E2, E3) --
+    @property
+    def second_moment_2(self) -> float:
+        """I2 = int x3^2 dA, um^4: bending about E2 (deflection along E3, z for a rod on x)."""
+        return self.second_moment
+
+    @property
+    def second_moment_3(self) -> float:
+        """I3 = int x2^2 dA, um^4: bending about E3 (deflection along E2, y); the 2-D I."""
+        return self.second_moment
+
+    @property
+    def torsion_constant(self) -> float:
+        """Saint-Venant torsion constant J, um^4 (polar moment I2 + I3 for circular sections)."""
+        return 2.0 * self.second_moment
+
+    def shear_correction_factors(self, poisson_ratio: float):
+        """(k2, k3): shear coefficients for shear along E2 and along E3 (the override, if
+        given, applies to both)."""
+        k = self.shear_correction_factor(poisson_ratio)
+        return k, k
 
     def _check_override(self):
         if self.shear_coefficient is not None:
@@ -137,14 +183,63 @@ class SolidCircle(CrossSection):
         return cowper_hollow_circle(poisson_ratio, 0.0, 1.0)
 
 
-SECTION_SHAPES = ("hollow-circle", "circle")
+@dataclass(frozen=True)
+class Rectangle(CrossSection):
+    """Solid rectangle: ``width`` along E2 (y for a rod on x), ``height`` along E3 (z), um.
+
+    Its two bending planes differ: I3 = height width^3/12 (deflection along y,
+    the 2-D second moment), I2 = width height^3/12 (deflection along z).
+    The drag diameter is that of the circle of equal area. Cowper's k_s is
+    10(1+nu)/(12+11nu) for both shear directions.
+    """
+
+    width: float = 0.02
+    height: float = 0.01
+
+    def __post_init__(self):
+        check_real("section.width", self.width, low=0.0, low_open=True, unit="um")
+        check_real("section.height", self.height, low=0.0, low_open=True, unit="um")
+        self._check_override()
+
+    @property
+    def area(self) -> float:
+        """A = width height, um^2."""
+        return self.width * self.height
+
+    @property
+    def second_moment(self) -> float:
+        """I = I3 = height width^3/12, um^4 (bending in the x-y plane)."""
+        return self.height * self.width ** 3 / 12.0
+
+    @property
+    def second_moment_2(self) -> float:
+        """I2 = width height^3/12, um^4 (deflection along E3)."""
+        return self.width * self.height ** 3 / 12.0
+
+    @property
+    def torsion_constant(self) -> float:
+        """Saint-Venant J of the rectangle (:func:`rectangle_torsion_constant`), um^4."""
+        return rectangle_torsion_constant(self.width, self.height)
+
+    @property
+    def diameter(self) -> float:
+        """Equal-area diameter 2 sqrt(A/pi), um."""
+        return 2.0 * math.sqrt(self.area / math.pi)
+
+    def cowper(self, poisson_ratio: float) -> float:
+        """Cowper's k_s of the rectangle."""
+        return cowper_rectangle(poisson_ratio)
+
+
+SECTION_SHAPES = ("hollow-circle", "circle", "rectangle")
 
 
 def make_section(shape: str = "hollow-circle", **kwargs) -> CrossSection:
     """Build a section from a shape name and its radii (um).
 
     ``shape`` is ``"hollow-circle"`` (``outer_radius``, ``inner_radius``) or
-    ``"circle"`` (``radius``, or ``outer_radius`` as a synonym);
+    ``"circle"`` (``radius``, or ``outer_radius`` as a synonym) or
+    ``"rectangle"`` (``width`` along y, ``height`` along z);
     ``shear_coefficient`` is optional.
     """
     if shape == "hollow-circle":
@@ -156,6 +251,9 @@ def make_section(shape: str = "hollow-circle", **kwargs) -> CrossSection:
             kwargs["radius"] = kwargs.pop("outer_radius")
         allowed = {"radius", "shear_coefficient"}
         cls = SolidCircle
+    elif shape == "rectangle":
+        allowed = {"width", "height", "shear_coefficient"}
+        cls = Rectangle
     else:
         raise ParameterError(
             f"section.shape must be one of {', '.join(repr(s) for s in SECTION_SHAPES)}; got {shape!r}")
