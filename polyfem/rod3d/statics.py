@@ -91,7 +91,7 @@ def _newton(rod, state, load, free, scale, tol, max_iterations):
 
 def solve_static(rod: Rod3D, loads, state: Optional[RodState] = None, steps: int = 10,
                  tol: float = 1e-10, max_iterations: int = 30,
-                 max_halvings: int = 8) -> StaticResult:
+                 max_halvings: int = 8, initial_loads=None) -> StaticResult:
     """Equilibrium under the dead loads ``loads`` (n, 6), by Newton with load stepping.
 
     Parameters
@@ -100,7 +100,8 @@ def solve_static(rod: Rod3D, loads, state: Optional[RodState] = None, steps: int
     loads : array_like (n, 6)
         Spatial forces (pN) and moments (pN um) per node (:func:`nodal_loads`).
     state : RodState, optional
-        Start (default: the reference state); the load factor starts at 0 there.
+        Start (default: the reference state), in equilibrium with ``initial_loads``
+        (default zero); the load follows initial + lambda (loads - initial).
     steps : int
         Number of equal load steps.
     tol : float
@@ -111,6 +112,11 @@ def solve_static(rod: Rod3D, loads, state: Optional[RodState] = None, steps: int
     if load.shape != (rod.n_dofs,):
         raise ParameterError(f"loads must have shape ({rod.n_nodes}, 6); got {np.shape(loads)}")
     steps = check_integer("steps", steps, low=1, high=100000)
+    start = (np.zeros(rod.n_dofs) if initial_loads is None
+             else np.asarray(initial_loads, dtype=float).reshape(-1))
+    if start.shape != (rod.n_dofs,):
+        raise ParameterError(f"initial_loads must have shape ({rod.n_nodes}, 6); "
+                             f"got {np.shape(initial_loads)}")
     state = rod.reference_state() if state is None else state.copy()
     free = rod.free_dofs
     scale = residual_scale(rod)
@@ -121,7 +127,7 @@ def solve_static(rod: Rod3D, loads, state: Optional[RodState] = None, steps: int
     res = 0.0
     while lam < 1.0 - 1e-14:
         target = min(1.0, lam + dlam)
-        new, ok, it, res = _newton(rod, state, target * load, free, scale, tol, max_iterations)
+        new, ok, it, res = _newton(rod, state, start + target * (load - start), free, scale, tol, max_iterations)
         total += it
         if ok:
             state, lam = new, target
