@@ -25,7 +25,8 @@ import numpy as np
 
 __all__ = ["hat", "quaternion_multiply", "quaternion_conjugate", "rotation_matrix",
            "exp_quaternion", "log_quaternion", "exp_matrix", "left_jacobian",
-           "left_jacobian_inverse", "haar_density", "rotate"]
+           "left_jacobian_inverse", "haar_density", "rotate", "hat_batch",
+           "left_jacobian_batch"]
 
 
 def hat(v) -> np.ndarray:
@@ -136,3 +137,34 @@ def haar_density(psi) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(t > 1e-4, 2.0 * (1.0 - np.cos(t)) / np.where(t > 0, t, 1.0) ** 2,
                         1.0 - t * t / 12.0)
+
+
+def _coefficients_batch(t):
+    t2 = t * t
+    small = t < 1e-3
+    ts = np.where(small, 1.0, t)
+    a = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(ts)) / ts ** 2)
+    b = np.where(small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0, (ts - np.sin(ts)) / ts ** 3)
+    c = np.where(small, 1.0 / 12.0 + t2 / 720.0,
+                 (1.0 - ts * np.sin(ts) / (2.0 * (1.0 - np.cos(ts)))) / ts ** 2)
+    return a, b, c
+
+
+def hat_batch(v) -> np.ndarray:
+    """Skew matrices (..., 3, 3) of vectors (..., 3)."""
+    v = np.asarray(v, dtype=float)
+    k = np.zeros(v.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    return k - np.swapaxes(k, -1, -2)
+
+
+def left_jacobian_batch(psi, inverse: bool = False) -> np.ndarray:
+    """``J_l(psi)`` (or its inverse) for vectors (..., 3): (..., 3, 3)."""
+    psi = np.asarray(psi, dtype=float)
+    a, b, c = _coefficients_batch(np.linalg.norm(psi, axis=-1))
+    h = hat_batch(psi)
+    h2 = h @ h
+    eye = np.eye(3)
+    if inverse:
+        return eye - 0.5 * h + c[..., None, None] * h2
+    return eye + a[..., None, None] * h + b[..., None, None] * h2

@@ -1,0 +1,400 @@
+"""Brownian dynamics of a 3-D rod, exact in equilibrium at any time step.
+
+A Metropolis-adjusted implicit (backward-Euler, theta = 1) step with "stress
+noise" (docs/model3d.md, section 3). State x = (positions, quaternions);
+increments v = (u, psi) per node are spatial: y = (x + u, exp(psi) q_x).
+With the constant friction C (diagonal: translational zeta_t l_i, rotational
+zeta_r l_i per node, zeta_r = 4 pi eta r^2 about every axis), dead forces F,
+spatial internal force f and material stiffness K_mat (:mod:`kernel`), the
+proposal y from x solves
+
+    Phi_x(y) = C v + h (f(y) - F) = eta,   eta ~ N(0, Sigma(x)),
+    Sigma(x) = kBT h (2 C + h K_mat(x)),
+
+by Newton with the exact Jacobian J_fwd = dPhi_x/dv = C + h K_s(y) P(psi),
+P = blockdiag(I, J_l(psi_i)) (dexp at finite psi). It is accepted with
+probability min(1, a),
+
+    log a = -(U(y) - U(x))/kBT + log N(Phi_y(x); Sigma(y)) - log N(Phi_x(y); Sigma(x))
+            + log|det J_rev| - log|det J_fwd|,
+
+Phi_y(x) = -C v + h (f(x) - F) (the reverse increment is -v), J_rev =
+C + h K_s(x) P(-psi). The Haar factors of the forward and the reverse increment
+are equal (|psi| is the same) and cancel. A Newton failure is a rejection. The
+chain is then reversible for exp(-U/kBT) d^3x dHaar(R) per node, U = E - F.x,
+whatever h, and for a linear system every proposal is accepted.
+
+Units: um, s, pN, pN um (kBT); friction pN s/um (translation), pN s um
+(rotation), per node.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded
+from scipy.linalg.lapack import dgbtrf, dgbtrs
+
+from ..errors import ParameterError, check_real
+from .kernel import BANDWIDTH
+from .rod import Rod3D, RodState, restrict_band
+from .chain_coordinates import apply_chain_increment, chain_geometry
+from .rotations import left_jacobian
+
+__all__ = ["BrownianRod3D", "StepStatistics", "slender_body_drag", "rotational_drag"]
+
+log = logging.getLogger(__name__)
+KL = BANDWIDTH
+
+
+def slender_body_drag(viscosity: float, length: float, diameter: float) -> float:
+    """zeta_t = 4 pi eta / ln(L/d), pN s/um^2 (isotropic, the perpendicular value)."""
+    return 4 * math.pi * viscosity / math.log(length / diameter)
+
+
+def rotational_drag(viscosity: float, radius: float) -> float:
+    """zeta_r = 4 pi eta r^2 per length, pN s (spin about the axis; used for all axes)."""
+    return 4 * math.pi * viscosity * radius ** 2
+
+
+@dataclass
+class StepStatistics:
+    """Counts over the steps taken so far."""
+
+    steps: int = 0
+    accepted: int = 0
+    newton_failures: int = 0
+    newton_iterations: int = 0
+    reverse_failures: int = 0
+    log_accept: list = field(default_factory=list)
+
+    @property
+    def acceptance_rate(self) -> float:
+        return self.accepted / max(self.steps, 1)
+
+
+class _Cache:
+    """Quantities of one state that the step needs (computed once per accepted state)."""
+
+    __slots__ = ("state", "potential", "force", "ks", "kmat", "sigma_chol", "logdet_sigma",
+                 "noise_scale", "j_chol", "logdet_j", "geometry")
+
+
+class BrownianRod3D:
+    """Metropolis-adjusted implicit Brownian dynamics of a :class:`Rod3D`.
+
+    Parameters
+    ----------
+    rod : Rod3D
+    kT : float
+        Thermal energy kBT, pN um.
+    time_step : float
+        h, s.
+    viscosity : float, optional
+        eta, pN s/um^2 (water: 1e-9); sets both drags unless given explicitly.
+    translational_drag : float, optional
+        zeta_t per length, pN s/um^2 (default :func:`slender_body_drag`).
+    rotational_drag_per_length : float, optional
+        zeta_r per length, pN s (default :func:`rotational_drag` with r = d/2).
+    loads : array_like (n, 6), optional
+        Dead nodal forces (pN); moments must be zero (a dead moment has no potential).
+    seed : int or numpy Generator
+    newton_tol : float
+        max |Phi_x(y) - eta| / sqrt(diag Sigma) at convergence.
+    max_newton : int
+        Newton iterations before the proposal is rejected.
+    proposal : {"auto", "chain", "newton"}
+        "chain": the linear backward-Euler increment taken along the chain
+        coordinates (:mod:`chain_coordinates`; free and grafted ends; no Newton
+        solve); "newton": the nonlinear implicit equation in node coordinates
+        (any boundary); "auto": "chain" where it applies.
+    reverse_check : bool
+        Also solve the reverse proposal from y and reject unless it returns to x
+        (guards against a Newton root other than the one the reverse move would
+        find; doubles the cost).
+    """
+
+    def __init__(self, rod: Rod3D, kT: float, time_step: float, viscosity: float = 1e-9,
+                 translational_drag: Optional[float] = None,
+                 rotational_drag_per_length: Optional[float] = None, loads=None, seed=0,
+                 newton_tol: float = 1e-9, max_newton: int = 40, reverse_check: bool = False,
+                 proposal: str = "auto"):
+        self.rod = rod
+        self.kT = check_real("kT", kT, low=0.0, low_open=True, unit="pN um")
+        self.h = check_real("time_step", time_step, low=0.0, low_open=True, unit="s")
+        eta = check_real("viscosity", viscosity, low=0.0, low_open=True, unit="pN s/um^2")
+        d = rod.section.diameter
+        zt = slender_body_drag(eta, rod.length, d) if translational_drag is None else \
+            check_real("translational_drag", translational_drag, low=0.0, low_open=True)
+        zr = rotational_drag(eta, 0.5 * d) if rotational_drag_per_length is None else \
+            check_real("rotational_drag_per_length", rotational_drag_per_length, low=0.0,
+                       low_open=True)
+        self.translational_drag = zt
+        self.rotational_drag = zr
+        w = rod.node_lengths()
+        c = np.empty((rod.n_nodes, 6))
+        c[:, :3] = zt * w[:, None]
+        c[:, 3:] = zr * w[:, None]
+        self.friction = c.reshape(-1)
+        self.loads = np.zeros(rod.n_dofs) if loads is None else np.asarray(loads, float).reshape(-1)
+        if self.loads.shape != (rod.n_dofs,):
+            raise ParameterError(f"loads must have shape ({rod.n_nodes}, 6)")
+        if np.any(self.loads.reshape(-1, 6)[:, 3:] != 0):
+            raise ParameterError("loads: Brownian dynamics takes dead forces only (a dead moment "
+                                 "has no potential energy); got nonzero moments")
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.newton_tol = newton_tol
+        self.max_newton = max_newton
+        self.free = rod.free_dofs
+        self.reverse_check = reverse_check
+        chain_ok = all(d < 6 for d in rod.fixed_dofs) and rod.fixed_dofs.size in (0, 6)
+        if proposal not in ("auto", "chain", "newton"):
+            raise ParameterError(f"proposal must be 'auto', 'chain' or 'newton'; got {proposal!r}")
+        if proposal == "chain" and not chain_ok:
+            raise ParameterError("proposal 'chain' needs free or grafted ends (every fixed DOF "
+                                 f"on node 0); boundary is {rod.boundary!r}")
+        self.proposal = ("chain" if chain_ok else "newton") if proposal == "auto" else proposal
+        #: a residual below this (in noise standard deviations) that Newton cannot
+        #: reduce further is round-off and counts as converged
+        self.roundoff_merit = 1e-6
+        self.stats = StepStatistics()
+        self._cache: Optional[_Cache] = None
+
+    # -- pieces ----------------------------------------------------------------------------
+    def potential(self, state: RodState, energy: float) -> float:
+        """U = E - F . x (pN um)."""
+        return energy - float(self.loads.reshape(-1, 6)[:, :3].ravel() @ state.positions.ravel())
+
+    def _sigma_cholesky(self, kmat_band):
+        h, kT = self.h, self.kT
+        a = h * restrict_band(kmat_band, self.free, KL, 0, symmetric=True)
+        a[0] += 2.0 * self.friction[self.free]
+        a *= kT * h
+        chol = cholesky_banded(a, lower=True)
+        return chol, 2.0 * float(np.sum(np.log(chol[0]))), np.sqrt(a[0])
+
+    def _log_normal(self, r, chol, logdet):
+        z = cho_solve_banded((chol, True), r)
+        return -0.5 * float(r @ z) - 0.5 * logdet
+
+    def _jacobian_lu(self, ks_band, psi):
+        """LU of C + h K_s P(psi) on the free DOFs (general band), and log|det|."""
+        n = self.rod.n_nodes
+        ks = ks_band.copy()
+        # right-multiply the rotational columns of each node by J_l(psi_node)
+        cols = 6 * np.arange(n)[:, None] + 3 + np.arange(3)[None, :]    # (n, 3)
+        jl = np.array([left_jacobian(p) for p in psi]) if np.any(psi) else None
+        if jl is not None:
+            new = np.zeros_like(ks)
+            for beta in range(3):
+                for alpha in range(3):
+                    shift = beta - alpha   # target column = source column + shift
+                    src = ks[:, cols[:, alpha]] * jl[:, alpha, beta][None, :]
+                    # band row of entry (i, c) is KL + i - c; moving the column by +shift
+                    if shift >= 0:
+                        new[: 2 * KL + 1 - shift, cols[:, beta]] += src[shift:, :]
+                    else:
+                        new[-shift:, cols[:, beta]] += src[: 2 * KL + 1 + shift, :]
+            rot = cols.ravel()
+            ks[:, rot] = new[:, rot]
+        a = self.h * restrict_band(ks, self.free, KL, KL)
+        a[KL] += self.friction[self.free]
+        ab = np.zeros((3 * KL + 1, a.shape[1]))
+        ab[KL:] = a
+        lu, piv, info = dgbtrf(ab, KL, KL)
+        if info != 0:
+            return None, -np.inf
+        return (lu, piv), float(np.sum(np.log(np.abs(lu[2 * KL]))))
+
+    def _solve(self, lu, rhs):
+        x, info = dgbtrs(lu[0], KL, KL, rhs, lu[1])
+        return x
+
+    def _evaluate(self, state: RodState) -> _Cache:
+        e, f, ks, km = self.rod.force_and_tangents(state)
+        c = _Cache()
+        c.state = state
+        c.potential = self.potential(state, e)
+        c.force = f
+        c.ks = ks
+        c.sigma_chol, c.logdet_sigma, c.noise_scale = self._sigma_cholesky(km)
+        if self.proposal == "chain":
+            c.kmat = restrict_band(km, self.free, KL, 0, symmetric=True)
+            a = self.h * c.kmat
+            a[0] += self.friction[self.free]
+            c.j_chol = cholesky_banded(a, lower=True)
+            c.logdet_j = 2.0 * float(np.sum(np.log(c.j_chol[0])))
+            c.geometry = chain_geometry(state.positions, state.quaternions,
+                                        self.rod.element_lengths)
+        return c
+
+    def _newton(self, x, eta, noise_scale, cache=None):
+        """Solve C v + h (f(x + v) - F) = eta on the free DOFs; damped Newton with
+        backtracking on the rms of residual / noise_scale. None on failure."""
+        free = self.free
+        c = self.friction[free]
+        h = self.h
+        v = np.zeros(self.rod.n_dofs)
+
+        def evaluate(vv):
+            y = x.incremented(vv)
+            e, f, ks, km = self.rod.force_and_tangents(y)
+            phi = c * vv[free] + h * (f - self.loads)[free]
+            merit = float(np.sqrt(np.mean(((phi - eta) / noise_scale) ** 2)))
+            return y, e, f, ks, km, phi, merit
+
+        cur = evaluate(v)
+        for it in range(self.max_newton):
+            y, e, f, ks, km, phi, merit = cur
+            if not np.isfinite(merit):
+                return None
+            psi = v.reshape(-1, 6)[:, 3:]
+            lu, logdet = self._jacobian_lu(ks, psi)
+            if lu is None:
+                return None
+            if merit < self.newton_tol:
+                return v, y, e, f, ks, km, phi, logdet
+            dv = self._solve(lu, phi - eta)
+            lam = 1.0
+            for _ in range(12):
+                trial = v.copy()
+                trial[free] -= lam * dv
+                if np.max(np.linalg.norm(trial.reshape(-1, 6)[:, 3:], axis=1)) < 3.0:
+                    new = evaluate(trial)
+                    if new[-1] < (1.0 - 1e-4 * lam) * merit:
+                        break
+                lam *= 0.5
+            else:
+                if merit < self.roundoff_merit:  # at the round-off floor: converged
+                    return v, y, e, f, ks, km, phi, logdet
+                return None
+            v = trial
+            cur = new
+            self.stats.newton_iterations += 1
+        return None
+
+    # -- the step ---------------------------------------------------------------------------
+    def step(self, state: Optional[RodState] = None) -> RodState:
+        """One Metropolis-adjusted step from ``state`` (default: the current state)."""
+        if state is not None and (self._cache is None or state is not self._cache.state):
+            self._cache = self._evaluate(state)
+        cx = self._cache
+        if cx is None:
+            raise ParameterError("step() needs a state the first time")
+        if self.proposal == "chain":
+            return self._chain_step(cx)
+        x = cx.state
+        free = self.free
+        m = free.size
+        c = self.friction[free]
+        h = self.h
+        fx_minus_load = (cx.force - self.loads)[free]
+        # eta = L xi, L the lower Cholesky factor in band storage
+        xi = self.rng.standard_normal(m)
+        chol = cx.sigma_chol
+        eta = chol[0] * xi
+        for k in range(1, chol.shape[0]):
+            eta[k:] += chol[k, : m - k] * xi[: m - k]
+        self.stats.steps += 1
+        sol = self._newton(x, eta, cx.noise_scale)
+        ok = sol is not None
+        if not ok:
+            self.stats.newton_failures += 1
+            return x
+        v, y, e, f, ks, km, phi, logdet_fwd = sol
+        psi = v.reshape(-1, 6)[:, 3:]
+        cy = _Cache()
+        cy.state = y
+        cy.potential = self.potential(y, e)
+        cy.force = f
+        cy.ks = ks
+        cy.sigma_chol, cy.logdet_sigma, cy.noise_scale = self._sigma_cholesky(km)
+        phi_rev = -c * v[free] + h * fx_minus_load
+        lu_rev, logdet_rev = self._jacobian_lu(cx.ks, -psi)
+        if lu_rev is None:
+            self.stats.newton_failures += 1
+            return x
+        log_a = (-(cy.potential - cx.potential) / self.kT
+                 + self._log_normal(phi_rev, cy.sigma_chol, cy.logdet_sigma)
+                 - self._log_normal(phi, cx.sigma_chol, cx.logdet_sigma)
+                 + logdet_rev - logdet_fwd)
+        if self.reverse_check:
+            back = self._newton(y, phi_rev, cy.noise_scale, cache=cy)
+            if back is None or np.max(np.abs(back[0] + v)) > 1e-6 * max(1.0, np.max(np.abs(v))):
+                self.stats.reverse_failures += 1
+                return x
+        if len(self.stats.log_accept) < 100000:
+            self.stats.log_accept.append(log_a)
+        if log_a >= 0 or self.rng.random() < math.exp(log_a):
+            self.stats.accepted += 1
+            self._cache = cy
+            return y
+        return x
+
+    def _noise(self, cx):
+        m = self.free.size
+        xi = self.rng.standard_normal(m)
+        chol = cx.sigma_chol
+        eta = chol[0] * xi
+        for k in range(1, chol.shape[0]):
+            eta[k:] += chol[k, : m - k] * xi[: m - k]
+        return eta
+
+    def _chain_step(self, cx):
+        """The linear chain proposal (module docstring of :mod:`chain_coordinates`)."""
+        x = cx.state
+        free = self.free
+        h = self.h
+        self.stats.steps += 1
+        eta = self._noise(cx)
+        drive = h * (self.loads - cx.force)[free]
+        dq = np.zeros(self.rod.n_dofs)
+        dq[free] = cho_solve_banded((cx.j_chol, True), drive + eta)
+        u0, theta, dg = cx.geometry.to_chain(dq)
+        if np.max(np.linalg.norm(theta, axis=1)) > 0.5 * math.pi:
+            self.stats.newton_failures += 1   # outside the chart of the step: reject
+            return x
+        xy, qy = apply_chain_increment(x.positions, x.quaternions, cx.geometry, u0, theta, dg)
+        y = RodState(xy, qy)
+        cy = self._evaluate(y)
+        back = cy.geometry.to_nodes(-u0, -theta, -dg).reshape(-1)[free]
+        res_rev = _sym_band_matvec(cy.kmat, back) * h + self.friction[free] * back \
+            - h * (self.loads - cy.force)[free]
+        log_a = (-(cy.potential - cx.potential) / self.kT
+                 + self._log_normal(res_rev, cy.sigma_chol, cy.logdet_sigma)
+                 - self._log_normal(eta, cx.sigma_chol, cx.logdet_sigma)
+                 + cy.logdet_j - cx.logdet_j)
+        if len(self.stats.log_accept) < 100000:
+            self.stats.log_accept.append(log_a)
+        if log_a >= 0 or self.rng.random() < math.exp(log_a):
+            self.stats.accepted += 1
+            self._cache = cy
+            return y
+        return x
+
+    def run(self, state: RodState, steps: int, observe: Optional[Callable] = None,
+            every: int = 1):
+        """Take ``steps`` steps from ``state``; returns (final state, stacked
+        ``observe(state)`` every ``every`` steps, or None)."""
+        out = []
+        s = state
+        if self._cache is None or self._cache.state is not s:
+            self._cache = self._evaluate(s)
+        for i in range(steps):
+            s = self.step()
+            if observe is not None and (i + 1) % every == 0:
+                out.append(observe(s))
+        return s, (np.array(out) if observe is not None else None)
+
+
+def _sym_band_matvec(band, x):
+    """A x for a symmetric matrix in lower band storage ``band[i - j, j] = A[i, j]``."""
+    m = x.size
+    y = band[0] * x
+    for k in range(1, band.shape[0]):
+        y[k:] += band[k, : m - k] * x[: m - k]
+        y[: m - k] += band[k, : m - k] * x[k:]
+    return y

@@ -1,0 +1,146 @@
+"""Exact equilibrium of the discrete 3-D chain (the oracle of the 3-D sampler).
+
+Imports nothing of the simulator (numpy and scipy only), so it can check it.
+
+For free and grafted chains of the one-point Simo-Reissner element
+(docs/model3d.md, section 4) the element strains are independent in
+equilibrium under exp(-U/kBT) with respect to Lebesgue measure on positions
+and Haar measure on each node's rotation:
+
+- translational strains Gamma_e = (axial, shear 2, shear 3) are Gaussian with
+  covariance kBT/l0 diag(EA, k2GA, k3GA)^-1;
+- the relative rotation Lambda_e = R_e^T R_{e+1} = exp(hat(psi_e)), psi_e = l0 K_e,
+  has the density  exp(-psi^T D psi/(2 l0 kBT)) 2 (1 - cos|psi|)/|psi|^2
+  on the ball |psi| <= pi (all of SO(3)), D = diag(GJ, EI2, EI3).
+
+The end-to-end vector is sum_e l0 R_e exp(psi_e/2) (E1 + Gamma_e), so
+
+    <R^2> = l0^2 [N (1 + tr Cov Gamma) + 2 sum_{d=1}^{N-1} (N - d) a^2 m^(d-1)]
+
+with a = <exp(hat(psi)/2)>_11 and m = <exp(hat(psi))>_11 (both expectations are
+diagonal matrices by the sign symmetries of the density). :func:`rotation_moments`
+evaluates them by quadrature; :func:`sample_relative_rotations` draws psi exactly
+(rejection from the Gaussian, acceptance probability the Haar factor <= 1) and
+:func:`sample_chains` builds whole chains, the oracle for observables without a
+closed form (grafted tip cloud, tip twist).
+
+Units: um, pN, pN um (kBT), rad.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["rotation_moments", "free_chain_mean_square_end_to_end",
+           "wlc_mean_square_end_to_end_3d", "sample_relative_rotations", "sample_chains"]
+
+
+def _quadrature(l0, kT, d, n_r=160, n_t=96, n_p=48):
+    """Nodes (psi (M, 3)) and weights of the relative-rotation density, normalised."""
+    d = np.asarray(d, dtype=float)
+    sigma_max = np.sqrt(l0 * kT / d.min())
+    rmax = min(np.pi, 14.0 * sigma_max)
+    xr, wr = np.polynomial.legendre.leggauss(n_r)
+    r = 0.5 * rmax * (xr + 1.0)
+    wr = 0.5 * rmax * wr
+    xt, wt = np.polynomial.legendre.leggauss(n_t)  # cos(theta) in [-1, 1]
+    p = (np.arange(n_p) + 0.5) * 2 * np.pi / n_p
+    wp = np.full(n_p, 2 * np.pi / n_p)
+    ct = xt
+    st = np.sqrt(1 - ct ** 2)
+    n = np.stack([np.repeat(ct, n_p), np.outer(st, np.cos(p)).ravel(),
+                  np.outer(st, np.sin(p)).ravel()], axis=1)          # (n_t n_p, 3)
+    wn = np.outer(wt, wp).ravel()
+    quad = n ** 2 @ d                                                  # n^T D n
+    # r^2 dr dOmega * Haar 2(1-cos r)/r^2 = 2 (1 - cos r) dr dOmega
+    w = (2 * (1 - np.cos(r)) * wr)[:, None] * wn[None, :] * np.exp(
+        -np.outer(r ** 2, quad) / (2 * l0 * kT))
+    w /= w.sum()
+    return r, n, w
+
+
+def rotation_moments(l0: float, kT: float, torsional_stiffness: float,
+                     bending_stiffnesses) -> dict:
+    """Moments of one element's relative rotation under its exact (Haar) density.
+
+    Returns a dict with ``a`` = <exp(psi/2)>_11, ``m`` = <exp(psi)>_11 and
+    ``psi2`` = (<psi_1^2>, <psi_2^2>, <psi_3^2>) (rad^2), by quadrature (~1e-12).
+    """
+    d = np.array([torsional_stiffness, bending_stiffnesses[0], bending_stiffnesses[1]], float)
+    r, n, w = _quadrature(l0, kT, d)
+    n1sq = n[:, 0] ** 2
+    half = np.cos(r / 2)[:, None] + (1 - np.cos(r / 2))[:, None] * n1sq[None, :]
+    full = np.cos(r)[:, None] + (1 - np.cos(r))[:, None] * n1sq[None, :]
+    psi2 = np.array([np.sum(w * np.outer(r ** 2, n[:, k] ** 2)) for k in range(3)])
+    return {"a": float(np.sum(w * half)), "m": float(np.sum(w * full)), "psi2": psi2}
+
+
+def free_chain_mean_square_end_to_end(elements: int, length: float, kT: float, stiffness) -> float:
+    """Exact <R^2> (um^2) of the free discrete chain; ``stiffness`` = (EA, k2GA, k3GA,
+    GJ, EI2, EI3) (module docstring)."""
+    n = int(elements)
+    l0 = length / n
+    ea, g2, g3, gj, e2, e3 = (float(s) for s in stiffness)
+    mom = rotation_moments(l0, kT, gj, (e2, e3))
+    tr_gamma = kT / l0 * (1 / ea + 1 / g2 + 1 / g3)
+    d = np.arange(1, n)
+    s = np.sum((n - d) * mom["a"] ** 2 * mom["m"] ** (d - 1))
+    return float(l0 ** 2 * (n * (1 + tr_gamma) + 2 * s))
+
+
+def wlc_mean_square_end_to_end_3d(length: float, persistence_length: float) -> float:
+    """Continuum worm-like chain in 3-D: 2 lp L - 2 lp^2 (1 - exp(-L/lp)), um^2."""
+    lp = persistence_length
+    return 2 * lp * length - 2 * lp ** 2 * (-np.expm1(-length / lp))
+
+
+def sample_relative_rotations(size: int, l0: float, kT: float, torsional_stiffness: float,
+                              bending_stiffnesses, rng: np.random.Generator) -> np.ndarray:
+    """Exact draws (size, 3) of psi = log(R_e^T R_{e+1}) (rejection sampling)."""
+    sd = np.sqrt(l0 * kT / np.array([torsional_stiffness, *bending_stiffnesses], float))
+    out = np.empty((0, 3))
+    while out.shape[0] < size:
+        m = int(1.3 * (size - out.shape[0])) + 16
+        psi = rng.normal(size=(m, 3)) * sd
+        t = np.linalg.norm(psi, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            haar = np.where(t > 1e-6, 2 * (1 - np.cos(t)) / np.maximum(t, 1e-300) ** 2, 1.0)
+        keep = (t <= np.pi) & (rng.random(m) < haar)
+        out = np.concatenate([out, psi[keep]])
+    return out[:size]
+
+
+def _exp_matrices(psi):
+    t = np.linalg.norm(psi, axis=-1)[..., None, None]
+    k = np.zeros(psi.shape[:-1] + (3, 3))
+    k[..., 0, 1], k[..., 0, 2], k[..., 1, 2] = -psi[..., 2], psi[..., 1], -psi[..., 0]
+    k = k - np.swapaxes(k, -1, -2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.where(t > 1e-8, np.sin(t) / np.maximum(t, 1e-300), 1.0)
+        b = np.where(t > 1e-8, (1 - np.cos(t)) / np.maximum(t, 1e-300) ** 2, 0.5)
+    return np.eye(3) + a * k + b * (k @ k)
+
+
+def sample_chains(size: int, elements: int, length: float, kT: float, stiffness,
+                  rng: np.random.Generator, grafted: bool = True):
+    """Exact equilibrium chains in their first node's frame (R_0 = I, x_0 = 0).
+
+    Returns ``(tip, tip_rotation)``: tip positions (size, 3) um and tip rotation
+    matrices (size, 3, 3). For a grafted chain (first node clamped in the
+    reference frame, E1 = x) these are the lab quantities; for a free chain
+    |tip| is the end-to-end distance.
+    """
+    del grafted  # both share the law; a free chain is seen from its first node
+    n = int(elements)
+    l0 = length / n
+    ea, g2, g3, gj, e2, e3 = (float(s) for s in stiffness)
+    sdg = np.sqrt(kT / l0 / np.array([ea, g2, g3]))
+    rot = np.broadcast_to(np.eye(3), (size, 3, 3)).copy()
+    tip = np.zeros((size, 3))
+    for _ in range(n):
+        psi = sample_relative_rotations(size, l0, kT, gj, (e2, e3), rng)
+        gam = rng.normal(size=(size, 3)) * sdg
+        gam[:, 0] += 1.0
+        rr = rot @ _exp_matrices(0.5 * psi)
+        tip += l0 * np.einsum("nij,nj->ni", rr, gam)
+        rot = rot @ _exp_matrices(psi)
+    return tip, rot
