@@ -31,6 +31,15 @@ from .rotations import (exp_quaternion, left_jacobian_batch, log_quaternion,
 __all__ = ["ChainGeometry", "chain_geometry", "apply_chain_increment"]
 
 
+def _cross(a, b):
+    """Row-wise cross product (numpy.cross is slow on small arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 @dataclass
 class ChainGeometry:
     """Per-element quantities of a state: midpoint triads (N, 3, 3), chords d (N, 3),
@@ -47,14 +56,14 @@ class ChainGeometry:
         dq = np.asarray(dq, float).reshape(-1, 6)
         u, th = dq[:, :3], dq[:, 3:]
         om = th[:-1] + np.einsum("eij,ej->ei", self.spin_maps, th[1:] - th[:-1])
-        dd = u[1:] - u[:-1] + np.cross(self.chords, om)
+        dd = u[1:] - u[:-1] + _cross(self.chords, om)
         dg = np.einsum("eji,ej->ei", self.triads, dd) / self.l0[:, None]
         return u[0].copy(), th.copy(), dg
 
     def to_nodes(self, u0, theta, dg):
         """T: chain increments -> node increments (n, 6)."""
         om = theta[:-1] + np.einsum("eij,ej->ei", self.spin_maps, theta[1:] - theta[:-1])
-        dd = np.cross(om, self.chords) + self.l0[:, None] * np.einsum("eij,ej->ei",
+        dd = _cross(om, self.chords) + self.l0[:, None] * np.einsum("eij,ej->ei",
                                                                       self.triads, dg)
         u = np.empty((theta.shape[0], 3))
         u[0] = u0

@@ -267,6 +267,13 @@ def restrict_band(band, keep, kl: int, ku: int, symmetric: bool = False) -> np.n
     """The band storage of ``A[keep][:, keep]`` (same bandwidths; ``keep`` sorted)."""
     keep = np.asarray(keep)
     m = keep.size
+    if m and keep[-1] == band.shape[1] - 1 and keep[-1] - keep[0] == m - 1:
+        # a trailing contiguous range (free or grafted ends): a slice
+        out = np.array(band[:, keep[0]:])
+        if not symmetric:
+            for k in range(1, ku + 1):
+                out[ku - k, :k] = 0.0   # rows before the range
+        return out
     if symmetric:
         out = np.zeros((kl + 1, m))
         for k in range(kl + 1):

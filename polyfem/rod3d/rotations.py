@@ -41,7 +41,10 @@ def quaternion_multiply(a, b) -> np.ndarray:
     aw, av = a[..., 0], a[..., 1:]
     bw, bv = b[..., 0], b[..., 1:]
     w = aw * bw - np.sum(av * bv, axis=-1)
-    v = aw[..., None] * bv + bw[..., None] * av + np.cross(av, bv)
+    cr = np.stack([av[..., 1] * bv[..., 2] - av[..., 2] * bv[..., 1],
+                   av[..., 2] * bv[..., 0] - av[..., 0] * bv[..., 2],
+                   av[..., 0] * bv[..., 1] - av[..., 1] * bv[..., 0]], axis=-1)
+    v = aw[..., None] * bv + bw[..., None] * av + cr
     return np.concatenate([w[..., None], v], axis=-1)
 
 
