@@ -9,7 +9,7 @@ import pytest
 from polyfem.rod3d import chain
 from polyfem.rod3d.brownian import BrownianRod3D, rotational_drag, slender_body_drag
 from polyfem.rod3d.rod import Rod3D
-from polyfem.rod3d.rotations import log_quaternion
+from scipy.spatial.transform import Rotation
 from polyfem.section import Rectangle, SolidCircle
 
 KT = 4.1e-3  # pN um
@@ -61,14 +61,8 @@ def _grafted_run(steps, seed, proposal="chain"):
                     observe=lambda s: np.concatenate([s.positions[-1], rod.tip_rotation_vector(s)]))
     tip, rot = chain.sample_chains(400000, rod.elements, rod.length, KT, rod.stiffness[0],
                                    np.random.default_rng(11))
-    twist = np.array([log_quaternion(_quat(r))[0] for r in rot[:20000]])
+    twist = Rotation.from_matrix(rot).as_rotvec()[:, 0]  # log of the tip rotation, x part
     return rod, bd, obs[steps // 10:], tip, twist
-
-
-def _quat(r):
-    from scipy.spatial.transform import Rotation
-    x, y, z, w = Rotation.from_matrix(r).as_quat()
-    return np.array([w, x, y, z])
 
 
 def _check_grafted(rod, obs, tip, twist, tol_se=4.0):
