@@ -42,14 +42,17 @@ def grafted_time_step(rod, factor=1.0):
 @pytest.mark.parametrize("proposal", ["chain", "newton"])
 def test_proposal_is_reversible_in_the_linear_limit(proposal):
     """Accept rate -> 1 as kT -> 0 and the spread of log a scales as sqrt(kT) (the
-    leading nonlinearity): 100 x kT gives 10 x the spread (within a factor 1.6)."""
+    leading nonlinearity): 100 x kT gives 10 x the spread (within a factor 1.6). The
+    Newton proposal's reverse solve returns to the start (its root is the unique one)."""
     spreads = []
     for kT in (1e-12, 1e-10):
         rod = rectangle_rod()
-        bd = BrownianRod3D(rod, kT, grafted_time_step(rod), seed=3, proposal=proposal)
+        bd = BrownianRod3D(rod, kT, grafted_time_step(rod), seed=3, proposal=proposal,
+                           reverse_check=(proposal == "newton"))
         bd.run(rod.reference_state(), 60)
         la = np.array(bd.stats.log_accept)
         assert bd.stats.acceptance_rate > 0.97
+        assert bd.stats.reverse_failures == 0 and bd.stats.chart_rejections == 0
         spreads.append(np.std(la))
     assert 10 / 1.6 < spreads[1] / spreads[0] < 10 * 1.6
 
@@ -129,6 +132,7 @@ def test_free_chain_end_to_end_matches_the_exact_discrete_chain(l_over_lp, steps
     m, se = batch_mean(short)
     assert abs(m - exact) < 4 * se, (m, se, exact, bd.stats.acceptance_rate)
     assert se < 0.1 * exact
+    assert bd.stats.acceptance_rate > 0.3
 
 
 def test_short_stiff_rod_diffuses_rotationally_with_the_friction_used():

@@ -5,10 +5,10 @@ import pytest
 
 from polyfem.material import make_material
 from polyfem.rod3d import kernel, reference
-from polyfem.rod3d.rod import Rod3D, RodState, band_to_dense
-from polyfem.rod3d.rotations import (exp_quaternion, haar_density, left_jacobian,
-                                     left_jacobian_inverse, log_quaternion, quaternion_multiply,
-                                     rotation_matrix, exp_matrix, hat)
+from polyfem.rod3d.rod import Rod3D, band_to_dense
+from polyfem.rod3d.rotations import (exp_matrix, exp_quaternion, haar_density, left_jacobian,
+                                     left_jacobian_batch, left_jacobian_inverse, log_quaternion,
+                                     rotation_matrix)
 from polyfem.section import Rectangle
 
 STIFF = np.array([30.0, 20.0, 15.0, 0.7, 0.4, 0.9])  # EA, k2GA, k3GA, GJ, EI2, EI3
@@ -42,6 +42,12 @@ def test_rotation_helpers_exp_log_and_dexp():
         rhs = exp_matrix(left_jacobian(psi) @ d) @ exp_matrix(psi)
         assert np.abs(lhs - rhs).max() < 1e-10
         assert left_jacobian_inverse(psi) @ left_jacobian(psi) == pytest.approx(np.eye(3), abs=1e-12)
+        assert left_jacobian_batch(psi[None])[0] == pytest.approx(left_jacobian(psi), abs=1e-14)
+        assert left_jacobian_batch(psi[None], inverse=True)[0] == pytest.approx(
+            left_jacobian_inverse(psi), abs=1e-14)
+        # the Haar density in exponential coordinates is det J_l
+        assert np.linalg.det(left_jacobian(psi)) == pytest.approx(float(haar_density(psi)),
+                                                                  rel=1e-12)
     # Haar density: the volume of SO(3) in exponential coordinates is 8 pi^2 (ball |psi| < pi)
     r = np.linspace(0, np.pi, 20001)
     vol = np.trapezoid(4 * np.pi * r ** 2 * haar_density(r[:, None] * np.array([1.0, 0, 0])), r)
@@ -128,3 +134,28 @@ def test_element_energy_depends_on_the_relative_rotation_only_through_log():
         q = np.array([[1.0, 0, 0, 0], exp_quaternion([a, 0, 0])])
         e = kernel.rod_energy(x, q, l0, STIFF[None, :], np.zeros((1, 6)))
         assert e == pytest.approx(STIFF[3] * a * a / (2 * 0.5), rel=1e-12)
+
+
+def test_chain_coordinates_tangent_maps_and_exact_reverse_increment():
+    """T^-1 T = I; T is the derivative of the chain increment map (central differences);
+    the increment -dz from y returns exactly to x (the chain proposal's reverse move)."""
+    from polyfem.rod3d.chain_coordinates import apply_chain_increment, chain_geometry
+
+    rng = np.random.default_rng(8)
+    x, q = random_state(6, rng, bend=0.5, noise=0.03)
+    l0 = np.full(5, 0.3)
+    geo = chain_geometry(x, q, l0)
+    u0, th, dg = rng.normal(size=3), 0.3 * rng.normal(size=(6, 3)), 0.05 * rng.normal(size=(5, 3))
+    back = geo.to_chain(geo.to_nodes(u0, th, dg))
+    assert back[0] == pytest.approx(u0) and back[1] == pytest.approx(th)
+    assert back[2] == pytest.approx(dg, abs=1e-12)
+    eps = 1e-6
+    xp, qp = apply_chain_increment(x, q, geo, eps * u0, eps * th, eps * dg)
+    xm, qm = apply_chain_increment(x, q, geo, -eps * u0, -eps * th, -eps * dg)
+    dq = geo.to_nodes(u0, th, dg)
+    assert (xp - xm) / (2 * eps) == pytest.approx(dq[:, :3], abs=1e-7)
+    xy, qy = apply_chain_increment(x, q, geo, u0, th, dg)
+    gy = chain_geometry(xy, qy, l0)
+    xb, qb = apply_chain_increment(xy, qy, gy, -u0, -th, -dg)
+    assert np.abs(xb - x).max() < 1e-13
+    assert np.abs(np.abs(np.sum(qb * q, axis=1)) - 1).max() < 1e-13

@@ -69,6 +69,8 @@ class StepStatistics:
     newton_failures: int = 0
     newton_iterations: int = 0
     reverse_failures: int = 0
+    #: chain proposals that turned a node by more than pi/2 (rejected)
+    chart_rejections: int = 0
     log_accept: list = field(default_factory=list)
 
     @property
@@ -231,7 +233,7 @@ class BrownianRod3D:
                                         self.rod.element_lengths)
         return c
 
-    def _newton(self, x, eta, noise_scale, cache=None):
+    def _newton(self, x, eta, noise_scale):
         """Solve C v + h (f(x + v) - F) = eta on the free DOFs; damped Newton with
         backtracking on the rms of residual / noise_scale. None on failure."""
         free = self.free
@@ -322,7 +324,7 @@ class BrownianRod3D:
                  - self._log_normal(phi, cx.sigma_chol, cx.logdet_sigma)
                  + logdet_rev - logdet_fwd)
         if self.reverse_check:
-            back = self._newton(y, phi_rev, cy.noise_scale, cache=cy)
+            back = self._newton(y, phi_rev, cy.noise_scale)
             if back is None or np.max(np.abs(back[0] + v)) > 1e-6 * max(1.0, np.max(np.abs(v))):
                 self.stats.reverse_failures += 1
                 return x
@@ -355,7 +357,7 @@ class BrownianRod3D:
         dq[free] = cho_solve_banded((cx.j_chol, True), drive + eta)
         u0, theta, dg = cx.geometry.to_chain(dq)
         if np.max(np.linalg.norm(theta, axis=1)) > 0.5 * math.pi:
-            self.stats.newton_failures += 1   # outside the chart of the step: reject
+            self.stats.chart_rejections += 1   # outside the chart of the step: reject
             return x
         xy, qy = apply_chain_increment(x.positions, x.quaternions, cx.geometry, u0, theta, dg)
         y = RodState(xy, qy)
