@@ -103,11 +103,21 @@ def _atan_series(t):
 
 
 @njit(cache=True, nogil=True)
-def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
+def _scratch():
+    """Work arrays of :func:`_element`, allocated once per assembly."""
+    return (np.empty(4), np.empty(3), np.empty(4), np.empty((3, 3)), np.empty((3, 3, 4)),
+            np.empty(3), np.empty((3, 7)), np.empty((3, 7, 7)), np.empty(7), np.empty((7, 7)),
+            np.empty(4), np.empty((4, 4)), np.empty((4, 4)), np.empty(3), np.empty((3, 4)),
+            np.empty((3, 4, 4)), np.empty(6), np.empty((6, 14)), np.empty((14, 12)),
+            np.empty((6, 12)), np.empty((14, 12)))
+
+
+@njit(cache=True, nogil=True)
+def _element(x, q, e, l0, c, want, wk, gz, hz, f12, ks12, km12, strain):
     """One element: energy; if want >= 1 the spatial force f12; if want >= 2 also
     the spatial tangent ks12 and the material stiffness km12 (12 x 12 each).
 
-    Scratch: w14 (14,) unused, gz (14,), hz (14, 14)."""
+    Scratch: wk (the tuple of :func:`_scratch`), gz (14,), hz (14, 14)."""
     i = e
     j = e + 1
     # -- quaternions, sign-aligned (q and -q are the same rotation) ------------------
@@ -115,20 +125,18 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
     sg = 1.0
     if q1[0] * q[j, 0] + q1[1] * q[j, 1] + q1[2] * q[j, 2] + q1[3] * q[j, 3] < 0.0:
         sg = -1.0
-    q2 = np.empty(4)
+    (q2, d, p, rq, qp, gam, dn, hn, dN, hN, r, dr1, dr2, phi, dphi_r, hphi_r, sig, dz, pm,
+     bm, tmp) = wk
     for a in range(4):
         q2[a] = sg * q[j, a]
-    d = np.empty(3)
     for m in range(3):
         d[m] = x[j, m] - x[i, m]
-    p = np.empty(4)
     for a in range(4):
         p[a] = q1[a] + q2[a]
     pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3]
     rho = 1.0 / pp
     # R(p)[m, k] and Qp[m, k, a] = (Q[m, k] p)_a
-    rq = np.zeros((3, 3))
-    qp = np.zeros((3, 3, 4))
+    rq[:, :] = 0.0
     for m in range(3):
         for k in range(3):
             for a in range(4):
@@ -138,15 +146,11 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
                 qp[m, k, a] = s
                 rq[m, k] += p[a] * s
     # n_k = rho N_k, N_k = sum_m R[m, k] d_m ; derivatives in w = (p[4], d[3])
-    gam = np.empty(3)
-    dn = np.zeros((3, 7))
-    hn = np.zeros((3, 7, 7))
     for k in range(3):
         nk = 0.0
         for m in range(3):
             nk += rq[m, k] * d[m]
-        dN = np.zeros(7)
-        hN = np.zeros((7, 7))
+        hN[:, :] = 0.0
         for a in range(4):
             s = 0.0
             for m in range(3):
@@ -178,9 +182,9 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
                 hn[k, a, b] = rho * hN[a, b] + dN[a] * drho_b + drho_a * dN[b] + nk * h2
     gam[0] -= 1.0
     # -- relative rotation r = q1* q2 and Phi(r) --------------------------------------
-    r = np.zeros(4)
-    dr1 = np.zeros((4, 4))  # dr_i/dq1_a
-    dr2 = np.zeros((4, 4))  # dr_i/dq2_b
+    r[:] = 0.0
+    dr1[:, :] = 0.0  # dr_i/dq1_a
+    dr2[:, :] = 0.0  # dr_i/dq2_b
     for ii in range(4):
         for a in range(4):
             for b in range(4):
@@ -199,9 +203,6 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
     b_ww = 2.0 * (fF + 2.0 * tt * fF1) / rw ** 3 + 2.0 * tt * (3.0 * fF1 + 2.0 * tt * fF2) / rw ** 3
     b_wu = -(3.0 * fF1 + 2.0 * tt * fF2) / rw ** 4
     b_uu = fF2 / rw ** 5
-    phi = np.empty(3)
-    dphi_r = np.zeros((3, 4))
-    hphi_r = np.zeros((3, 4, 4))
     for ii in range(3):
         vi = r[1 + ii]
         phi[ii] = 2.0 * beta * vi
@@ -221,7 +222,6 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
                 hphi_r[ii, 1 + jj, 1 + kk] = 2.0 * (2.0 * b_u * (dij * vk + dik * vj + djk * vi)
                                                     + 4.0 * b_uu * vi * vj * vk)
     # -- strains, stresses, energy ---------------------------------------------------
-    sig = np.empty(6)
     for k in range(3):
         strain[k] = gam[k]
         strain[3 + k] = phi[k] / l0
@@ -232,7 +232,7 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
     if want == 0:
         return en
     # -- strain gradients in z = (x1 0:3, q1 3:7, x2 7:10, q2 10:14) -------------------
-    dz = np.zeros((6, 14))
+    dz[:, :] = 0.0
     for k in range(3):
         for a in range(4):
             dz[k, 3 + a] = dn[k, a] / l0
@@ -255,7 +255,7 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
             s += sig[k] * dz[k, a]
         gz[a] = l0 * s
     # -- projection to spatial spins: P (14 x 12) ------------------------------------
-    pm = np.zeros((14, 12))
+    pm[:, :] = 0.0
     for m in range(3):
         pm[m, m] = 1.0
         pm[7 + m, 6 + m] = 1.0
@@ -293,7 +293,6 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
     if want == 1:
         return en
     # -- B = dz P (6 x 12), K_mat = l0 B^T D B ------------------------------------------
-    bm = np.zeros((6, 12))
     for k in range(6):
         for a in range(12):
             s = 0.0
@@ -355,27 +354,29 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
                 hz[3 + a, 10 + b] += sk * h12
                 hz[10 + b, 3 + a] += sk * h12
                 hz[10 + a, 10 + b] += sk * h22
-    # material part in z
-    for a in range(14):
-        for b in range(14):
-            s = 0.0
-            for k in range(6):
-                s += dz[k, a] * c[k] * dz[k, b]
-            hz[a, b] = l0 * s + hz[a, b]
-    # H0 = P^T hz P + second-order term of exp on each sphere
-    tmp = np.zeros((14, 12))
+    # H0 = K_mat + P^T hz_geo P (the material part of P^T Hess P is l0 B^T D B = km12);
+    # P is block-diagonal: identity on translations, the 4 x 3 blocks E(q)/2 on rotations,
+    # so the products run over its nonzeros only
     for a in range(14):
         for b in range(12):
-            s = 0.0
-            for cc in range(14):
-                s += hz[a, cc] * pm[cc, b]
-            tmp[a, b] = s
+            if b < 3 or (6 <= b < 9):
+                tmp[a, b] = hz[a, b if b < 3 else b + 1]
+            else:
+                r0 = 3 if b < 6 else 10
+                s = 0.0
+                for cc in range(4):
+                    s += hz[a, r0 + cc] * pm[r0 + cc, b]
+                tmp[a, b] = s
     for a in range(12):
         for b in range(12):
-            s = 0.0
-            for cc in range(14):
-                s += pm[cc, a] * tmp[cc, b]
-            ks12[a, b] = s
+            if a < 3 or (6 <= a < 9):
+                s = tmp[a if a < 3 else a + 1, b]
+            else:
+                r0 = 3 if a < 6 else 10
+                s = 0.0
+                for cc in range(4):
+                    s += pm[r0 + cc, a] * tmp[r0 + cc, b]
+            ks12[a, b] = km12[a, b] + s
     for node in range(2):
         qq = q1 if node == 0 else q2
         r0 = 3 + 7 * node
@@ -402,7 +403,7 @@ def _element(x, q, e, l0, c, want, w14, gz, hz, f12, ks12, km12, strain):
 def rod_energy(x, q, l0, stiff, strains):
     """Elastic energy (pN um); writes the element strains (N, 6)."""
     n_el = l0.shape[0]
-    w14 = np.empty(14)
+    wk = _scratch()
     gz = np.empty(14)
     hz = np.empty((14, 14))
     f12 = np.empty(12)
@@ -410,7 +411,7 @@ def rod_energy(x, q, l0, stiff, strains):
     km12 = np.empty((12, 12))
     en = 0.0
     for e in range(n_el):
-        en += _element(x, q, e, l0[e], stiff[e], 0, w14, gz, hz, f12, ks12, km12, strains[e])
+        en += _element(x, q, e, l0[e], stiff[e], 0, wk, gz, hz, f12, ks12, km12, strains[e])
     return en
 
 
@@ -418,7 +419,7 @@ def rod_energy(x, q, l0, stiff, strains):
 def rod_force(x, q, l0, stiff, force, strains):
     """Energy; writes the spatial internal force (6 n,) and the strains."""
     n_el = l0.shape[0]
-    w14 = np.empty(14)
+    wk = _scratch()
     gz = np.empty(14)
     hz = np.empty((14, 14))
     f12 = np.empty(12)
@@ -428,7 +429,7 @@ def rod_force(x, q, l0, stiff, force, strains):
         force[a] = 0.0
     en = 0.0
     for e in range(n_el):
-        en += _element(x, q, e, l0[e], stiff[e], 1, w14, gz, hz, f12, ks12, km12, strains[e])
+        en += _element(x, q, e, l0[e], stiff[e], 1, wk, gz, hz, f12, ks12, km12, strains[e])
         for a in range(12):
             force[6 * e + a] += f12[a]
     return en
@@ -439,7 +440,7 @@ def rod_force_tangent(x, q, l0, stiff, force, ks, kmat, strains):
     """Energy; writes force (6 n,), spatial tangent ``ks`` (23, 6 n; general band,
     kl = ku = 11) and material stiffness ``kmat`` (12, 6 n; lower band)."""
     n_el = l0.shape[0]
-    w14 = np.empty(14)
+    wk = _scratch()
     gz = np.empty(14)
     hz = np.empty((14, 14))
     f12 = np.empty(12)
@@ -455,7 +456,7 @@ def rod_force_tangent(x, q, l0, stiff, force, ks, kmat, strains):
             kmat[a, b] = 0.0
     en = 0.0
     for e in range(n_el):
-        en += _element(x, q, e, l0[e], stiff[e], 2, w14, gz, hz, f12, ks12, km12, strains[e])
+        en += _element(x, q, e, l0[e], stiff[e], 2, wk, gz, hz, f12, ks12, km12, strains[e])
         o = 6 * e
         for a in range(12):
             force[o + a] += f12[a]
