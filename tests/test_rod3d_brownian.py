@@ -36,7 +36,7 @@ def rectangle_rod(length=2.0, elements=8, l_over_lp=0.1, boundary="grafted", rat
 def grafted_time_step(rod, factor=1.0):
     """factor / lambda_1 of the grafted rod's slowest bending mode (s)."""
     zeta = slender_body_drag(1e-9, rod.length, rod.section.diameter)
-    return factor * min(rod.bending_stiffnesses) * (1.875 / rod.length) ** 4 / zeta
+    return factor * zeta / (min(rod.bending_stiffnesses) * (1.875 / rod.length) ** 4)
 
 
 @pytest.mark.parametrize("proposal", ["chain", "newton"])
@@ -139,10 +139,12 @@ def test_short_stiff_rod_diffuses_rotationally_with_the_friction_used():
     """Free rod, N = 2, L = 0.25 um, L/lp = 1e-4: the chord correlation decays as
     exp(-2 D_perp t) and the section director E2 as exp(-(D_perp + D_par) t), with
     D_perp = kT/(zeta_t L^3/8 + zeta_r L) (lumped nodes at -L/2, 0, L/2) and
-    D_par = kT/(zeta_r L). SE ~ 3 %. Measured (seed 9): 0.635 +- 0.019 and
-    0.633 +- 0.015 against 0.607 and 0.610, both ~1.5 SE slow, as the acceptance
-    (0.93; a rejected step is a step without motion) predicts: the Metropolis step is
-    exact for equilibrium, its dynamics only to the rejection rate."""
+    D_par = kT/(zeta_r L); 2 D_par dt = 1e-3, 2e5 steps, SE ~ 2 %.
+
+    A rejected step is a step without motion, so the dynamics is exact only as the
+    acceptance tends to 1: at 10 x this dt (acceptance 0.925) the chord correlation at
+    2 D_perp t = 0.5 is measured 0.647 +- 0.007 against 0.607 (7 % slow); here the
+    acceptance is 0.976."""
     length = 0.25
     sec = SolidCircle(radius=0.0125)
     ei = KT * length / 1e-4
@@ -155,23 +157,35 @@ def test_short_stiff_rod_diffuses_rotationally_with_the_friction_used():
     assert zr > rotational_drag(1e-9, sec.radius)
     d_perp = KT / (zt * length ** 3 / 8 + zr * length)
     d_par = KT / (zr * length)
-    h = 0.005 / d_par
+    h = 0.0005 / d_par
     bd = BrownianRod3D(rod, KT, h, seed=9, rotational_drag_per_length=zr)
-    steps = 20000
+    steps = 200000
 
     def observe(s):
         t = s.positions[-1] - s.positions[0]
         return np.concatenate([t / np.linalg.norm(t), s.frames()[1][:, 1]])
 
     _, obs = bd.run(rod.reference_state(), steps, observe=observe)
-    print("acceptance", bd.stats.acceptance_rate)
-    assert bd.stats.acceptance_rate > 0.9
-    for cols, rate, lag in ((slice(0, 3), 2 * d_perp, int(0.5 / (2 * d_perp * h))),
-                            (slice(3, 6), d_perp + d_par, int(0.5 / ((d_perp + d_par) * h)))):
+    assert bd.stats.acceptance_rate > 0.97
+    for cols, rate in ((slice(0, 3), 2 * d_perp), (slice(3, 6), d_perp + d_par)):
+        lag = int(0.5 / (rate * h))
         v = obs[:, cols]
         c = np.sum(v[:-lag] * v[lag:], axis=1)
         m, se = batch_mean(c)
         exact = math.exp(-rate * lag * h)
-        print(m, se, exact, (m - exact) / se)
         assert abs(m - exact) < 4 * se, (m, se, exact)
         assert se < 0.1 * (1 - exact)
+
+
+@pytest.mark.parametrize("boundary", ["grafted", "free"])
+def test_compiled_chain_step_equals_its_numpy_twin(boundary):
+    """Same random numbers, same trajectory (1e-10 um) and the same log a (1e-8)."""
+    rod = rectangle_rod(boundary=boundary)
+    runs = []
+    for compiled in (False, True):
+        bd = BrownianRod3D(rod, KT, 0.02 * grafted_time_step(rod), seed=3, compiled=compiled)
+        _, obs = bd.run(rod.reference_state(), 150, observe=lambda s: s.positions.copy())
+        runs.append((obs, np.array(bd.stats.log_accept), bd.stats.accepted))
+    assert runs[0][2] == runs[1][2] > 10
+    assert np.abs(runs[0][0] - runs[1][0]).max() < 1e-10
+    assert np.abs(runs[0][1] - runs[1][1]).max() < 1e-8

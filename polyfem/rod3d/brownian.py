@@ -113,6 +113,9 @@ class BrownianRod3D:
         coordinates (:mod:`chain_coordinates`; free and grafted ends; no Newton
         solve); "newton": the nonlinear implicit equation in node coordinates
         (any boundary); "auto": "chain" where it applies.
+    compiled : bool
+        Chain proposal only: run the compiled step (:mod:`stepper`, default) or its
+        numpy twin (same random numbers, same result).
     reverse_check : bool
         Also solve the reverse proposal from y and reject unless it returns to x
         (guards against a Newton root other than the one the reverse move would
@@ -123,7 +126,7 @@ class BrownianRod3D:
                  translational_drag: Optional[float] = None,
                  rotational_drag_per_length: Optional[float] = None, loads=None, seed=0,
                  newton_tol: float = 1e-9, max_newton: int = 40, reverse_check: bool = False,
-                 proposal: str = "auto"):
+                 proposal: str = "auto", compiled: bool = True):
         self.rod = rod
         self.kT = check_real("kT", kT, low=0.0, low_open=True, unit="pN um")
         self.h = check_real("time_step", time_step, low=0.0, low_open=True, unit="s")
@@ -152,6 +155,7 @@ class BrownianRod3D:
         self.max_newton = max_newton
         self.free = rod.free_dofs
         self.reverse_check = reverse_check
+        self.compiled = bool(compiled)
         chain_ok = all(d < 6 for d in rod.fixed_dofs) and rod.fixed_dofs.size in (0, 6)
         if proposal not in ("auto", "chain", "newton"):
             raise ParameterError(f"proposal must be 'auto', 'chain' or 'newton'; got {proposal!r}")
@@ -281,13 +285,17 @@ class BrownianRod3D:
     # -- the step ---------------------------------------------------------------------------
     def step(self, state: Optional[RodState] = None) -> RodState:
         """One Metropolis-adjusted step from ``state`` (default: the current state)."""
+        if self.proposal == "chain" and self.compiled:
+            if state is None:
+                state = self._compiled_state
+            return self._chain_step_compiled(state)
         if state is not None and (self._cache is None or state is not self._cache.state):
             self._cache = self._evaluate(state)
         cx = self._cache
         if cx is None:
             raise ParameterError("step() needs a state the first time")
         if self.proposal == "chain":
-            return self._chain_step(cx)
+            return self._chain_step_python(cx)
         x = cx.state
         free = self.free
         m = free.size
@@ -336,22 +344,24 @@ class BrownianRod3D:
             return y
         return x
 
-    def _noise(self, cx):
+    def _noise(self, cx, xi):
         m = self.free.size
-        xi = self.rng.standard_normal(m)
         chol = cx.sigma_chol
         eta = chol[0] * xi
         for k in range(1, chol.shape[0]):
             eta[k:] += chol[k, : m - k] * xi[: m - k]
         return eta
 
-    def _chain_step(self, cx):
-        """The linear chain proposal (module docstring of :mod:`chain_coordinates`)."""
+    def _chain_step_python(self, cx):
+        """The linear chain proposal (module docstring of :mod:`chain_coordinates`);
+        numpy twin of :func:`polyfem.rod3d.stepper.chain_step` (same draws)."""
         x = cx.state
         free = self.free
         h = self.h
         self.stats.steps += 1
-        eta = self._noise(cx)
+        xi = self.rng.standard_normal(free.size)
+        uniform = self.rng.random()
+        eta = self._noise(cx, xi)
         drive = h * (self.loads - cx.force)[free]
         dq = np.zeros(self.rod.n_dofs)
         dq[free] = cho_solve_banded((cx.j_chol, True), drive + eta)
@@ -361,7 +371,11 @@ class BrownianRod3D:
             return x
         xy, qy = apply_chain_increment(x.positions, x.quaternions, cx.geometry, u0, theta, dg)
         y = RodState(xy, qy)
-        cy = self._evaluate(y)
+        try:
+            cy = self._evaluate(y)
+        except (np.linalg.LinAlgError, ValueError):
+            self.stats.newton_failures += 1   # matrices not factorisable at y: reject
+            return x
         back = cy.geometry.to_nodes(-u0, -theta, -dg).reshape(-1)[free]
         res_rev = _sym_band_matvec(cy.kmat, back) * h + self.friction[free] * back \
             - h * (self.loads - cy.force)[free]
@@ -371,11 +385,77 @@ class BrownianRod3D:
                  + cy.logdet_j - cx.logdet_j)
         if len(self.stats.log_accept) < 100000:
             self.stats.log_accept.append(log_a)
-        if log_a >= 0 or self.rng.random() < math.exp(log_a):
+        if log_a >= 0 or uniform < math.exp(log_a):
             self.stats.accepted += 1
             self._cache = cy
             return y
         return x
+
+    # -- compiled chain step -------------------------------------------------------------
+    def _compiled_init(self, state: RodState):
+        from . import kernel, stepper
+
+        rod = self.rod
+        n, n_el = rod.n_nodes, rod.elements
+        m = self.free.size
+        s0 = int(self.free[0]) if m else 0
+
+        def buffers():
+            return {"x": np.zeros((n, 3)), "q": np.zeros((n, 4)), "f": np.zeros(6 * n),
+                    "jmat": np.zeros((KL + 1, m)), "jchol": np.zeros((KL + 1, m)),
+                    "schol": np.zeros((KL + 1, m)),
+                    "geo": (np.zeros((n_el, 3, 3)), np.zeros((n_el, 3)), np.zeros((n_el, 3)),
+                            np.zeros((n_el, 3, 3))),
+                    "scal": np.zeros(3)}
+
+        bx, by = buffers(), buffers()
+        bx["x"][:] = state.positions
+        bx["q"][:] = state.quaternions
+        self._kmat = np.zeros((KL + 1, 6 * n))
+        self._strains = np.zeros((n_el, 6))
+        en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
+                                   bx["f"], self._kmat, self._strains)
+        stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
+        ok, lj, ls = stepper._factor(self._kmat, s0, self.friction[self.free], self.h, self.kT,
+                                     bx["jmat"], bx["jchol"], bx["schol"])
+        if not ok:
+            raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "
+                                 "definite at the start state")
+        bx["scal"][:] = [self.potential(state, en), lj, ls]
+        self._bufs = [bx, by]
+        self._s0 = s0
+        self._cfriction = np.ascontiguousarray(self.friction[self.free])
+        self._compiled_state = state
+        self._out = np.zeros(1)
+
+    def _chain_step_compiled(self, state: RodState) -> RodState:
+        from . import stepper
+
+        if getattr(self, "_compiled_state", None) is not state:
+            self._compiled_init(state)
+        bx, by = self._bufs
+        rod = self.rod
+        self.stats.steps += 1
+        xi = self.rng.standard_normal(self.free.size)
+        uniform = self.rng.random()
+        code = stepper.chain_step(
+            bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction, self.loads,
+            self.h, self.kT, self._s0, xi, uniform, bx["f"], bx["jchol"], bx["schol"],
+            bx["geo"], bx["scal"], by["x"], by["q"], by["f"], by["jmat"], by["jchol"],
+            by["schol"], by["geo"], by["scal"], self._kmat, self._strains, self._out)
+        if code == -1:
+            self.stats.chart_rejections += 1
+        elif code == -2:
+            self.stats.newton_failures += 1
+        elif len(self.stats.log_accept) < 100000:
+            self.stats.log_accept.append(float(self._out[0]))
+        if code == 1:
+            self.stats.accepted += 1
+            self._bufs = [by, bx]
+            new = RodState(by["x"].copy(), by["q"].copy())
+            self._compiled_state = new
+            return new
+        return state
 
     def run(self, state: RodState, steps: int, observe: Optional[Callable] = None,
             every: int = 1):
@@ -383,7 +463,10 @@ class BrownianRod3D:
         ``observe(state)`` every ``every`` steps, or None)."""
         out = []
         s = state
-        if self._cache is None or self._cache.state is not s:
+        if self.proposal == "chain" and self.compiled:
+            if getattr(self, "_compiled_state", None) is not s:
+                self._compiled_init(s)
+        elif self._cache is None or self._cache.state is not s:
             self._cache = self._evaluate(s)
         for i in range(steps):
             s = self.step()

@@ -114,8 +114,9 @@ def _scratch():
 
 @njit(cache=True, nogil=True)
 def _element(x, q, e, l0, c, want, wk, gz, hz, f12, ks12, km12, strain):
-    """One element: energy; if want >= 1 the spatial force f12; if want >= 2 also
-    the spatial tangent ks12 and the material stiffness km12 (12 x 12 each).
+    """One element: energy; if want >= 1 the spatial force f12; if want == 2 also
+    the spatial tangent ks12 and the material stiffness km12 (12 x 12 each); if
+    want == 3 the force and km12 only.
 
     Scratch: wk (the tuple of :func:`_scratch`), gz (14,), hz (14, 14)."""
     i = e
@@ -305,6 +306,8 @@ def _element(x, q, e, l0, c, want, wk, gz, hz, f12, ks12, km12, strain):
             for k in range(6):
                 s += bm[k, a] * c[k] * bm[k, b]
             km12[a, b] = l0 * s
+    if want == 3:
+        return en
     # -- Hessian in z: material part + stress times strain Hessians --------------------
     for a in range(14):
         for b in range(14):
@@ -464,4 +467,31 @@ def rod_force_tangent(x, q, l0, stiff, force, ks, kmat, strains):
                 ks[BANDWIDTH + a - b, o + b] += ks12[a, b]
                 if a >= b:
                     kmat[a - b, o + b] += km12[a, b]
+    return en
+
+
+@njit(cache=True, nogil=True)
+def rod_force_kmat(x, q, l0, stiff, force, kmat, strains):
+    """Energy; writes force (6 n,) and the material stiffness ``kmat`` (12, 6 n; lower
+    band) without the spatial tangent (what the chain proposal needs)."""
+    n_el = l0.shape[0]
+    wk = _scratch()
+    gz = np.empty(14)
+    hz = np.empty((14, 14))
+    f12 = np.empty(12)
+    ks12 = np.empty((12, 12))
+    km12 = np.empty((12, 12))
+    for a in range(force.shape[0]):
+        force[a] = 0.0
+    for a in range(kmat.shape[0]):
+        for b in range(kmat.shape[1]):
+            kmat[a, b] = 0.0
+    en = 0.0
+    for e in range(n_el):
+        en += _element(x, q, e, l0[e], stiff[e], 3, wk, gz, hz, f12, ks12, km12, strains[e])
+        o = 6 * e
+        for a in range(12):
+            force[o + a] += f12[a]
+            for b in range(a + 1):
+                kmat[a - b, o + b] += km12[a, b]
     return en
