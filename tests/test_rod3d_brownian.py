@@ -105,24 +105,28 @@ def test_grafted_tip_cloud_long_run_one_percent():
           "accept", bd.stats.acceptance_rate)
 
 
-@pytest.mark.parametrize("l_over_lp,steps,rotational_factor", [(1e-3, 4000, 1.0), (1.0, 8000, 100.0)])
+@pytest.mark.parametrize("l_over_lp,steps,rotational_factor,n,dt_factor", [
+    (1e-3, 4000, 1.0, 10, 1.0), (1.0, 8000, 100.0, 10, 1.0),
+    pytest.param(3.0, 200000, 100.0, 20, 0.1, marks=pytest.mark.slow)])
 def test_free_chain_end_to_end_matches_the_exact_discrete_chain(l_over_lp, steps,
-                                                                 rotational_factor):
+                                                                 rotational_factor, n,
+                                                                 dt_factor):
     """Free circular rod, N = 10: <L^2 - R^2> (the thermal shortening, incl. stretch)
     against the exact discrete value (quadrature of the Haar-weighted relative
     rotations); SE < 10 % of it, so a factor 2 in kT would fail. At L = lp the
     rotational drag is raised 100-fold (any positive friction leaves the
     equilibrium unchanged) so that the step resolves the rotations: with the
     section's own drag most proposals turn a node by more than pi/2 and are
-    rejected (acceptance 0.05, docs/model3d.md)."""
-    length, n = 2.0, 10
+    rejected (acceptance 0.05, docs/model3d.md). Slow: L = 3 lp, N = 20, dt = tau_1/10
+    (acceptance 0.06); at L = 10 lp the acceptance is ~0 and no dynamics test exists."""
+    length = 2.0
     ei = KT * length / l_over_lp
     l0 = length / n
     ea = (0.1 * math.pi ** 2 * ei / l0 ** 1.5) ** 2 / KT
     stiffness = (ea, 0.5 * ea, 0.5 * ea, ei / 1.3, ei, ei)
     rod = Rod3D(length, n, stiffness, SolidCircle(radius=0.008), boundary="free")
     zeta = slender_body_drag(1e-9, length, rod.section.diameter)
-    h = 1.0 / (ei * (4.73 / length) ** 4 / zeta)
+    h = dt_factor / (ei * (4.73 / length) ** 4 / zeta)
     bd = BrownianRod3D(rod, KT, h, seed=7,
                        rotational_drag_per_length=rotational_factor * zeta * l0 ** 2 / 12)
     _, r = bd.run(rod.reference_state(), steps,
@@ -132,7 +136,7 @@ def test_free_chain_end_to_end_matches_the_exact_discrete_chain(l_over_lp, steps
     m, se = batch_mean(short)
     assert abs(m - exact) < 4 * se, (m, se, exact, bd.stats.acceptance_rate)
     assert se < 0.1 * exact
-    assert bd.stats.acceptance_rate > 0.3
+    assert bd.stats.acceptance_rate > (0.3 if l_over_lp <= 1 else 0.03)
 
 
 def test_short_stiff_rod_diffuses_rotationally_with_the_friction_used():
