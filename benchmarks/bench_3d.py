@@ -11,9 +11,15 @@ Grafted microtubule (isotropic, E = 1.3 GPa, the tube section), L = 10 um, N = 2
   * 2-D step as it is on this branch (the theta method of polyfem.dynamics, before the
     lead's rewrite): microseconds per step.
 
+With ``--accuracy``: error against run time for the grafted 3-D microtubule (N = 20,
+dt = tau_1/20): <y^2>, <z^2> and the tip twist <phi^2> against kBT x the static
+compliance, with the batch-means SE and the wall time, for growing run lengths. With
+``--regime``: the regime map of the chain proposal, acceptance over L/lp and dt/tau_1
+(grafted tube, N = 20; lp varied through E).
+
 Medians of repeats, one run; the machine is shared, so compare ratios from one run.
 
-    python benchmarks/bench_3d.py [--json out.json] [--steps 300]
+    python benchmarks/bench_3d.py [--json out.json] [--steps 300] [--accuracy] [--regime]
 """
 import argparse
 import json
@@ -72,10 +78,49 @@ def step_2d(length, elements, steps):
     return per, dt, tau
 
 
+def accuracy_rows(run_lengths=(1000, 4000, 16000, 64000)):
+    sys.path.insert(0, "examples")
+    from ex08_grafted_microtubule_3d import run
+
+    rows = []
+    for steps in run_lengths:
+        t = time.perf_counter()
+        r = run(steps, seed=11)
+        wall = time.perf_counter() - t
+        row = {"steps": steps, "wall_s": wall, "acceptance": r["acceptance"]}
+        for name in ("y2", "z2", "twist2"):
+            row[name + "_rel_error"] = r[name] / r[name + "_theory"] - 1
+            row[name + "_rel_se"] = r[name + "_se"] / r[name + "_theory"]
+        rows.append(row)
+    return rows
+
+
+def regime_rows(l_over_lps=(1e-3, 1e-2, 1e-1, 1.0), dt_fractions=(1e-3, 1e-2, 1e-1, 1.0),
+                steps=400):
+    rows = []
+    length = 10.0
+    sec = HollowCircle()
+    for llp in l_over_lps:
+        e = KBT_PAPER * length / llp / sec.second_moment
+        rod = Rod3D(length, 20, make_material("isotropic", E=e), sec, boundary="grafted")
+        ei = rod.bending_stiffnesses[0]
+        zeta = slender_body_drag(1e-3, length, sec.diameter)
+        tau1 = zeta / (ei * (1.875 / length) ** 4)
+        for frac in dt_fractions:
+            bd = BrownianRod3D(rod, KBT_PAPER, frac * tau1, viscosity=1e-3, seed=2)
+            bd.run(rod.reference_state(), steps)
+            rows.append({"L_over_lp": llp, "dt_over_tau1": frac,
+                         "acceptance": bd.stats.acceptance_rate,
+                         "chart_rejections": bd.stats.chart_rejections / steps})
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the results here")
     ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--accuracy", action="store_true")
+    ap.add_argument("--regime", action="store_true")
     args = ap.parse_args(argv)
     rows = []
     for n in (20, 200):
@@ -94,6 +139,20 @@ def main(argv=None):
               f"{r['us_per_element_kernel_3d']:>17.2f} {r['us_per_element_reference_3d']:>16.1f}")
     out = {"benchmark": "bench_3d", "rows": rows,
            "note": "2-D: theta method of this branch (before the Metropolis rewrite)"}
+    if args.accuracy:
+        out["accuracy"] = acc = accuracy_rows()
+        print(f"\n{'steps':>7} {'wall s':>7} {'accept':>7} " + " ".join(
+            f"{n + ' err/SE':>16}" for n in ("y2", "z2", "twist2")))
+        for r in acc:
+            print(f"{r['steps']:>7} {r['wall_s']:>7.1f} {r['acceptance']:>7.3f} " + " ".join(
+                f"{r[n + '_rel_error']:>+8.3f}/{r[n + '_rel_se']:<7.3f}"
+                for n in ("y2", "z2", "twist2")))
+    if args.regime:
+        out["regime"] = reg = regime_rows()
+        print(f"\n{'L/lp':>7} {'dt/tau1':>8} {'accept':>7} {'>pi/2':>6}")
+        for r in reg:
+            print(f"{r['L_over_lp']:>7.0e} {r['dt_over_tau1']:>8.0e} {r['acceptance']:>7.3f} "
+                  f"{r['chart_rejections']:>6.3f}")
     print(json.dumps(out))
     if args.json:
         with open(args.json, "w") as fh:
