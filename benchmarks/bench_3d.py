@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from polyfem.material import make_material
-from polyfem.rod3d import kernel, reference
+from polyfem.rod3d import reference
 from polyfem.rod3d.brownian import BrownianRod3D, slender_body_drag
 from polyfem.rod3d.rod import Rod3D
 from polyfem.section import HollowCircle

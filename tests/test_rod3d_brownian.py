@@ -5,11 +5,11 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from polyfem.rod3d import chain
 from polyfem.rod3d.brownian import BrownianRod3D, rotational_drag, slender_body_drag
 from polyfem.rod3d.rod import Rod3D
-from scipy.spatial.transform import Rotation
 from polyfem.section import Rectangle, SolidCircle
 
 KT = 4.1e-3  # pN um

@@ -6,9 +6,16 @@ import pytest
 from polyfem.material import make_material
 from polyfem.rod3d import kernel, reference
 from polyfem.rod3d.rod import Rod3D, band_to_dense
-from polyfem.rod3d.rotations import (exp_matrix, exp_quaternion, haar_density, left_jacobian,
-                                     left_jacobian_batch, left_jacobian_inverse, log_quaternion,
-                                     rotation_matrix)
+from polyfem.rod3d.rotations import (
+    exp_matrix,
+    exp_quaternion,
+    haar_density,
+    left_jacobian,
+    left_jacobian_batch,
+    left_jacobian_inverse,
+    log_quaternion,
+    rotation_matrix,
+)
 from polyfem.section import Rectangle
 
 STIFF = np.array([30.0, 20.0, 15.0, 0.7, 0.4, 0.9])  # EA, k2GA, k3GA, GJ, EI2, EI3

@@ -8,7 +8,7 @@ from scipy.optimize import minimize_scalar
 from polyfem.material import make_material
 from polyfem.rod3d.kernel import BANDWIDTH
 from polyfem.rod3d.rod import Rod3D, band_to_dense
-from polyfem.rod3d.rotations import exp_quaternion, log_quaternion, quaternion_multiply
+from polyfem.rod3d.rotations import log_quaternion, quaternion_multiply
 from polyfem.rod3d.statics import nodal_loads, solve_static
 from polyfem.section import HollowCircle, Rectangle, SolidCircle
 

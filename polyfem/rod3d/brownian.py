@@ -39,9 +39,9 @@ from scipy.linalg import cho_solve_banded, cholesky_banded
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from ..errors import ParameterError, check_real
+from .chain_coordinates import apply_chain_increment, chain_geometry
 from .kernel import BANDWIDTH
 from .rod import Rod3D, RodState, restrict_band
-from .chain_coordinates import apply_chain_increment, chain_geometry
 from .rotations import left_jacobian
 
 __all__ = ["BrownianRod3D", "StepStatistics", "slender_body_drag", "rotational_drag"]

@@ -25,8 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import (exp_quaternion, left_jacobian_batch, log_quaternion,
-                        quaternion_conjugate, quaternion_multiply, rotation_matrix)
+from .rotations import (
+    exp_quaternion,
+    left_jacobian_batch,
+    log_quaternion,
+    quaternion_conjugate,
+    quaternion_multiply,
+    rotation_matrix,
+)
 
 __all__ = ["ChainGeometry", "chain_geometry", "apply_chain_increment"]
 

@@ -78,7 +78,8 @@ def _newton(rod, state, load, free, scale, tol, max_iterations):
             v *= 1.0 / big
         state = state.incremented(v)
         vv = v.reshape(-1, 6)
-        step = max(float(np.max(np.abs(vv[:, :3]))) / rod.length, float(np.max(np.abs(vv[:, 3:]))))
+        step = max(float(np.max(np.abs(vv[:, :3]))) / rod.length,
+                   float(np.max(np.abs(vv[:, 3:]))))
         if step < 1e-13:  # at round-off: the residual cannot fall further
             _, f, _, _ = rod.force_and_tangents(state)
             r = (f - load)[free]
@@ -127,7 +128,8 @@ def solve_static(rod: Rod3D, loads, state: Optional[RodState] = None, steps: int
     res = 0.0
     while lam < 1.0 - 1e-14:
         target = min(1.0, lam + dlam)
-        new, ok, it, res = _newton(rod, state, start + target * (load - start), free, scale, tol, max_iterations)
+        new, ok, it, res = _newton(rod, state, start + target * (load - start), free, scale,
+                                   tol, max_iterations)
         total += it
         if ok:
             state, lam = new, target
