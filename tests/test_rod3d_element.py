@@ -166,3 +166,16 @@ def test_chain_coordinates_tangent_maps_and_exact_reverse_increment():
     xb, qb = apply_chain_increment(xy, qy, gy, -u0, -th, -dg)
     assert np.abs(xb - x).max() < 1e-13
     assert np.abs(np.abs(np.sum(qb * q, axis=1)) - 1).max() < 1e-13
+
+
+def test_compiled_step_cache_is_keyed_by_every_source_it_compiles_in():
+    """The chain step compiles in the 3-D element and the banded Cholesky: its cache
+    directory is named after all three sources (an edited element is never served stale)."""
+    from polyfem.kernels._cache import source_fingerprint
+    from polyfem.rod3d import stepper
+
+    names = {p.name for p in stepper.SOURCES}
+    assert names == {"_compiled_step.py", "kernel.py", "banded.py"}
+    assert all(p.is_file() for p in stepper.SOURCES)
+    path = stepper.chain_step._cache._cache_path
+    assert f"rod3d-{source_fingerprint(stepper.SOURCES)}" in path

@@ -1,0 +1,289 @@
+"""Compiled chain-proposal step of the 3-D Metropolis-adjusted Brownian dynamics
+(imported through :mod:`polyfem.rod3d.stepper`, which keys its on-disk cache).
+
+numba twin of :meth:`polyfem.rod3d.brownian.BrownianRod3D._chain_step_python` (same
+equations, same random numbers; a test ties the two): the linear backward-Euler
+increment in node coordinates applied along the chain coordinates
+(:mod:`polyfem.rod3d.chain_coordinates`), and the Metropolis-Hastings test
+(docs/model3d.md section 3). Contiguous float64 arrays in, preallocated outputs
+written in place; the banded Cholesky routines are polyfem's own
+(:mod:`polyfem.kernels.banded`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..kernels.banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
+from .kernel import rod_force_kmat
+
+__all__ = ["chain_state", "chain_step"]
+
+
+@njit(cache=True, nogil=True)
+def _qmul(a, b, out):
+    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    out[1] = a[0] * b[1] + b[0] * a[1] + a[2] * b[3] - a[3] * b[2]
+    out[2] = a[0] * b[2] + b[0] * a[2] + a[3] * b[1] - a[1] * b[3]
+    out[3] = a[0] * b[3] + b[0] * a[3] + a[1] * b[2] - a[2] * b[1]
+
+
+@njit(cache=True, nogil=True)
+def _rotmat(q, r):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    r[0, 0] = w * w + x * x - y * y - z * z
+    r[0, 1] = 2 * (x * y - w * z)
+    r[0, 2] = 2 * (x * z + w * y)
+    r[1, 0] = 2 * (x * y + w * z)
+    r[1, 1] = w * w - x * x + y * y - z * z
+    r[1, 2] = 2 * (y * z - w * x)
+    r[2, 0] = 2 * (x * z - w * y)
+    r[2, 1] = 2 * (y * z + w * x)
+    r[2, 2] = w * w - x * x - y * y + z * z
+
+
+@njit(cache=True, nogil=True)
+def _jl(psi, inverse, out):
+    """Left Jacobian J_l(psi) or its inverse (rotations.left_jacobian_batch)."""
+    t = math.sqrt(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
+    t2 = t * t
+    if t < 1e-3:
+        a = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+        b = 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0
+        c = 1.0 / 12.0 + t2 / 720.0
+    else:
+        a = (1.0 - math.cos(t)) / t2
+        b = (t - math.sin(t)) / (t2 * t)
+        c = (1.0 - t * math.sin(t) / (2.0 * (1.0 - math.cos(t)))) / t2
+    h = np.zeros((3, 3))
+    h[0, 1], h[0, 2], h[1, 2] = -psi[2], psi[1], -psi[0]
+    h[1, 0], h[2, 0], h[2, 1] = psi[2], -psi[1], psi[0]
+    for i in range(3):
+        for j in range(3):
+            h2 = 0.0
+            for k in range(3):
+                h2 += h[i, k] * h[k, j]
+            if inverse:
+                out[i, j] = (1.0 if i == j else 0.0) - 0.5 * h[i, j] + c * h2
+            else:
+                out[i, j] = (1.0 if i == j else 0.0) + a * h[i, j] + b * h2
+
+
+@njit(cache=True, nogil=True)
+def chain_state(x, q, l0, triads, chords, mchords, spin):
+    """Chain geometry of a state (ChainGeometry): midpoint triads (N, 3, 3), chords,
+    material chords, spin maps M_e (N, 3, 3)."""
+    n_el = l0.shape[0]
+    q2 = np.empty(4)
+    qc = np.empty(4)
+    r = np.empty(4)
+    qm = np.empty(4)
+    r1 = np.empty((3, 3))
+    ja = np.empty((3, 3))
+    jb = np.empty((3, 3))
+    phi = np.empty(3)
+    half = np.empty(3)
+    for e in range(n_el):
+        sg = 1.0
+        if q[e, 0] * q[e + 1, 0] + q[e, 1] * q[e + 1, 1] + q[e, 2] * q[e + 1, 2] \
+                + q[e, 3] * q[e + 1, 3] < 0.0:
+            sg = -1.0
+        for a in range(4):
+            q2[a] = sg * q[e + 1, a]
+            qm[a] = q[e, a] + q2[a]
+        nm = math.sqrt(qm[0] ** 2 + qm[1] ** 2 + qm[2] ** 2 + qm[3] ** 2)
+        for a in range(4):
+            qm[a] /= nm
+        _rotmat(qm, triads[e])
+        for m in range(3):
+            chords[e, m] = x[e + 1, m] - x[e, m]
+        for k in range(3):
+            s = 0.0
+            for m in range(3):
+                s += triads[e, m, k] * chords[e, m]
+            mchords[e, k] = s / l0[e]
+        # Phi = log(q1* q2)
+        qc[0] = q[e, 0]
+        qc[1] = -q[e, 1]
+        qc[2] = -q[e, 2]
+        qc[3] = -q[e, 3]
+        _qmul(qc, q2, r)
+        sv = math.sqrt(r[1] ** 2 + r[2] ** 2 + r[3] ** 2)
+        fac = 2.0 * math.atan2(sv, r[0]) / sv if sv > 1e-8 else 2.0 / r[0] * (
+            1.0 - sv * sv / (3.0 * r[0] * r[0]))
+        for m in range(3):
+            phi[m] = fac * r[1 + m]
+            half[m] = 0.5 * phi[m]
+        _rotmat(q[e], r1)
+        _jl(half, False, ja)
+        _jl(phi, True, jb)
+        # M = 0.5 R1 ja jb R1^T
+        t = ja @ jb
+        mm = r1 @ t @ r1.T
+        for i in range(3):
+            for j in range(3):
+                spin[e, i, j] = 0.5 * mm[i, j]
+
+
+@njit(cache=True, nogil=True)
+def _cross(a, b, out):
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, nogil=True)
+def _factor(kmat, s0, c, h, kT, jmat, jchol, schol):
+    """J = C + h K and Sigma = kT h (2C + h K) on the DOFs from s0; their Cholesky
+    factors. Returns (ok, log det J, log det Sigma)."""
+    w1, m = jmat.shape
+    for k in range(w1):
+        for j in range(m):
+            v = h * kmat[k, s0 + j] if s0 + j + k < kmat.shape[1] else 0.0
+            jmat[k, j] = v
+            schol[k, j] = kT * h * v
+        if k == 0:
+            for j in range(m):
+                jmat[0, j] += c[j]
+                schol[0, j] += kT * h * 2.0 * c[j]
+    for k in range(w1):
+        for j in range(m):
+            jchol[k, j] = jmat[k, j]
+    if not cholesky(jchol) or not cholesky(schol):
+        return False, 0.0, 0.0
+    lj = 0.0
+    ls = 0.0
+    for j in range(m):
+        lj += 2.0 * math.log(jchol[0, j])
+        ls += 2.0 * math.log(schol[0, j])
+    return True, lj, ls
+
+
+@njit(cache=True, nogil=True)
+def chain_step(x, q, l0, stiff, c, loads, h, kT, s0, xi, u,
+               fx, jchol_x, schol_x, geo_x, scal_x,
+               xy, qy, fy, jmat_y, jchol_y, schol_y, geo_y, scal_y, kmat_y, strains, out):
+    """One chain-proposal step. ``geo_*`` = (triads, chords, mchords, spin) tuples,
+    ``scal_*`` = [U, log det J, log det Sigma]. On return out[0] = log a; the result is
+    1 (accepted: the y arrays hold the new state and its caches), 0 (rejected),
+    -1 (a node turned by more than pi/2), -2 (a factorisation failed)."""
+    n = x.shape[0]
+    n_el = n - 1
+    m = xi.shape[0]
+    tri_x, ch_x, mc_x, sp_x = geo_x
+    tri_y, ch_y, mc_y, sp_y = geo_y
+    # noise and the linear backward-Euler increment
+    eta = np.empty(m)
+    lower_matvec(schol_x, xi, eta)
+    dq = np.zeros(6 * n)
+    rhs = np.empty(m)
+    for j in range(m):
+        rhs[j] = h * (loads[s0 + j] - fx[s0 + j]) + eta[j]
+    cholesky_solve(jchol_x, rhs)
+    for j in range(m):
+        dq[s0 + j] = rhs[j]
+    # to chain coordinates
+    theta = np.empty((n, 3))
+    for i in range(n):
+        tn = 0.0
+        for k in range(3):
+            theta[i, k] = dq[6 * i + 3 + k]
+            tn += theta[i, k] ** 2
+        if tn > (0.5 * math.pi) ** 2:
+            out[0] = -np.inf
+            return -1
+    dg = np.empty((n_el, 3))
+    om = np.empty(3)
+    dd = np.empty(3)
+    cr = np.empty(3)
+    for e in range(n_el):
+        for i in range(3):
+            s = theta[e, i]
+            for j in range(3):
+                s += sp_x[e, i, j] * (theta[e + 1, j] - theta[e, j])
+            om[i] = s
+        _cross(ch_x[e], om, cr)
+        for i in range(3):
+            dd[i] = dq[6 * (e + 1) + i] - dq[6 * e + i] + cr[i]
+        for k in range(3):
+            s = 0.0
+            for i in range(3):
+                s += tri_x[e, i, k] * dd[i]
+            dg[e, k] = s / l0[e]
+    # apply: rotations, material chords, rebuild positions from node 0
+    eq = np.empty(4)
+    for i in range(n):
+        t = math.sqrt(theta[i, 0] ** 2 + theta[i, 1] ** 2 + theta[i, 2] ** 2)
+        sfac = math.sin(0.5 * t) / t if t > 1e-4 else 0.5 - t * t / 48.0
+        eq[0] = math.cos(0.5 * t)
+        for k in range(3):
+            eq[1 + k] = sfac * theta[i, k]
+        _qmul(eq, q[i], qy[i])
+        nq = math.sqrt(qy[i, 0] ** 2 + qy[i, 1] ** 2 + qy[i, 2] ** 2 + qy[i, 3] ** 2)
+        for a in range(4):
+            qy[i, a] /= nq
+    for k in range(3):
+        xy[0, k] = x[0, k] + dq[k]
+    # midpoint triads at y (positions not needed for them), then positions
+    chain_state(x, qy, l0, tri_y, ch_y, mc_y, sp_y)
+    for e in range(n_el):
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += tri_y[e, i, k] * (mc_x[e, k] + dg[e, k])
+            xy[e + 1, i] = xy[e, i] + l0[e] * s
+    # evaluate y
+    en = rod_force_kmat(xy, qy, l0, stiff, fy, kmat_y, strains)
+    chain_state(xy, qy, l0, tri_y, ch_y, mc_y, sp_y)
+    ok, ljy, lsy = _factor(kmat_y, s0, c, h, kT, jmat_y, jchol_y, schol_y)
+    if not ok:
+        out[0] = -np.inf
+        return -2
+    work = 0.0
+    for i in range(n):
+        for k in range(3):
+            work += loads[6 * i + k] * xy[i, k]
+    scal_y[0] = en - work
+    scal_y[1] = ljy
+    scal_y[2] = lsy
+    # reverse increment -dz seen from y, in node coordinates
+    back = np.empty(6 * n)
+    for i in range(n):
+        for k in range(3):
+            back[6 * i + 3 + k] = -theta[i, k]
+    for k in range(3):
+        back[k] = -dq[k]
+    for e in range(n_el):
+        for i in range(3):
+            s = -theta[e, i]
+            for j in range(3):
+                s -= sp_y[e, i, j] * (theta[e + 1, j] - theta[e, j])
+            om[i] = s
+        _cross(om, ch_y[e], cr)
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += tri_y[e, i, k] * dg[e, k]
+            back[6 * (e + 1) + i] = back[6 * e + i] + cr[i] - l0[e] * s
+    bf = np.empty(m)
+    for j in range(m):
+        bf[j] = back[s0 + j]
+    res = np.empty(m)
+    symmetric_matvec(jmat_y, bf, res)
+    for j in range(m):
+        res[j] -= h * (loads[s0 + j] - fy[s0 + j])
+    z = res.copy()
+    cholesky_solve(schol_y, z)
+    quad_rev = 0.0
+    quad_fwd = 0.0
+    for j in range(m):
+        quad_rev += res[j] * z[j]
+        quad_fwd += xi[j] * xi[j]
+    log_a = (-(scal_y[0] - scal_x[0]) / kT - 0.5 * quad_rev - 0.5 * lsy
+             + 0.5 * quad_fwd + 0.5 * scal_x[2] + ljy - scal_x[1])
+    out[0] = log_a
+    if log_a >= 0.0 or u < math.exp(log_a):
+        return 1
+    return 0
