@@ -2,6 +2,15 @@
 
 Modules, dependencies one way: :mod:`rotations` (quaternions, exp/log) ->
 :mod:`reference` (numpy element) and :mod:`kernel` (compiled element) ->
-:mod:`rod` (the discretised filament) -> :mod:`statics`, :mod:`brownian`;
-:mod:`chain` is the exact-chain oracle (imports nothing of the simulator).
+:mod:`rod` (the discretised filament) -> :mod:`statics`, :mod:`chain_coordinates`,
+:mod:`stepper` (compiled chain step) -> :mod:`brownian`; :mod:`chain` is the
+exact-chain oracle (imports nothing of the simulator). docs/model3d.md.
+
+Entry points: ``Rod3D``, ``solve_static``, ``nodal_loads``, ``BrownianRod3D``.
 """
+
+from .brownian import BrownianRod3D  # noqa: E402
+from .rod import Rod3D, RodState  # noqa: E402
+from .statics import nodal_loads, solve_static  # noqa: E402
+
+__all__ = ["BrownianRod3D", "Rod3D", "RodState", "nodal_loads", "solve_static"]
