@@ -19,7 +19,7 @@ from numba import njit
 from ..kernels.banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
 from .kernel import rod_force_kmat
 
-__all__ = ["chain_state", "chain_step"]
+__all__ = ["chain_state", "chain_step", "factor_step_matrices"]
 
 
 @njit(cache=True, nogil=True)
@@ -135,7 +135,7 @@ def _cross(a, b, out):
 
 
 @njit(cache=True, nogil=True)
-def _factor(kmat, s0, c, h, kT, jmat, jchol, schol):
+def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
     """J = C + h K and Sigma = kT h (2C + h K) on the DOFs from s0; their Cholesky
     factors. Returns (ok, log det J, log det Sigma)."""
     w1, m = jmat.shape
@@ -237,7 +237,7 @@ def chain_step(x, q, l0, stiff, c, loads, h, kT, s0, xi, u,
     # evaluate y
     en = rod_force_kmat(xy, qy, l0, stiff, fy, kmat_y, strains)
     chain_state(xy, qy, l0, tri_y, ch_y, mc_y, sp_y)
-    ok, ljy, lsy = _factor(kmat_y, s0, c, h, kT, jmat_y, jchol_y, schol_y)
+    ok, ljy, lsy = factor_step_matrices(kmat_y, s0, c, h, kT, jmat_y, jchol_y, schol_y)
     if not ok:
         out[0] = -np.inf
         return -2

@@ -416,7 +416,7 @@ class BrownianRod3D:
         en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
                                    bx["f"], self._kmat, self._strains)
         stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
-        ok, lj, ls = stepper._factor(self._kmat, s0, self.friction[self.free], self.h, self.kT,
+        ok, lj, ls = stepper.factor_step_matrices(self._kmat, s0, self.friction[self.free], self.h, self.kT,
                                      bx["jmat"], bx["jchol"], bx["schol"])
         if not ok:
             raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "

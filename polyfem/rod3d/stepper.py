@@ -39,6 +39,6 @@ def _keyed_cache():
 
 
 with _keyed_cache():
-    from ._compiled_step import chain_state, chain_step  # noqa: E402
+    from ._compiled_step import chain_state, chain_step, factor_step_matrices
 
-__all__ = ["SOURCES", "chain_state", "chain_step"]
+__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices"]
