@@ -193,3 +193,30 @@ def test_compiled_chain_step_equals_its_numpy_twin(boundary):
     assert runs[0][2] == runs[1][2] > 10
     assert np.abs(runs[0][0] - runs[1][0]).max() < 1e-10
     assert np.abs(runs[0][1] - runs[1][1]).max() < 1e-8
+
+
+def test_dead_tip_force_shifts_the_grafted_tip_cloud_by_the_static_deflection():
+    """Grafted microtubule tube, L = 10 um, tip force F along z: the mean tip deflection is
+    the static deflection under F (linear regime: the equilibrium is the thermal Gaussian
+    about the static solution), 4 SE; the y cloud stays centred."""
+    from polyfem.material import make_material
+    from polyfem.rod3d.statics import nodal_loads, solve_static
+    from polyfem.section import HollowCircle
+
+    length, n = 10.0, 20
+    rod = Rod3D(length, n, make_material("isotropic", E=1.3e9), HollowCircle(),
+                boundary="grafted")
+    ei = min(rod.bending_stiffnesses)
+    loads = nodal_loads(rod, force=(0.0, 0.0, 0.4 * ei / length ** 2))
+    static = solve_static(rod, loads, steps=2).state.positions[-1]
+    zeta = slender_body_drag(1e-9, length, rod.section.diameter)
+    tau1 = zeta / (ei * (1.875 / length) ** 4)
+    bd = BrownianRod3D(rod, KT, tau1 / 20, seed=5, loads=loads)
+    _, tip = bd.run(rod.reference_state(), 3000, observe=lambda s: s.positions[-1].copy())
+    tip = tip[300:]
+    mz, sz = batch_mean(tip[:, 2])
+    my, sy = batch_mean(tip[:, 1])
+    assert abs(mz - static[2]) < 4 * sz, (mz, sz, static[2])
+    assert abs(my) < 4 * sy
+    assert sz < 0.1 * static[2]
+    assert bd.stats.acceptance_rate > 0.9
