@@ -11,18 +11,55 @@ written in place; the banded Cholesky routines are polyfem's own
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from numba import njit
+from numba.core import config
 
+from ..kernels._cache import cache_directory, source_fingerprint
 from ..kernels.banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
 from .kernel import rod_force_kmat
 
-__all__ = ["chain_state", "chain_step", "factor_step_matrices"]
+_HERE = Path(__file__).resolve().parent
+#: the sources compiled into the step: its cache directory is keyed by all of them
+SOURCES = [_HERE / "_compiled_step.py", _HERE / "kernel.py",
+           _HERE.parent / "kernels" / "banded.py"]
 
 
-@njit(cache=True, nogil=True)
+@contextlib.contextmanager
+def _keyed_cache():
+    """numba's cache checks only the file of each cached function, not the files of the
+    functions it compiles in (polyfem.kernels._cache explains the failure this caused in
+    2-D): compile into a directory named after a SHA-256 of all of SOURCES and the numba
+    version. numba chooses the location when a function is decorated, so each decoration
+    below runs inside this block, whichever module imports this one first."""
+    config.reload_config()  # absorb pending environment changes before overriding
+    old = config.CACHE_DIR
+    base = os.path.dirname(cache_directory())
+    path = os.path.join(base, f"rod3d-{source_fingerprint(SOURCES)}")
+    try:
+        os.makedirs(path, exist_ok=True)
+        config.CACHE_DIR = path
+    except OSError:
+        pass
+    try:
+        yield
+    finally:
+        config.CACHE_DIR = old
+
+
+def _jit(fn):
+    with _keyed_cache():
+        return njit(cache=True, nogil=True)(fn)
+
+__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices"]
+
+
+@_jit
 def _qmul(a, b, out):
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
     out[1] = a[0] * b[1] + b[0] * a[1] + a[2] * b[3] - a[3] * b[2]
@@ -30,7 +67,7 @@ def _qmul(a, b, out):
     out[3] = a[0] * b[3] + b[0] * a[3] + a[1] * b[2] - a[2] * b[1]
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def _rotmat(q, r):
     w, x, y, z = q[0], q[1], q[2], q[3]
     r[0, 0] = w * w + x * x - y * y - z * z
@@ -44,7 +81,7 @@ def _rotmat(q, r):
     r[2, 2] = w * w - x * x - y * y + z * z
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def _jl(psi, inverse, out):
     """Left Jacobian J_l(psi) or its inverse (rotations.left_jacobian_batch)."""
     t = math.sqrt(psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
@@ -71,7 +108,7 @@ def _jl(psi, inverse, out):
                 out[i, j] = (1.0 if i == j else 0.0) + a * h[i, j] + b * h2
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def chain_state(x, q, l0, triads, chords, mchords, spin):
     """Chain geometry of a state (ChainGeometry): midpoint triads (N, 3, 3), chords,
     material chords, spin maps M_e (N, 3, 3)."""
@@ -127,14 +164,14 @@ def chain_state(x, q, l0, triads, chords, mchords, spin):
                 spin[e, i, j] = 0.5 * mm[i, j]
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def _cross(a, b, out):
     out[0] = a[1] * b[2] - a[2] * b[1]
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
     """J = C + h K and Sigma = kT h (2C + h K) on the DOFs from s0; their Cholesky
     factors. Returns (ok, log det J, log det Sigma)."""
@@ -161,7 +198,7 @@ def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
     return True, lj, ls
 
 
-@njit(cache=True, nogil=True)
+@_jit
 def chain_step(x, q, l0, stiff, c, loads, h, kT, s0, xi, u,
                fx, jchol_x, schol_x, geo_x, scal_x,
                xy, qy, fy, jmat_y, jchol_y, schol_y, geo_y, scal_y, kmat_y, strains, out):
