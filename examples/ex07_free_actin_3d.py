@@ -14,9 +14,9 @@ import sys
 import numpy as np
 
 from polyfem.rod3d.brownian import BrownianRod3D, slender_body_drag
-from polyfem.rod3d.chain import free_chain_mean_square_end_to_end, wlc_mean_square_end_to_end_3d
 from polyfem.rod3d.rod import Rod3D
 from polyfem.section import SolidCircle
+from polyfem.theory.chain3d import free_chain_mean_square_end_to_end, wlc_mean_square_end_to_end_3d
 
 KT = 4.1e-3  # pN um
 

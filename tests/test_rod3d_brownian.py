@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from polyfem.rod3d import chain
 from polyfem.rod3d.brownian import BrownianRod3D, rotational_drag, slender_body_drag
 from polyfem.rod3d.rod import Rod3D
 from polyfem.section import Rectangle, SolidCircle
+from polyfem.theory import chain3d as chain
 
 KT = 4.1e-3  # pN um
 

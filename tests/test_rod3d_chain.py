@@ -1,9 +1,9 @@
-"""The exact-chain oracle of the 3-D model (polyfem.rod3d.chain): quadrature against
+"""The exact-chain oracle of the 3-D model (polyfem.theory.chain3d): quadrature against
 its own direct sampler, the continuum worm-like chain as N grows, and the Haar factor."""
 import numpy as np
 import pytest
 
-from polyfem.rod3d import chain
+from polyfem.theory import chain3d as chain
 
 KT = 4.1e-3
 
