@@ -19,12 +19,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 from pathlib import Path
 from typing import List, Optional
 
-from .errors import ConvergenceError, ParameterError
+from .errors import ConvergenceError, FileError, ParameterError
 
 __all__ = ["main", "format_summary"]
 
@@ -94,6 +95,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         except (ParameterError, ConvergenceError) as exc:
             print(f"polyfem: error: {_one_line(exc)}", file=sys.stderr)
             return EXIT_ERROR
+        except OSError as exc:
+            # a file problem the checks did not foresee (disk full, permissions ...)
+            name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            print(f"polyfem: error: {name}{exc.strerror or _one_line(exc)}", file=sys.stderr)
+            return EXIT_ERROR
         except KeyboardInterrupt:
             print("polyfem: interrupted; finished realizations are kept, run the same command "
                   "again to resume", file=sys.stderr)
@@ -140,7 +146,28 @@ def _scene_arg(args):
         return default_scene_path()
     if not args.scene:
         raise ParameterError("a scene file is required (or --default for the built-in scene)")
-    return Path(args.scene)
+    return check_scene_file(Path(args.scene))
+
+
+def check_scene_file(path: Path) -> Path:
+    """``path`` if it is a readable UTF-8 text file, else one-line :class:`FileError`."""
+    if path.is_dir():
+        raise FileError(f"{path} is a directory; the scene must be a TOML file")
+    if not path.exists():
+        raise FileError(f"scene file {path} does not exist")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise FileError(f"cannot read scene file {path}: {exc.strerror or exc}") from None
+    if b"\0" in data:
+        raise FileError(f"{path} is a binary file, not a scene (a scene is a UTF-8 TOML text "
+                        "file, see docs/scenes.md)")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FileError(f"{path} is not UTF-8 text (byte {exc.start}); a scene is a UTF-8 "
+                        "TOML text file, see docs/scenes.md") from None
+    return path
 
 
 def _overrides(items):
@@ -205,11 +232,31 @@ def _cmd_summary(args) -> int:
 
 def _cmd_report(args) -> int:
     from .report import write_report
+    from .run import read_results
 
-    files = write_report(args.results, args.directory)
+    read_results(args.results)  # verified before anything is written
+    directory = _report_directory(Path(args.directory))
+    try:
+        files = write_report(args.results, directory)
+    except OSError as exc:
+        raise FileError(f"cannot write the report to {directory}: "
+                        f"{exc.strerror or _one_line(exc)}") from None
     for f in files:
         print(f)
     return 0
+
+
+def _report_directory(d: Path) -> Path:
+    """The report's directory, checked: a directory (new or existing) that we may write."""
+    if d.exists() and not d.is_dir():
+        raise FileError(f"{d} exists and is not a directory; give a new or existing directory "
+                        "for the report (-d DIR)")
+    parent = d
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise FileError(f"cannot write the report to {d}: {parent} is not writable")
+    return d
 
 
 def _cmd_materials() -> int:

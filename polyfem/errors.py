@@ -14,6 +14,7 @@ from numbers import Integral, Real
 __all__ = [
     "ParameterError",
     "ConvergenceError",
+    "FileError",
     "check_real",
     "check_integer",
     "check_choice",
@@ -22,6 +23,15 @@ __all__ = [
 
 class ParameterError(ValueError):
     """A parameter is missing, of the wrong type, or outside its allowed range."""
+
+
+class FileError(ParameterError):
+    """A file cannot be read, is damaged, or cannot be written where asked.
+
+    The message is one line naming the file and what is wrong with it; a file
+    that raised this was not modified.  A subclass of :class:`ParameterError`,
+    so the command line reports it the same way (one line, exit status 2).
+    """
 
 
 class ConvergenceError(RuntimeError):

@@ -319,38 +319,61 @@ def read_results(path) -> dict:
     the table). With a sweep they are per point under ``points`` (each with its
     ``parameters``), and the top level has ``sweep``, ``wall_time_s`` and
     ``realizations`` summed over the points. Points not finished yet appear
-    as ``{"index", "parameters", "finished": False, "realizations_stored"}``.
-    """
-    from .store import Store
+    as ``{"index", "parameters", "finished": False, "realizations_stored",
+    "realizations_requested"}``; ``realizations_stored`` at the top level counts
+    every complete realization on disk, and ``being_written`` is True while a
+    run is writing the file (its state at the writer's last flush).
 
-    with Store.open(path, "r") as store:
-        run = store.read_summary() or {}
-        points = []
-        for sp in store.points:
-            s = sp.read_summary()
-            if s is None:
-                s = {"index": sp.index, "parameters": sp.parameters, "finished": False,
-                     "realizations_stored": len(sp.completed_indices())}
-            else:
-                s = dict(s)
-                s["finished"] = True
-            points.append(s)
-        head = {
-            "title": run.get("title"),
-            "scene": run.get("scene"),
-            "scene_hash": store.scene_hash,
-            "scene_text": store.scene_text,
-            "seed": store.seed,
-            "created_utc": store.created_utc,
-            "provenance": store.provenance,
-            "sessions": 1 + len(store.resumes),
-            "finished": all(p["finished"] for p in points),
-        }
-        sweep = store.sweep
+    The file is verified first (:meth:`polyfem.store.Store.verify`: structure
+    and checksums); a damaged or unreadable file raises
+    :class:`~polyfem.errors.FileError` (one line).
+    """
+    from .store import read_verified
+
+    return _assemble(read_verified(path, _read_store))
+
+
+def _read_store(store):
+    """Everything :func:`read_results` needs, read from an open, verified store."""
+    run = store.read_summary() or {}
+    points = []
+    for sp in store.points:
+        s = sp.read_summary()
+        if s is None:
+            s = {"index": sp.index, "parameters": sp.parameters, "finished": False,
+                 "realizations_stored": len(sp.completed_indices())}
+        else:
+            s = dict(s)
+            s["finished"] = True
+        points.append(s)
+    head = {
+        "title": run.get("title"),
+        "scene": run.get("scene"),
+        "scene_hash": store.scene_hash,
+        "scene_text": store.scene_text,
+        "seed": store.seed,
+        "created_utc": store.created_utc,
+        "provenance": store.provenance,
+        "sessions": 1 + len(store.resumes),
+        "finished": all(p["finished"] for p in points),
+        "being_written": store.being_written,
+    }
+    return head, points, (run.get("sweep", []) if store.sweep else None)
+
+
+def _assemble(read) -> dict:
+    head, points, sweep = read
+    requested = ((head.get("scene") or {}).get("ensemble") or {}).get("realizations")
+    for p in points:
+        if not p["finished"] and requested is not None:
+            p["realizations_requested"] = requested
     head["wall_time_s"] = float(sum(p.get("wall_time_s", 0.0) for p in points))
     head["realizations"] = int(sum(p.get("realizations", 0) for p in points))
-    if sweep:
-        head["sweep"] = run.get("sweep", [])
+    head["realizations_stored"] = int(sum(
+        p.get("realizations", 0) if p["finished"] else p.get("realizations_stored", 0)
+        for p in points))
+    if sweep is not None:
+        head["sweep"] = sweep
         head["points"] = points
         return head
     point = dict(points[0])

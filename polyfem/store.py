@@ -33,9 +33,12 @@ process, which alone writes.
 from __future__ import annotations
 
 import datetime as _dt
+import errno
 import hashlib
 import json
+import os
 import re
+import time
 from dataclasses import dataclass
 from numbers import Integral, Real
 from pathlib import Path
@@ -44,7 +47,7 @@ from typing import Iterator, Mapping
 import h5py
 import numpy as np
 
-from polyfem.errors import ParameterError, check_choice, check_integer
+from polyfem.errors import FileError, ParameterError, check_choice, check_integer
 from polyfem.seeding import check_seed, point_seed
 from polyfem.statistics import Estimate
 
@@ -56,20 +59,21 @@ __all__ = [
     "Store",
     "Point",
     "StoredRealization",
+    "read_verified",
 ]
 
 #: Value of the root attribute ``format``.
 FORMAT = "polyfem-results"
 #: Version of the layout described in docs/results.md.
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 #: Realization groups are named ``f"{index:06d}"``; indices stay below 10**6
 #: so that names sort numerically.
 MAX_REALIZATION_INDEX = 999_999
 
 _COMPRESSIONS = ("gzip", "lzf", None)
 _GZIP_LEVEL = 4
-#: arrays smaller than this are stored contiguous and uncompressed (filters
-#: cost more than they save on a few hundred bytes)
+#: arrays smaller than this are not compressed (filters cost more than they
+#: save on a few hundred bytes); every array is checksummed whatever its size
 _COMPRESS_MIN_BYTES = 4096
 #: target chunk size, bytes
 _CHUNK_BYTES = 1 << 20
@@ -150,17 +154,76 @@ def _chunk_shape(shape: tuple, itemsize: int):
 
 
 class _Filters:
+    """How datasets are written.
+
+    Every dataset carries a checksum that HDF5 verifies on each read: arrays
+    are chunked with the Fletcher-32 filter (a damaged chunk raises instead of
+    being read as numbers); 0-d values, which HDF5 cannot chunk, use the
+    compact layout, i.e. they live inside their object header, which the
+    file format (1.8+, ``libver`` v108) protects with its own checksum.
+    """
+
     def __init__(self, compression):
         self.compression = check_choice("compression", compression, _COMPRESSIONS)
 
     def create(self, group, name: str, a: np.ndarray):
-        kwargs = {}
-        if a.ndim >= 1 and a.size > 0 and a.nbytes >= _COMPRESS_MIN_BYTES and self.compression:
-            kwargs = {"chunks": _chunk_shape(a.shape, a.dtype.itemsize),
-                      "compression": self.compression, "shuffle": True}
+        if a.ndim == 0:
+            return _create_compact(group, name, a)
+        if a.size == 0:
+            return group.create_dataset(name, data=a)  # no raw data to protect
+        kwargs = {"chunks": _chunk_shape(a.shape, a.dtype.itemsize), "fletcher32": True}
+        if a.nbytes >= _COMPRESS_MIN_BYTES and self.compression:
+            kwargs.update(compression=self.compression, shuffle=True)
             if self.compression == "gzip":
                 kwargs["compression_opts"] = _GZIP_LEVEL
         return group.create_dataset(name, data=a, **kwargs)
+
+
+def _create_compact(group, name: str, a: np.ndarray):
+    """A dataset of the compact layout (h5py's high-level API cannot ask for it)."""
+    a = np.array(a, order="C")
+    tid = h5py.h5t.py_create(a.dtype, logical=1)
+    sid = h5py.h5s.create(h5py.h5s.SCALAR) if a.ndim == 0 else h5py.h5s.create_simple(a.shape)
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_layout(h5py.h5d.COMPACT)
+    dsid = h5py.h5d.create(group.id, name.encode("utf-8"), tid, sid, dcpl=dcpl)
+    dsid.write(h5py.h5s.ALL, h5py.h5s.ALL, a)
+    return h5py.Dataset(dsid)
+
+
+#: suffix of the attribute holding the SHA-256 of a text attribute
+_DIGEST = "_sha256"
+
+
+def _set_attr(attrs, key: str, value) -> None:
+    """Write an attribute; a text one gets a sibling ``<key>_sha256``.
+
+    h5py stores text as variable-length strings in HDF5's global heap, which
+    (unlike object headers and Fletcher-32 chunks) carries no checksum; the
+    digest, a 64-byte fixed-length string, lives in the object header and is
+    covered by its checksum, so :meth:`Store.verify` can check the text.
+    """
+    attrs[key] = value
+    if isinstance(value, str):
+        attrs[key + _DIGEST] = np.bytes_(sha256_hex(value))
+
+
+def _check_texts(attrs) -> None:
+    """Raise ValueError naming a text attribute whose digest does not match."""
+    names = set(attrs.keys())
+    for key in names:
+        if key.endswith(_DIGEST):
+            base = key[:-len(_DIGEST)]
+            if base not in names:
+                raise ValueError(f"attribute {base!r} missing (its digest is there)")
+            continue
+        value = _from_attr(attrs[key])
+        if isinstance(value, str):
+            digest = attrs.get(key + _DIGEST, None)
+            if digest is None:
+                raise ValueError(f"text attribute {key!r} has no digest")
+            if _from_attr(digest) != sha256_hex(value):
+                raise ValueError(f"text attribute {key!r} does not match its SHA-256 digest")
 
 
 def _read_dataset(ds):
@@ -190,7 +253,7 @@ def _attr_value(value, what: str):
 
 def _from_attr(value):
     if isinstance(value, np.generic):
-        return value.item()
+        value = value.item()
     if isinstance(value, bytes):
         return value.decode("utf-8")
     return value
@@ -259,7 +322,7 @@ def _write_summary(parent, summary, filters: _Filters):
     group = parent.create_group("summary")
     for path, a in arrays.items():
         filters.create(group, path, a)
-    group.attrs["json"] = text
+    _set_attr(group.attrs, "json", text)
 
 
 def _read_summary(parent):
@@ -376,10 +439,10 @@ class Point:
         extra = {}
         for key, value in (attrs or {}).items():
             _check_name(key, "realization attribute name")
-            if key in _RESERVED_ATTRS:
+            if key in _RESERVED_ATTRS or key.endswith(_DIGEST):
                 raise ParameterError(
                     f"realization attribute {key!r} is reserved "
-                    f"({', '.join(sorted(_RESERVED_ATTRS))})")
+                    f"({', '.join(sorted(_RESERVED_ATTRS))}, and names ending in {_DIGEST!r})")
             extra[key] = _attr_value(value, f"realization {index}: attribute {key!r}")
         rg = self._realizations
         name = f"{index:06d}"
@@ -397,7 +460,7 @@ class Point:
             for key, a in data.items():
                 filters.create(group, key, a)
             for key, value in extra.items():
-                group.attrs[key] = value
+                _set_attr(group.attrs, key, value)
         except BaseException:
             del rg[name]
             raise
@@ -442,7 +505,8 @@ class Point:
                 f"{self._store.path}; stored: {_ranges(self.completed_indices())}")
         group = self._realizations[f"{index:06d}"]
         arrays = {key: _read_dataset(ds) for key, ds in group.items()}
-        attrs = {k: _from_attr(v) for k, v in group.attrs.items() if k not in _RESERVED_ATTRS}
+        attrs = {k: _from_attr(v) for k, v in group.attrs.items()
+                 if k not in _RESERVED_ATTRS and not k.endswith(_DIGEST)}
         used = group.attrs.get("used", None)
         return StoredRealization(index, arrays, attrs, None if used is None else bool(used))
 
@@ -498,7 +562,7 @@ class Point:
         rec.update(fields)
         history = self.read_timing()
         history.append(rec)
-        self._group.attrs["timing"] = _dumps(history, "timing")
+        _set_attr(self._group.attrs, "timing", _dumps(history, "timing"))
         self._store.flush()
 
     def read_timing(self) -> list[dict]:
@@ -527,6 +591,7 @@ class Store:
         # private: use create / open / open_or_create
         self._file = file
         self._path = path
+        self._live = False
         self._filters = _Filters(compression)
         self._check_format()
 
@@ -582,31 +647,33 @@ class Store:
                     raise ParameterError(f"points[{k}] must be a dict of parameters; got {p!r}")
         param_texts = [_dumps(dict(p), f"points[{k}]", True) for k, p in enumerate(params)]
         _Filters(compression)
+        if path.is_dir():
+            raise FileError(f"{path} is a directory; give a file name for the results")
         if path.exists() and not overwrite:
-            raise ParameterError(
+            raise FileError(
                 f"{path} already exists; use Store.open(path, 'a') or Store.open_or_create to "
                 "resume it, or overwrite=True to replace it")
         try:
             f = h5py.File(path, "w", libver=_LIBVER)
         except OSError as exc:
-            raise ParameterError(f"cannot create results file {path}: {exc}") from None
+            raise FileError(f"cannot create results file {path}: {_short(exc)}") from None
         try:
             a = f.attrs
-            a["format"] = FORMAT
+            _set_attr(a, "format", FORMAT)
             a["format_version"] = np.int64(FORMAT_VERSION)
-            a["scene_text"] = scene_text
-            a["scene_hash"] = scene_hash
-            a["seed"] = str(seed)
-            a["provenance"] = prov_text
-            a["created_utc"] = _utc_now()
+            _set_attr(a, "scene_text", scene_text)
+            _set_attr(a, "scene_hash", scene_hash)
+            _set_attr(a, "seed", str(seed))
+            _set_attr(a, "provenance", prov_text)
+            _set_attr(a, "created_utc", _utc_now())
             a["sweep"] = sweep
             a["n_points"] = np.int64(len(params))
-            a["resumes"] = "[]"
+            _set_attr(a, "resumes", "[]")
             pts = f.create_group("points")
             for k, text in enumerate(param_texts):
                 g = pts.create_group(str(k))
                 g.attrs["index"] = np.int64(k)
-                g.attrs["parameters"] = text
+                _set_attr(g.attrs, "parameters", text)
                 key = point_seed(seed, k).spawn_key if sweep else ()
                 g.attrs["seed_spawn_key"] = np.array(key, dtype=np.int64)
                 g.create_group("realizations")
@@ -618,7 +685,8 @@ class Store:
 
     @classmethod
     def open(cls, path, mode: str = "r", *, scene_hash: str | None = None,
-             seed: int | None = None, provenance=None, compression="gzip") -> "Store":
+             seed: int | None = None, provenance=None, compression="gzip",
+             _points=False) -> "Store":
         """Open an existing results file.
 
         Parameters
@@ -636,25 +704,41 @@ class Store:
             (the provenance of each session that reopened the file).
         compression : {"gzip", "lzf", None}
             Filter for arrays written in this session.
+
+        Raises
+        ------
+        FileError
+            The file is missing, not a readable HDF5 file, damaged (see
+            :meth:`verify`; checked read-only before any write), read-only
+            for a writable mode, or open for writing by another process.
+        ParameterError
+            A different scene or seed ("refusing to mix").
+
+        Notes
+        -----
+        In mode "r" a file that another process has open for writing (a run
+        in progress) is opened without the HDF5 lock; :attr:`being_written`
+        is then True.
         """
         path = Path(path)
         mode = check_choice("mode", mode, ["r", "a", "r+"])
-        if not path.exists():
-            raise ParameterError(f"no results file at {path}")
+        _check_readable(path)
+        if mode != "r":
+            cls._probe(path, scene_hash, seed, _points)
+        f, live = _open_h5(path, mode)
         try:
-            if mode == "r":
-                f = h5py.File(path, "r")
-            else:
-                f = h5py.File(path, "r+", libver=_LIBVER)
-        except OSError as exc:
-            raise ParameterError(f"cannot open {path} as an HDF5 results file: {exc}") from None
-        try:
-            store = cls(f, path, compression)
+            try:
+                store = cls(f, path, compression)
+            except ParameterError:
+                raise
+            except _READ_ERRORS as exc:
+                raise _damaged(path, "root attributes", exc) from None
+            store._live = live
             store._check_identity(scene_hash, seed)
             if provenance is not None and mode != "r":
                 resumes = store.resumes
                 resumes.append(provenance)
-                f.attrs["resumes"] = _dumps(resumes, "provenance")
+                _set_attr(f.attrs, "resumes", _dumps(resumes, "provenance"))
                 f.flush()
         except BaseException:
             f.close()
@@ -677,23 +761,30 @@ class Store:
         if provenance is None:
             from polyfem.provenance import provenance as _provenance
             provenance = _provenance()
-        store = cls.open(path, "a", scene_hash=scene_hash, seed=seed, compression=compression)
-        try:
-            wanted = None if points is None else [_dumps(dict(p), f"points[{k}]", True)
-                                                  for k, p in enumerate(points)]
-            have = [_dumps(p.parameters, "parameters", True) for p in store.points]
-            if (wanted is None) != (not store.sweep) or (wanted is not None and wanted != have):
-                raise ParameterError(
-                    f"refusing to mix: {path} holds a different set of sweep points "
-                    f"({len(have)} stored{'' if store.sweep else ', no sweep'})")
-            resumes = store.resumes
-            resumes.append(provenance)
-            store._file.attrs["resumes"] = _dumps(resumes, "provenance")
-            store.flush()
-        except BaseException:
-            store.close()
-            raise
-        return store
+        return cls.open(path, "a", scene_hash=scene_hash, seed=seed, provenance=provenance,
+                        compression=compression, _points=points)
+
+    @classmethod
+    def _probe(cls, path, scene_hash, seed, points):
+        """Every check of a resume, read-only: identity, sweep points (unless
+        ``points`` is False), structure and checksums, lock, permissions."""
+        with cls.open(path, "r", scene_hash=scene_hash, seed=seed) as probe:
+            if probe.being_written:
+                raise FileError(f"{path} is open for writing by another process (a run in "
+                                "progress?); wait for it to finish or write to a new file")
+            probe.verify()
+            if points is not False:
+                wanted = None if points is None else [_dumps(dict(p), f"points[{k}]", True)
+                                                      for k, p in enumerate(points)]
+                have = [_dumps(p.parameters, "parameters", True) for p in probe.points]
+                if (wanted is None) != (not probe.sweep) or (wanted is not None
+                                                             and wanted != have):
+                    raise ParameterError(
+                        f"refusing to mix: {path} holds a different set of sweep points "
+                        f"({len(have)} stored{'' if probe.sweep else ', no sweep'})")
+        if not os.access(path, os.W_OK):
+            raise FileError(f"cannot write to {path}: the file is read-only; copy it to a "
+                            "writable place or write to a new file")
 
     # -- checks -----------------------------------------------------------------
     def _check_format(self):
@@ -734,10 +825,42 @@ class Store:
             raise ParameterError(f"results file {self._path} is closed")
         return self._file
 
+    # -- integrity ------------------------------------------------------------
+    def verify(self) -> dict:
+        """Check the file's own structure and every checksum; return counts.
+
+        The structure: the root attributes of the layout with their types, the
+        groups ``/points/0 .. n-1`` with their attributes, realization groups
+        named by their index, summaries whose JSON parses and whose arrays
+        exist.  The data: every dataset of every complete realization and
+        summary is read, so HDF5 verifies its Fletcher-32 checksum (format
+        version 2; compact 0-d datasets and all metadata are covered by the
+        object-header checksums).  Half-written realizations are not read.
+
+        Returns
+        -------
+        dict
+            ``{"points": n, "realizations": complete, "datasets": read,
+            "unchecksummed": datasets without a checksum (files of version 1)}``.
+
+        Raises
+        ------
+        FileError
+            One line: the file, the first damaged object and what is wrong.
+        """
+        return _verify(self)
+
     # -- root attributes ----------------------------------------------------
     @property
     def path(self) -> Path:
         return self._path
+
+    @property
+    def being_written(self) -> bool:
+        """True if another process held the file open for writing when it was
+        opened (a run in progress): it was opened without a lock, and what it
+        shows is the state of the writer's last flush (see docs/results.md)."""
+        return self._live
 
     @property
     def writable(self) -> bool:
@@ -829,6 +952,218 @@ class Store:
     def __repr__(self) -> str:
         state = "closed" if self.closed else ("writable" if self.writable else "read-only")
         return f"<Store {self._path} ({state})>"
+
+
+# ---------------------------------------------------------------------------
+# opening and integrity
+# ---------------------------------------------------------------------------
+#: what h5py raises on a damaged file (metadata checksum, filter failure,
+#: truncated object, undecodable attribute ...)
+_READ_ERRORS = (OSError, KeyError, ValueError, RuntimeError, TypeError, IndexError,
+                AttributeError, UnicodeDecodeError, json.JSONDecodeError)
+
+
+def _short(exc) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+def _damaged(path, where: str, exc) -> FileError:
+    why = exc if isinstance(exc, str) else _short(exc)
+    return FileError(f"{path} is damaged: {where}: {why}; it was not modified (restore it "
+                     "from a copy, or write a new results file)")
+
+
+def _check_readable(path: Path) -> None:
+    if not path.exists():
+        raise FileError(f"no results file at {path}")
+    if path.is_dir():
+        raise FileError(f"{path} is a directory, not a results file (HDF5)")
+    if not os.access(path, os.R_OK):
+        raise FileError(f"cannot read {path}: permission denied")
+    try:
+        hdf5 = h5py.is_hdf5(str(path))
+    except OSError as exc:
+        raise FileError(f"cannot read {path}: {_short(exc)}") from None
+    if not hdf5:
+        raise FileError(f"cannot open {path}: not an HDF5 file (no HDF5 signature); a polyfem "
+                        "results file is written by `polyfem run`")
+
+
+def _lock_error(exc) -> bool:
+    text = str(exc)
+    return getattr(exc, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK) or \
+        "unable to lock file" in text
+
+
+def _writer_active(path: Path) -> bool:
+    """True while another process holds the HDF5 write lock on ``path``."""
+    try:
+        h5py.File(path, "r").close()
+    except OSError as exc:
+        return _lock_error(exc)
+    return False
+
+
+def _open_h5(path: Path, mode: str):
+    """(h5py.File, being_written) -- a read falls back to no lock while a writer holds one."""
+    try:
+        if mode == "r":
+            return h5py.File(path, "r"), False
+        return h5py.File(path, "r+", libver=_LIBVER), False
+    except OSError as exc:
+        if _lock_error(exc):
+            if mode != "r":
+                raise FileError(f"{path} is open for writing by another process (a run in "
+                                "progress?); wait for it to finish or write to a new file") \
+                    from None
+            try:
+                return h5py.File(path, "r", locking=False), True
+            except OSError as exc2:
+                exc = exc2
+        raise FileError(f"cannot open {path} as an HDF5 results file: {_short(exc)}") from None
+
+
+_ROOT_ATTRS = {"format": str, "format_version": Integral, "scene_text": str,
+               "scene_hash": str, "seed": str, "provenance": str, "created_utc": str,
+               "sweep": (bool, np.bool_), "n_points": Integral, "resumes": str}
+_NAME6 = re.compile(r"[0-9]{6}")
+
+
+def _verify(store: "Store") -> dict:
+    path = store.path
+    counts = {"points": 0, "realizations": 0, "datasets": 0, "unchecksummed": 0}
+    where = "root attributes"
+    try:
+        f = store._h5()
+        attrs = {k: _from_attr(v) for k, v in f.attrs.items()}
+        for key, kind in _ROOT_ATTRS.items():
+            if key not in attrs:
+                raise _damaged(path, where, f"attribute {key!r} missing")
+            if not isinstance(attrs[key], kind):
+                raise _damaged(path, where, f"attribute {key!r} has type "
+                                            f"{type(attrs[key]).__name__}")
+        _check_hash(attrs["scene_hash"])
+        check_seed(int(attrs["seed"]))
+        _loads(attrs["provenance"])
+        if not isinstance(_loads(attrs["resumes"]), list):
+            raise _damaged(path, where, "attribute 'resumes' is not a JSON list")
+        version = int(attrs["format_version"])
+        texts = _check_texts if version >= 2 else (lambda attrs: None)
+        texts(f.attrs)
+        n = int(attrs["n_points"])
+        if "summary" in f:
+            where = "/summary"
+            counts["datasets"] += _verify_summary(f["summary"], counts)
+        where = "/points"
+        names = sorted(f["points"], key=lambda k: (len(k), k))
+        if names != [str(k) for k in range(n)]:
+            raise _damaged(path, where, f"groups {names[:5]} do not match n_points = {n}")
+        for k in range(n):
+            where = f"/points/{k}"
+            g = f["points"][str(k)]
+            if int(g.attrs["index"]) != k:
+                raise _damaged(path, where, f"attribute index = {int(g.attrs['index'])}")
+            texts(g.attrs)
+            if not isinstance(_loads(g.attrs["parameters"]), dict):
+                raise _damaged(path, where, "parameters are not a JSON object")
+            np.asarray(g.attrs["seed_spawn_key"], dtype=np.int64)
+            if "timing" in g.attrs:
+                _loads(g.attrs["timing"])
+            if "summary" in g:
+                where = f"/points/{k}/summary"
+                _verify_summary(g["summary"], counts)
+            rg = g["realizations"]
+            for name in rg:
+                where = f"/points/{k}/realizations/{name}"
+                if not _NAME6.fullmatch(name):
+                    raise _damaged(path, where, "not a six-digit realization index")
+                r = rg[name]
+                if not isinstance(r, h5py.Group):
+                    raise _damaged(path, where, "not a group")
+                if not bool(r.attrs.get("complete", False)):
+                    continue  # half-written: ignored by readers, replaced by a resume
+                if int(r.attrs["index"]) != int(name):
+                    raise _damaged(path, where, f"attribute index = {int(r.attrs['index'])}")
+                texts(r.attrs)
+                for key, ds in r.items():
+                    where = f"/points/{k}/realizations/{name}/{key}"
+                    _verify_dataset(ds, version, counts)
+                counts["realizations"] += 1
+            counts["points"] += 1
+    except FileError:
+        raise
+    except ParameterError as exc:
+        raise _damaged(path, where, exc) from None
+    except _READ_ERRORS as exc:
+        raise _damaged(path, where, exc) from None
+    return counts
+
+
+def _verify_dataset(ds, version: int, counts: dict) -> None:
+    if not isinstance(ds, h5py.Dataset):
+        raise ValueError("not a dataset")
+    if ds.shape and ds.size and not ds.fletcher32:
+        if version >= 2:
+            raise ValueError("dataset without its Fletcher-32 checksum")
+        counts["unchecksummed"] += 1
+    ds[()]  # HDF5 verifies the checksum of every chunk it reads
+    counts["datasets"] += 1
+
+
+def _verify_summary(group, counts: dict) -> int:
+    version = int(group.file.attrs["format_version"])
+    if version >= 2:
+        _check_texts(group.attrs)
+    tree = _loads(group.attrs["json"])
+    refs = []
+
+    def walk(obj):
+        if isinstance(obj, dict):
+            if set(obj) == {"$array"}:
+                refs.append(obj["$array"])
+            for v in obj.values():
+                walk(v)
+        elif isinstance(obj, list):
+            for v in obj:
+                walk(v)
+
+    walk(tree)
+    for ref in refs:
+        _verify_dataset(group[ref], version, counts)
+    return 0
+
+
+def read_verified(path, reader, *, attempts: int = 8, delay_s: float = 0.25):
+    """``reader(store)`` on a verified, read-only :class:`Store` of ``path``.
+
+    A file that a run is writing is opened without the lock
+    (:attr:`Store.being_written`); its writer flushes a consistent state after
+    each realization, so a check that fails there is retried (``attempts``
+    times, ``delay_s`` apart) before the file is called damaged.
+
+    Raises
+    ------
+    FileError
+        Missing, unreadable or damaged file (one line).
+    """
+    path = Path(path)
+    for attempt in range(attempts):
+        try:
+            with Store.open(path, "r") as store:
+                store.verify()
+                try:
+                    return reader(store)
+                except ParameterError:
+                    raise
+                except _READ_ERRORS as exc:
+                    raise _damaged(path, "while reading", exc) from None
+        except FileError:
+            if attempt == attempts - 1 or not _writer_active(path):
+                raise
+        time.sleep(delay_s)
+    raise AssertionError("unreachable")  # pragma: no cover
+
 
 
 def _check_hash(scene_hash) -> str:
