@@ -89,7 +89,8 @@ def _banded_general(band, free):
 def solve_static(filament: Filament, loads: Optional[np.ndarray] = None, *, tip_force=(0.0, 0.0),
                  tip_moment=0.0, initial_state: Optional[np.ndarray] = None,
                  load_steps: int = 10, tolerance: float = 1e-10, step_tolerance: float = 1e-9,
-                 max_iterations: int = 40, min_increment: float = 1e-6) -> StaticResult:
+                 max_iterations: int = 40, min_increment: float = 1e-6,
+                 max_load_steps: int = 1000) -> StaticResult:
     """Equilibrium of ``filament`` under dead loads.
 
     Parameters
@@ -108,6 +109,17 @@ def solve_static(filament: Filament, loads: Optional[np.ndarray] = None, *, tip_
         Converged when |R_free| <= tolerance * max(|F|, EI/L^2) (pN), or when
         the Newton correction is below step_tolerance * L (the residual of a
         stiff axial chain bottoms out at round-off, EA * 1e-16 * L/l0).
+    max_iterations : int
+        Bound on the Newton iterations of one attempt at a load step (each
+        attempt runs at most twice this: full steps, then with line search;
+        a line search halves the step at most 40 times).
+    min_increment : float
+        Smallest load-factor increment: a step that fails at this size is an
+        error, and accepted steps never shrink the increment below it.
+    max_load_steps : int
+        Bound on the load-step attempts, accepted and rejected together, so
+        that the solve ends (converged or with an error) after at most
+        ``max_load_steps * 2 * max_iterations`` tangent solves.
 
     Returns
     -------
@@ -116,11 +128,14 @@ def solve_static(filament: Filament, loads: Optional[np.ndarray] = None, *, tip_
     Raises
     ------
     ConvergenceError
-        If a load increment below ``min_increment`` still fails.
+        If a load increment below ``min_increment`` still fails, or after
+        ``max_load_steps`` attempts (the message names the bound reached).
     """
     check_integer("load_steps", load_steps, low=1, high=100000)
     check_real("tolerance", tolerance, low=0.0, low_open=True)
     check_integer("max_iterations", max_iterations, low=1, high=10000)
+    check_integer("max_load_steps", max_load_steps, low=1, high=10**7)
+    check_real("min_increment", min_increment, low=0.0, high=1.0, low_open=True)
     F = tip_load_vector(filament, tip_force, tip_moment) if loads is None else np.asarray(loads, float)
     if F.shape != (filament.n_dofs,):
         raise ParameterError(f"loads must have shape ({filament.n_dofs},); got {F.shape}")
@@ -132,7 +147,15 @@ def solve_static(filament: Filament, loads: Optional[np.ndarray] = None, *, tip_
     lam = 0.0
     dlam = 1.0 / load_steps
     result = StaticResult(state=q.copy(), converged=False)
+    attempts = 0
     while lam < 1.0 - 1e-14:
+        if attempts >= max_load_steps:
+            raise ConvergenceError(
+                f"static solve did not converge: max_load_steps = {max_load_steps} load-step "
+                f"attempts reached at load factor {lam:.6g} (increment {dlam:.3g}, "
+                f"{len(result.load_factors)} accepted); raise max_load_steps or check the "
+                "element and the loads", load_factor=lam, attempts=attempts)
+        attempts += 1
         target = min(1.0, lam + dlam)
         ok, q_new, its, hist, corr = _newton(filament, q, target * F, free, tolerance,
                                              step_tolerance, force_scale, L, max_iterations)
@@ -145,7 +168,9 @@ def solve_static(filament: Filament, loads: Optional[np.ndarray] = None, *, tip_
             if its < 6:
                 dlam = dlam * 1.5
             elif its > 15:
-                dlam = dlam * 0.5
+                # never below min_increment: halving on every slow success would
+                # approach lambda = 1 geometrically and never reach it
+                dlam = max(dlam * 0.5, min_increment)
         else:
             dlam *= 0.5
             if dlam < min_increment:
