@@ -17,10 +17,13 @@ with status 2. The progress bar lives here only; the library never prints.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import List, Optional
@@ -51,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override ensemble.executor")
     r.add_argument("--workers", type=int, help="override ensemble.workers")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--yes", action="store_true",
+                   help="run even if the estimated wall time is above the limit "
+                   "(run.max_estimated_time)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     c = sub.add_parser("check", help="validate a scene and list its points without running")
@@ -192,13 +198,34 @@ def _cmd_run(args) -> int:
             desc += f" ({point.label})"
         return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
 
-    summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
-                        progress=None if args.no_progress else progress)
+    with _one_interrupt():
+        summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
+                            progress=None if args.no_progress else progress)
     if args.json:
         print(json.dumps(_jsonable(summary), indent=1))
     else:
         print(format_summary(summary, out))
     return 0
+
+
+@contextlib.contextmanager
+def _one_interrupt():
+    """The first Ctrl-C stops the run (KeyboardInterrupt); later ones are ignored
+    while it stores what finished and ends its workers (a few seconds), so a
+    second Ctrl-C cannot break that clean-up into a traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def first(signum, frame):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, first)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _cmd_check(args) -> int:

@@ -229,6 +229,13 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
             raise RealizationError(first, out.error, out.traceback) from out.error
         status = "completed"
         used = list(range(state.stop))
+    except KeyboardInterrupt:
+        # keep what finished while we were interrupted, then stop the workers
+        if backend is not None:
+            for outcome in backend.harvest():
+                if outcome.error is None and outcome.index not in results:
+                    accept(outcome)
+        raise
     finally:
         if backend is not None:
             backend.close(abort=status == "interrupted")

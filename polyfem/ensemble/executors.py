@@ -87,9 +87,15 @@ def _execute(task, index: int, seed, copy: bool = False) -> _Outcome:
 _WORKER_TASK = None
 
 
-def _init_worker(task) -> None:
+def _init_worker(task, parent_pid=None) -> None:
+    """Pool initializer: keep the task; leave Ctrl-C to the parent and die with it."""
     global _WORKER_TASK
     _WORKER_TASK = task
+    if parent_pid is not None:
+        from polyfem.ensemble.lifeline import die_with_parent, ignore_interrupts
+
+        ignore_interrupts()
+        die_with_parent(parent_pid)
 
 
 def _execute_in_pool(index: int, seed) -> _Outcome:
@@ -105,7 +111,11 @@ class Executor:
     least one finishes and returns the finished outcomes; ``cancel(keep)``
     cancels queued realizations whose index does not satisfy ``keep``;
     ``drain()`` returns the outcomes of what is still running;
-    ``close(abort)`` releases the workers; ``len()`` is the number in
+    ``harvest()`` returns, without waiting, the outcomes already finished
+    (used on an interrupt, so that nothing finished is lost);
+    ``close(abort)`` releases the workers (``abort``: at once, stopping
+    running realizations, with every worker process ended when it returns);
+    ``len()`` is the number in
     flight; ``name`` and ``workers`` describe the backend.
     """
 
@@ -126,6 +136,9 @@ class Executor:
 
     def drain(self):  # pragma: no cover - interface
         raise NotImplementedError
+
+    def harvest(self):
+        return []
 
     def close(self, abort=False):  # pragma: no cover - interface
         raise NotImplementedError
@@ -167,14 +180,21 @@ class _ProcessBackend(Executor):
         self.workers = workers
         self._pool = _cf.ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(task,))
+            initializer=_init_worker, initargs=(task, os.getpid()))
         self._futures = {}
 
     def __len__(self):
         return len(self._futures)
 
     def submit(self, index, seed):
-        self._futures[self._pool.submit(_execute_in_pool, index, seed)] = index
+        from polyfem.ensemble.lifeline import children_ignore_interrupts
+
+        if len(getattr(self._pool, "_processes", None) or ()) < self.workers:
+            with children_ignore_interrupts():  # a submit may spawn a worker
+                fut = self._pool.submit(_execute_in_pool, index, seed)
+        else:
+            fut = self._pool.submit(_execute_in_pool, index, seed)
+        self._futures[fut] = index
 
     def _collect(self, done):
         out = []
@@ -206,8 +226,26 @@ class _ProcessBackend(Executor):
         done, _ = _cf.wait(list(self._futures))
         return self._collect(done)
 
+    def harvest(self):
+        return self._collect([f for f in self._futures if f.done()])
+
     def close(self, abort=False):
-        self._pool.shutdown(wait=not abort, cancel_futures=True)
+        if not abort:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            return
+        # a running realization cannot be cancelled: end the worker processes
+        # (the pool has no public handle on them before Python 3.14)
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        deadline = time.monotonic() + 3.0
+        for proc in processes:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
+        self._pool.shutdown(wait=False, cancel_futures=True)
 
 
 class _DaskBackend(Executor):
@@ -256,6 +294,14 @@ class _DaskBackend(Executor):
             self._client.cancel([f for _, f in drop])
             for k, _ in drop:
                 del self._futures[k]
+
+    def harvest(self):
+        out = []
+        for key, (fut, index) in list(self._futures.items()):
+            if fut.status == "finished":
+                del self._futures[key]
+                out.append(fut.result())
+        return sorted(out, key=lambda o: o.index)
 
     def drain(self):
         # running dask tasks cannot be interrupted; their results are dropped
@@ -312,10 +358,18 @@ def _start_backend(kind, workers, target, task):
     import distributed
 
     if kind == "local-dask":
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=True, dashboard_address=":0")
+        from polyfem.ensemble.lifeline import children_ignore_interrupts
+
+        with children_ignore_interrupts():  # Ctrl-C is for the parent to handle
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                               processes=True, dashboard_address=":0")
         try:
             client = distributed.Client(cluster)
+            from polyfem.ensemble.dask_plugins import (DieWithParentNannyPlugin,
+                                                       DieWithParentPlugin)
+
+            client.register_plugin(DieWithParentNannyPlugin(os.getpid()))
+            client.register_plugin(DieWithParentPlugin(os.getpid()))
         except BaseException:
             cluster.close()
             raise
