@@ -198,6 +198,7 @@ def _cmd_run(args) -> int:
             desc += f" ({point.label})"
         return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
 
+    _check_estimate(scene, args)
     with _one_interrupt():
         summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
                             progress=None if args.no_progress else progress)
@@ -229,21 +230,48 @@ def _one_interrupt():
 
 
 def _cmd_check(args) -> int:
+    from .cost import COMPILE_S, estimate, format_duration
     from .scene import load_scene
 
     scene = load_scene(_scene_arg(args), overrides=_overrides(args.set))
+    cost = estimate(scene)
     print(f"{scene.source}: valid scene {scene.title!r}, {len(scene.points)} point(s), "
           f"hash {scene.hash[:16]}")
-    for p in scene.points:
-        line = f"  [{p.index}] {p.label or 'no sweep'}: tau_c = {p.tau_c:.4g} s ({p.physics['tau_convention']})"
-        if p.physics["mode"] == "brownian":
-            s = p.seconds
-            line += (f", dt = {s['run.dt']:.3g} s, duration = {s['run.duration']:.3g} s "
-                     f"({p.steps()} steps), realizations = {p.values['ensemble']['realizations']}")
+    for p, c in zip(scene.points, cost.points):
+        ph = p.physics
+        print(f"  [{p.index}] {p.label or 'no sweep'}: EI = {ph['bending_stiffness']:.4g} pN um^2, "
+              f"GA = {ph['shear_stiffness']:.4g} pN, lp = EI/kT = {ph['persistence_length']:.4g} "
+              f"um, tau_c = {p.tau_c:.4g} s ({ph['tau_convention']})")
+        if ph["mode"] == "brownian":
+            sec = p.seconds
+            print(f"      dt = {sec['run.dt']:.3g} s, duration = {sec['run.duration']:.3g} s, "
+                  f"{c.steps} steps x {c.elements} elements per realization, "
+                  f"realizations = {c.realizations}; estimated "
+                  f"{format_duration(c.realization_s)} per realization")
         else:
-            line += ", static solve"
-        print(line)
+            print("      static solve")
+    limit = scene.data["ensemble"]["max_estimated_time"]
+    print(f"estimated wall time {format_duration(cost.wall_s)} on {cost.workers} worker(s) "
+          f"(plus about {format_duration(COMPILE_S)} of one-off compilation in a fresh "
+          f"install); limit ensemble.max_estimated_time = {format_duration(limit)}")
     return 0
+
+
+def _check_estimate(scene, args) -> None:
+    """Print the estimated wall time; refuse above ensemble.max_estimated_time without --yes."""
+    from .cost import estimate, format_duration
+
+    cost = estimate(scene, args.executor, args.workers)
+    limit = scene.data["ensemble"]["max_estimated_time"]
+    print(f"polyfem: estimated wall time {format_duration(cost.wall_s)} "
+          f"({cost.element_steps:.3g} element-steps on {cost.workers} worker(s))",
+          file=sys.stderr)
+    if cost.wall_s > limit and not args.yes:
+        raise ParameterError(
+            f"the estimated wall time {format_duration(cost.wall_s)} is above the limit "
+            f"ensemble.max_estimated_time = {limit:g} s ({format_duration(limit)}); pass --yes "
+            "to run it anyway, raise the limit in the scene, or use fewer steps, elements or "
+            "realizations (`polyfem check` shows them)")
 
 
 def _cmd_summary(args) -> int:

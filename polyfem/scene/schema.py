@@ -221,6 +221,10 @@ KEYS: Tuple[Key, ...] = (
        "Stop when the relative standard error of the stop_on quantity reaches this "
        "(realizations is then the cap).", low=0.0, high=1.0, low_open=True, high_open=True,
        sweep=False, hashed=False, default_doc="none (run all realizations)"),
+    _K("ensemble.max_estimated_time", "number", 3600.0,
+       "`polyfem run` refuses a scene whose estimated wall time (printed by `polyfem check`; "
+       "polyfem.cost) is above this, unless given --yes.", "s", **_POS, sweep=False,
+       hashed=False),
     _K("ensemble.min_realizations", "integer", 10,
        "With target_relative_error: realizations before the rule is first evaluated "
        "(capped at realizations).", low=2, high=1000000, sweep=False, hashed=False),

@@ -1,0 +1,151 @@
+"""The expected wall time of a scene, from a calibrated cost per element-step.
+
+One Brownian step of a filament of N elements costs about
+
+    t_step = SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * N          (s)
+
+(assembly, the banded solve and the Newton iterations scale with N; the
+Python bookkeeping of a step does not).  A realization is its equilibration
+and collection steps (the schedule's segments) plus a fixed
+:data:`SECONDS_PER_REALIZATION`; an ensemble runs ``ceil(n / workers)``
+rounds of realizations, with the workers capped at the cores available, plus
+:data:`SECONDS_PER_WORKER_START` for each worker process.
+
+Calibration
+-----------
+The constants were measured on the development machine (2 cores shared with
+other jobs, ``nice -n 10``, numba kernels already compiled), with the default
+scene's integrator (theta = 1, isotropic microtubule, about 1-2 Newton
+iterations per step): 3.3, 6.1, 10.9, 19.8 and 51 us per step for N = 4, 10,
+20, 40 and 100 elements, i.e. 1.0 us + 0.5 us * N.  They are rounded up a
+little.  A different machine, a shear-soft material (more Newton iterations)
+or a changed time step changes them; ``tests/test_cost.py`` holds the
+estimate to a factor of 2 of the measured time of the default scene, so that a
+change of the stepper that breaks the calibration fails a test.  The one-off
+compilation of the kernels in a fresh environment (about a minute) is not
+included; :data:`COMPILE_S` is reported beside the estimate.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import List, Optional
+
+__all__ = ["SECONDS_PER_STEP", "SECONDS_PER_ELEMENT_STEP", "SECONDS_PER_REALIZATION",
+           "SECONDS_PER_WORKER_START", "COMPILE_S", "PointCost", "SceneCost", "estimate",
+           "format_duration"]
+
+#: s per time step, independent of the number of elements
+SECONDS_PER_STEP = 1.2e-6
+#: s per element and time step
+SECONDS_PER_ELEMENT_STEP = 0.55e-6
+#: s per realization besides its steps (initial equilibrium draw, observables)
+SECONDS_PER_REALIZATION = 0.01
+#: s to start one worker process (imports, loading the compiled kernels)
+SECONDS_PER_WORKER_START = 3.0
+#: s of the one-off compilation of the kernels in a fresh environment
+COMPILE_S = 60.0
+
+
+@dataclass(frozen=True)
+class PointCost:
+    """Expected cost of one scene point.
+
+    Attributes
+    ----------
+    steps : int
+        Time steps per realization (equilibration and collection).
+    elements : int
+    realizations : int
+        Realizations to compute (the cap, with a stopping rule).
+    realization_s : float
+        Expected time of one realization, s.
+    wall_s : float
+        Expected wall time of the point's ensemble, s.
+    """
+
+    steps: int
+    elements: int
+    realizations: int
+    realization_s: float
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class SceneCost:
+    """Expected cost of a scene: its points and the total wall time (s)."""
+
+    points: List[PointCost]
+    workers: int
+    wall_s: float
+
+    @property
+    def element_steps(self) -> float:
+        """Element-steps over every realization of every point."""
+        return float(sum(p.steps * p.elements * p.realizations for p in self.points))
+
+
+def _cores() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def step_seconds(elements: int) -> float:
+    """Expected seconds of one time step of a filament of ``elements`` elements."""
+    return SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements
+
+
+def point_cost(point, workers: int = 1) -> PointCost:
+    """:class:`PointCost` of a :class:`~polyfem.scene.ScenePoint` on ``workers`` workers."""
+    from .scene.builders import build_schedule
+
+    n_el = int(point.physics["elements"])
+    if point.physics["mode"] != "brownian":
+        return PointCost(0, n_el, 1, 0.0, 0.0)
+    steps = int(sum(seg.steps for seg in build_schedule(point).segments()))
+    n = int(point.values["ensemble"]["realizations"])
+    one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el)
+    w = max(1, min(workers, n, _cores()))
+    wall = math.ceil(n / w) * one
+    return PointCost(steps, n_el, n, one, wall)
+
+
+def estimate(scene, executor: Optional[str] = None, workers=None) -> SceneCost:
+    """Expected wall time of running ``scene`` (a :class:`~polyfem.scene.Scene`).
+
+    Parameters
+    ----------
+    scene : Scene
+    executor, workers : optional
+        As for :func:`polyfem.run.run_scene` (default: the scene's).
+    """
+    from .run import resolve_executor
+
+    kind, nworkers = resolve_executor(scene, executor, workers)
+    w = 1 if kind == "serial" else int(nworkers or _cores())
+    points = [point_cost(p, w) for p in scene.points]
+    wall = sum(p.wall_s for p in points)
+    if kind != "serial":  # each point starts its workers (in parallel, on the cores there are)
+        wall += sum(SECONDS_PER_WORKER_START * math.ceil(min(w, p.realizations) / _cores())
+                    for p in points if p.steps)
+    return SceneCost(points, w, float(wall))
+
+
+def format_duration(seconds: float) -> str:
+    """'45 s', '12 min', '3.2 h', '41 days'.
+
+    >>> format_duration(42.0), format_duration(720.0), format_duration(11520.0)
+    ('42 s', '12 min', '3.2 h')
+    """
+    if seconds < 90:
+        return f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 3 * 86400:
+        return f"{seconds / 3600:.2g} h"
+    if seconds < 3 * 365 * 86400:
+        return f"{seconds / 86400:.0f} days"
+    return f"{seconds / (365 * 86400):.2g} years"

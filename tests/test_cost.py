@@ -1,0 +1,66 @@
+"""The wall-time estimate (polyfem.cost): within a factor 2 of the measured time of the
+default scene at reduced size, printed by check and run, and a run above the limit is
+refused in one line naming the limit unless --yes."""
+import numpy as np
+
+from polyfem.cli import main
+from polyfem.cost import estimate, format_duration, step_seconds
+from polyfem.run import run_scene
+from polyfem.scene import build_task, default_scene_path, load_scene
+
+REDUCED = {"ensemble.realizations": 6, "run.duration": "60 tau", "ensemble.executor": "serial",
+           "ensemble.workers": 1}
+
+
+def test_estimate_is_within_a_factor_2_of_the_measured_default_scene(tmp_path):
+    scene = load_scene(default_scene_path(), overrides=REDUCED)
+    build_task(scene.points[0]).run(0, np.random.SeedSequence(0))  # compile/load kernels first
+    predicted = estimate(scene).wall_s
+    summary = run_scene(scene, tmp_path / "reduced.h5")
+    measured = summary["wall_time_s"]
+    assert 0.5 < predicted / measured < 2.0, (predicted, measured)
+
+
+def test_estimate_scales_with_steps_elements_and_realizations():
+    base = load_scene(default_scene_path(), overrides=REDUCED)
+    more = load_scene(default_scene_path(), overrides={**REDUCED, "ensemble.realizations": 12,
+                                                       "filament.elements": 40})
+    b, m = estimate(base).points[0], estimate(more).points[0]
+    assert m.steps == b.steps and m.realizations == 2 * b.realizations
+    assert np.isclose(m.realization_s - b.realization_s, b.steps * (step_seconds(40)
+                                                                   - step_seconds(20)))
+
+
+def test_check_prints_stiffnesses_times_steps_and_the_estimate(capsys):
+    assert main(["check", "--default"]) == 0
+    out = capsys.readouterr().out
+    for text in ("EI = 21.7 pN um^2", "GA = ", "lp = EI/kT = 5364 um", "tau_c = 0.0782 s",
+                 "40200 steps x 20 elements", "estimated wall time",
+                 "ensemble.max_estimated_time"):
+        assert text in out, (text, out)
+
+
+def test_run_above_the_limit_is_refused_naming_it_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "long.h5"
+    rc = main(["run", "--default", "-o", str(out), "--set", "run.duration=1e6"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "ensemble.max_estimated_time = 3600 s" in err and "--yes" in err
+    assert not out.exists()
+
+
+def test_the_limit_is_the_scene_key_and_yes_overrides_it(tmp_path, capsys):
+    tiny = ["--set", "ensemble.realizations=1", "--set", "run.duration='2 tau'",
+            "--set", "filament.elements=4", "--set", "ensemble.executor='serial'",
+            "--set", "ensemble.workers=1", "--no-progress"]
+    low = ["--set", "ensemble.max_estimated_time=1e-3"]
+    out = tmp_path / "tiny.h5"
+    assert main(["run", "--default", "-o", str(out), *tiny, *low]) == 2
+    assert "ensemble.max_estimated_time = 0.001 s" in capsys.readouterr().err
+    assert not out.exists()
+    assert main(["run", "--default", "-o", str(out), *tiny, *low, "--yes"]) == 0
+    assert out.exists()
+
+
+def test_format_duration_reads_naturally():
+    assert [format_duration(s) for s in (3.0, 42.0, 720.0, 11520.0, 86400 * 41)] == \
+        ["3 s", "42 s", "12 min", "3.2 h", "41 days"]
