@@ -33,6 +33,8 @@ from .errors import ConvergenceError, FileError, ParameterError
 __all__ = ["main", "format_summary"]
 
 EXIT_ERROR = 2
+#: beside the progress bar until the first realization is in
+_STARTING = "compiling or loading the kernels (the first time: about a minute)"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -196,8 +198,14 @@ def _cmd_run(args) -> int:
         desc = f"point {point.index + 1}/{n_points}" if n_points > 1 else "realizations"
         if point.label:
             desc += f" ({point.label})"
-        return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
+        return tqdm_progress(desc=desc, file=sys.stderr, leave=True,
+                             starting=_STARTING if point.index == 0 else None)
 
+    from .store import Store
+
+    # every refusal before the estimate, so that an error is the only line
+    Store.check_resumable(out, scene.hash, scene.data["ensemble"]["seed"],
+                          [p.parameters for p in scene.points] if scene.is_sweep else None)
     _check_estimate(scene, args)
     with _one_interrupt():
         summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
@@ -387,8 +395,9 @@ def _table(rows) -> List[str]:
 
 def _point_block(p) -> List[str]:
     if not p.get("finished", True) and "comparison" not in p:
-        return [f"  not finished: {p.get('realizations_stored', 0)} realization(s) stored; run "
-                "`polyfem run` with the same scene and file to finish"]
+        of = p.get("realizations_requested")
+        return [f"  not finished: {p.get('realizations_stored', 0)}"
+                + (f" of {of}" if of is not None else "") + " realization(s) stored"]
     lines = []
     tau = p.get("tau_c")
     if p.get("mode") == "static":
@@ -420,10 +429,12 @@ def format_summary(summary: dict, path=None) -> str:
     lines = [f"polyfem: {summary.get('title') or 'results'}" + (f"  [{path}]" if path else "")]
     prov = summary.get("provenance") or {}
     git = prov.get("git_revision")
-    lines.append(f"  scene hash {str(summary.get('scene_hash'))[:16]}, seed {summary.get('seed')}, "
-                 f"polyfem {prov.get('polyfem')}" + (f" (git {git[:10]})" if git else "")
-                 + f"; {summary.get('realizations')} realizations, wall time "
+    head = (f"  scene hash {str(summary.get('scene_hash'))[:16]}, seed {summary.get('seed')}, "
+            f"polyfem {prov.get('polyfem')}" + (f" (git {git[:10]})" if git else ""))
+    if "points" in summary:  # without a sweep the point's own line says it
+        head += (f"; {summary.get('realizations')} realizations, wall time "
                  f"{summary.get('wall_time_s', 0.0):.1f} s")
+    lines.append(head)
     if "points" in summary:
         for p in summary["points"]:
             lines.append("")
@@ -432,7 +443,11 @@ def format_summary(summary: dict, path=None) -> str:
         lines += _sweep_table(summary["points"])
     else:
         lines += _point_block(summary)
-    if not summary.get("finished", True):
+    if summary.get("being_written"):
+        lines.append("")
+        lines.append(f"  a run is writing this file now: {summary.get('realizations_stored', 0)} "
+                     "realization(s) in so far (as of its last flush)")
+    elif not summary.get("finished", True):
         lines.append("")
         lines.append("  the run is not finished; run the same `polyfem run` command again to "
                      "resume")

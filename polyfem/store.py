@@ -765,6 +765,15 @@ class Store:
                         compression=compression, _points=points)
 
     @classmethod
+    def check_resumable(cls, path, scene_hash: str, seed: int, points=None) -> None:
+        """Raise what :meth:`open_or_create` would raise on ``path``, without
+        writing: a different scene, seed or set of points, a damaged,
+        read-only or locked file.  Nothing if ``path`` does not exist."""
+        path = Path(path)
+        if path.exists() or path.is_symlink():
+            cls._probe(path, scene_hash, seed, points)
+
+    @classmethod
     def _probe(cls, path, scene_hash, seed, points):
         """Every check of a resume, read-only: identity, sweep points (unless
         ``points`` is False), structure and checksums, lock, permissions."""

@@ -2,10 +2,12 @@
 
 
 class _TqdmProgress:
-    def __init__(self, kwargs):
+    def __init__(self, kwargs, starting=None):
         self._kwargs = {"desc": "realizations", "unit": "realization", **kwargs}
         self._bar = None
         self._closed = False
+        self._starting = starting
+        self._initial = None
 
     def __call__(self, done: int, total: int, elapsed_s: float) -> None:
         if self._closed:
@@ -14,7 +16,13 @@ class _TqdmProgress:
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, initial=done, **self._kwargs)
+            self._initial = done
+            if self._starting:
+                self._bar.set_postfix_str(self._starting)
         bar = self._bar
+        if self._starting and done > self._initial:
+            self._starting = None  # the first realization is in: the rate means something now
+            bar.set_postfix_str("", refresh=False)
         if bar.total != total:  # a stopping rule ended the ensemble early
             bar.total = total
         if done > bar.n:
@@ -32,7 +40,7 @@ class _TqdmProgress:
             self._bar.close()
 
 
-def tqdm_progress(**tqdm_kwargs):
+def tqdm_progress(starting=None, **tqdm_kwargs):
     """A ``progress`` callable for :func:`run_ensemble` drawing a tqdm bar.
 
     Shows realizations done out of the total, the rate and the estimated
@@ -40,5 +48,7 @@ def tqdm_progress(**tqdm_kwargs):
     start and do not distort the rate).  Meant for the command line; the
     library itself never prints.  Keyword arguments go to ``tqdm.tqdm``
     (e.g. ``disable=True``, ``file=sys.stderr``, ``desc="lp sweep"``).
+    ``starting``: text shown beside the bar until the first realization is in
+    (e.g. that the kernels are being compiled, which the rate cannot know).
     """
-    return _TqdmProgress(tqdm_kwargs)
+    return _TqdmProgress(tqdm_kwargs, starting)
