@@ -22,6 +22,7 @@ class TransverselyIsotropic(Material):
     """
 
     model = "transversely-isotropic"
+    exactly_one_of = (("chi", "G12"),)
     parameters = {
         "E1": Parameter("pN/um^2", "longitudinal Young's modulus", low=0.0, low_open=True),
         "nu": Parameter("", "Poisson ratio nu12", default=0.3, low=-1.0, high=0.5,

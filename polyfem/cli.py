@@ -324,20 +324,37 @@ def _report_directory(d: Path) -> Path:
 
 def _cmd_materials() -> int:
     from .material import available_materials, failed_materials
+    from .scene.schema import MATERIAL_PARAMETER_DEFAULTS
 
+    print("name  (plugin)\n    parameter          unit      default          range        meaning")
     for name, cls in available_materials().items():
         doc = (cls.__doc__ or "").strip().splitlines()
         print(f"{name}  ({cls.__module__}:{cls.__name__})")
         if doc:
             print(f"    {doc[0]}")
+        groups = {p: g for g in getattr(cls, "exactly_one_of", ()) for p in g}
         for pname, spec in cls.parameters.items():
             lo = "(" if (spec.low is None or spec.low_open) else "["
             hi = ")" if (spec.high is None or spec.high_open) else "]"
             rng = (f"{lo}{'-inf' if spec.low is None else f'{spec.low:g}'}, "
                    f"{'inf' if spec.high is None else f'{spec.high:g}'}{hi}")
-            default = "required" if spec.default is None else f"{spec.default:g}"
-            print(f"    {pname:<18} {spec.unit or '-':<9} {default:<9} {rng:<12} "
+            if spec.default is not None:
+                default = f"{spec.default:g}"
+            elif pname in MATERIAL_PARAMETER_DEFAULTS:
+                default = f"{MATERIAL_PARAMETER_DEFAULTS[pname]:g} (scene)"
+            elif pname in groups:
+                default = "one of " + "/".join(groups[pname])
+            else:
+                default = "required"
+            print(f"    {pname:<18} {spec.unit or '-':<9} {default:<16} {rng:<12} "
                   f"{spec.description}")
+        for g in getattr(cls, "exactly_one_of", ()):
+            print(f"    give exactly one of {', '.join(g)}")
+        modulus = next((p for p in MATERIAL_PARAMETER_DEFAULTS if p in cls.parameters), None)
+        if modulus:
+            print(f"    in a scene, {modulus} defaults to the seed paper's microtubule and may be "
+                  "replaced by persistence_length (um, at fluid.kT) or bending_rigidity "
+                  "(pN um^2)")
     for name, why in failed_materials().items():
         print(f"{name}  (failed to load: {why})")
     return 0
@@ -449,8 +466,7 @@ def format_summary(summary: dict, path=None) -> str:
                      "realization(s) in so far (as of its last flush)")
     elif not summary.get("finished", True):
         lines.append("")
-        lines.append("  the run is not finished; run the same `polyfem run` command again to "
-                     "resume")
+        lines.append("  to finish it, run the same `polyfem run` command again (it resumes)")
     return "\n".join(lines)
 
 

@@ -227,6 +227,9 @@ class Material(ABC):
 
     model: ClassVar[str] = ""
     parameters: ClassVar[Mapping[str, Parameter]] = {}
+    #: groups of parameters of which exactly one must be given, e.g. (("chi", "G12"),)
+    #: (documentation for listings; the plugin's own validation enforces it)
+    exactly_one_of: ClassVar[tuple] = ()
 
     def __init__(self, **values):
         known = dict(self.parameters)

@@ -182,6 +182,9 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
                                  points=[p.parameters for p in scene.points]
                                  if scene.is_sweep else None)
     with store:
+        # same hash, but keys outside it (realizations, workers ...) may differ: the file
+        # shows the scene of its latest session (earlier texts in scene_text_history)
+        store.update_scene_text(scene.text)
         # the run-level summary first, so an unfinished file still names its scene
         store.write_summary(_run_summary(scene, prov))
         for point in scene.points:
@@ -234,9 +237,40 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
                             f"theta = {task.model.integrator.theta:g}")
 
 
+def _summarize_naming_unreliable(point: ScenePoint, task, results) -> dict:
+    """``task.summarize(results)``, with the statistics' "blocking" warnings (one per
+    too-short series) folded into one that names the point's observables, the
+    duration of a realization in tau_c and what to change."""
+    import warnings
+
+    from .statistics import UnreliableEstimateWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        measured = task.summarize(results)
+    unreliable = [w for w in caught if issubclass(w.category, UnreliableEstimateWarning)]
+    for w in caught:
+        if w not in unreliable:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if unreliable:
+        where = f"point {point.index} ({point.label}): " if point.label else ""
+        observed = ", ".join(f"observe.{n}" for n in point.observables) or "the observables"
+        duration = point.seconds.get("run.duration")
+        span = f" (now {duration / point.tau_c:.3g} tau_c)" if duration and point.tau_c else ""
+        first = str(unreliable[0].message).split(";")[0]
+        warnings.warn(
+            f"{where}the standard errors of {observed} are unreliable, probably too small: "
+            f"{len(unreliable)} per-realization series are too short for their correlation "
+            f"time (e.g. {first.removeprefix('blocking: ')}); give each realization at least "
+            f"~100 correlation times of the quantity: a longer run.duration{span} (sampling "
+            "more often does not help)", UnreliableEstimateWarning,
+            stacklevel=2)
+    return measured
+
+
 def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dict:
     """The stored summary of one point: measured estimates, theory, tau_c, timing."""
-    measured = task.summarize(result.results)
+    measured = _summarize_naming_unreliable(point, task, result.results)
     out: dict = {
         "index": point.index,
         "parameters": dict(point.parameters),

@@ -834,6 +834,23 @@ class Store:
             raise ParameterError(f"results file {self._path} is closed")
         return self._file
 
+    def update_scene_text(self, scene_text: str) -> None:
+        """Store the scene text of this session (a resume of the same scene, e.g.
+        with more realizations given by ``--set``), keeping the earlier texts
+        in the root attribute ``scene_text_history`` (JSON list, oldest first)."""
+        self._require_writable()
+        if not isinstance(scene_text, str):
+            raise ParameterError(f"scene_text must be a str; got {type(scene_text).__name__}")
+        old = self.scene_text
+        if old == scene_text:
+            return
+        a = self._file.attrs
+        history = _loads(a["scene_text_history"]) if "scene_text_history" in a else []
+        history.append(old)
+        _set_attr(a, "scene_text_history", _dumps(history, "scene_text_history"))
+        _set_attr(a, "scene_text", scene_text)
+        self.flush()
+
     # -- integrity ------------------------------------------------------------
     def verify(self) -> dict:
         """Check the file's own structure and every checksum; return counts.

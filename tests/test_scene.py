@@ -80,7 +80,7 @@ def test_bad_material_parameters_are_validated_by_the_plugin_with_the_key_path()
     assert error_of("[material]\nE = -1.0\n[observe]\ntip = {}") == (
         "material.E: must be a finite number in (0, inf) pN/um^2; got -1")
     assert error_of("[material]\nmodel = 'isotropic'\nchi = 3\n[observe]\ntip = {}") == (
-        "material.chi: unknown key for material 'isotropic'; valid: model, E, nu")
+        "material.chi: unknown key for material 'isotropic'; valid: model, E, nu, persistence_length, bending_rigidity")
     msg = error_of("[material]\nmodel = 'transversely-isotropic'\n[observe]\ntip = {}")
     assert msg.startswith("material: 'transversely-isotropic' needs exactly one of chi")
     assert error_of("[material]\nmodel = 'steel'\n[observe]\ntip = {}").startswith(

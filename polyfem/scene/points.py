@@ -77,6 +77,16 @@ class ScenePoint:
         # with a sweep over models the table holds the union of their parameters
         params = {k: v for k, v in self.values["material"].items()
                   if k in cls.parameters and v is not None}
+        table = self.values["material"]
+        lp, ei = table.get("persistence_length"), table.get("bending_rigidity")
+        if lp is not None or ei is not None:
+            # the user's terms: EI = lp kT (pN um^2), E = EI / I (pN/um^2)
+            from .schema import MATERIAL_PARAMETER_DEFAULTS
+
+            modulus = next(n for n in MATERIAL_PARAMETER_DEFAULTS if n in cls.parameters)
+            if ei is None:
+                ei = lp * self.values["fluid"]["kT"]
+            params[modulus] = ei / self.section().second_moment
         return cls(**params)
 
     def section(self):

@@ -29,6 +29,7 @@ def keys_markdown() -> str:
 
     lines = []
     current = None
+    last_material = [k.path for k in KEYS if k.table == "material"][-1]
     for key in KEYS:
         table = key.table or "(top level)"
         if table != current:
@@ -44,7 +45,7 @@ def keys_markdown() -> str:
         doc = key.doc.replace("<", "&lt;").replace(">", "&gt;")
         lines.append(f"| `{key.name}` | {key.kind} | {key.unit or '-'} | {_default_text(key)} | "
                      f"{allowed or '-'} | {'yes' if key.sweep else 'no'} | {doc} |")
-        if key.path == "material.model":
+        if key.path == last_material:
             lines += ["", "Parameters of the built-in material plugins (validated by the plugin; "
                       "any of them may be a sweep list; a required `E` or `E1` defaults to the "
                       f"seed paper's {units.MICROTUBULE_YOUNG_MODULUS:g} pN/um^2):", ""]
@@ -63,5 +64,6 @@ def keys_markdown() -> str:
                     lines.append(f"  * `{pname}` ({spec.unit or '-'}, {rng}, default {default}): "
                                  f"{spec.description}")
             lines += ["", "Note: `transversely-isotropic` and `shear-softening` need exactly one of "
-                      "`chi` and `G12`.", ""]
+                      "`chi` and `G12`; every built-in plugin takes exactly one of its Young's "
+                      "modulus (`E` or `E1`), `persistence_length` and `bending_rigidity`.", ""]
     return "\n".join(lines).strip() + "\n"

@@ -19,6 +19,9 @@ SCENE_FORMAT = "polyfem-scene/1"
 MATERIAL_PARAMETER_DEFAULTS = {"E": units.MICROTUBULE_YOUNG_MODULUS,
                                "E1": units.MICROTUBULE_YOUNG_MODULUS}
 
+#: Scene keys of [material] that replace the plugin's Young's modulus (E or E1).
+MODULUS_ALTERNATIVES = ("persistence_length", "bending_rigidity")
+
 
 _MISSING = object()
 
@@ -125,6 +128,15 @@ KEYS: Tuple[Key, ...] = (
     _K("material.model", "string", "isotropic",
        "Material plugin name (`polyfem materials` lists them with their parameters); the "
        "plugin's parameters follow in the same table.", sweep=True),
+    _K("material.persistence_length", "number", None,
+       "Instead of the plugin's Young's modulus (E or E1): the persistence length "
+       "lp = EI/kT at fluid.kT; E = lp kT / I of the section. Give exactly one of E (E1), "
+       "persistence_length and bending_rigidity.", "um", **_POS,
+       default_doc="none (E given, or its default)"),
+    _K("material.bending_rigidity", "number", None,
+       "Instead of the plugin's Young's modulus (E or E1): the bending rigidity EI; "
+       "E = EI / I of the section.", "pN um^2", **_POS,
+       default_doc="none (E given, or its default)"),
     # [fluid]
     _K("fluid.viscosity", "number", units.WATER_VISCOSITY, "Solvent viscosity eta.",
        "pN s/um^2", **_POS),

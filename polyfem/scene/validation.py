@@ -14,6 +14,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from .. import units
 from ..errors import ParameterError
 from .schema import (_BY_PATH, _PAPER_ONLY, _SCHEDULE_DEFAULTS, MATERIAL_PARAMETER_DEFAULTS,
+                     MODULUS_ALTERNATIVES,
                      OBSERVABLE_NAMES, TABLES, Key, _choices, _keys_in, _range_phrase)
 from .times import TIME_HINT, parse_time
 
@@ -25,8 +26,8 @@ def _got(value) -> str:
     return repr(value)
 
 
-def _number_ok(key: Key, v: float) -> bool:
-    if not math.isfinite(v):
+def _number_ok(key: Key, v) -> bool:
+    if isinstance(v, float) and not math.isfinite(v):
         return False
     if key.low is not None and (v <= key.low if key.low_open else v < key.low):
         return False
@@ -69,7 +70,8 @@ def _check_value(key: Key, value, path: Optional[str] = None):
     elif isinstance(value, str) and key.choices:       # "choice" and "...-or-choice"
         ok = value in key.choices
     elif kind.startswith("integer"):
-        ok = real and isinstance(value, Integral) and _number_ok(key, float(value))
+        # compared as integers: float(2**63 - 1) rounds up past the documented maximum
+        ok = real and isinstance(value, Integral) and _number_ok(key, int(value))
         if ok:
             return int(value)
     elif kind.startswith("number"):
@@ -188,13 +190,30 @@ def _validate_material(given: dict, errors, sweeps) -> dict:
     allowed = {}
     for cls in classes:
         allowed.update(cls.parameters)
+    modulus = next((n for n in MATERIAL_PARAMETER_DEFAULTS
+                    if any(n in cls.parameters for cls in classes)), None)
+    instead = [n for n in MODULUS_ALTERNATIVES if n in given]
+    for name in instead:
+        value = _check_entry(_BY_PATH[f"material.{name}"], given[name], f"material.{name}",
+                             errors, sweeps)
+        out[name] = value
+    if instead:
+        named = ([modulus] if modulus in given else []) + instead
+        if modulus is None:
+            errors.append(f"material.{instead[0]}: material {models[0]!r} has no Young's "
+                          "modulus parameter (E or E1) that it could replace")
+        elif len(named) > 1:
+            errors.append(f"material: give exactly one of {modulus} (pN/um^2), "
+                          "persistence_length (um) or bending_rigidity (pN um^2); got "
+                          + " and ".join(named))
     for name, value in given.items():
-        if name == "model":
+        if name == "model" or name in MODULUS_ALTERNATIVES:
             continue
         path = f"material.{name}"
         if name not in allowed:
+            valid = list(allowed) + (list(MODULUS_ALTERNATIVES) if modulus else [])
             errors.append(f"{path}: unknown key for material {models[0]!r}; valid: model, "
-                          f"{', '.join(allowed)}")
+                          f"{', '.join(valid)}")
             continue
         if isinstance(value, list):
             if not value:
@@ -224,7 +243,9 @@ def _validate_material(given: dict, errors, sweeps) -> dict:
         for name, spec in cls.parameters.items():
             if name in out:
                 continue
-            if spec.default is not None:
+            if name == modulus and instead:
+                out[name] = None  # from persistence_length or bending_rigidity, per point
+            elif spec.default is not None:
                 out[name] = float(spec.default)
             elif name in MATERIAL_PARAMETER_DEFAULTS:
                 out[name] = float(MATERIAL_PARAMETER_DEFAULTS[name])
