@@ -28,7 +28,19 @@ a new file.
 
 Only one process may have a results file open for writing (HDF5 file
 locking enforces this); parallel ensembles send results to the parent
-process, which alone writes.
+process, which alone writes.  A reader that finds the file locked by a writer
+opens it without the lock (:attr:`Store.being_written`) and sees the state of
+the writer's last flush (:func:`read_verified` retries a check that fails
+mid-write).
+
+Integrity
+---------
+Every array is written with the Fletcher-32 filter, 0-d values in the compact
+layout (inside their checksummed object header), and every text attribute
+with a SHA-256 digest (``<name>_sha256``, as h5py keeps text in HDF5's global
+heap, which has no checksum).  :meth:`Store.verify` checks the structure and
+every checksum; :meth:`Store.open` verifies a file read-only before opening it
+for writing, so that a damaged file is never modified.  See docs/results.md.
 """
 from __future__ import annotations
 
