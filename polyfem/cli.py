@@ -206,7 +206,7 @@ def _cmd_run(args) -> int:
     # every refusal before the estimate, so that an error is the only line
     Store.check_resumable(out, scene.hash, scene.data["ensemble"]["seed"],
                           [p.parameters for p in scene.points] if scene.is_sweep else None)
-    _check_estimate(scene, args)
+    _check_estimate(scene, args, _stored(out))
     with _one_interrupt():
         summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
                             progress=None if args.no_progress else progress)
@@ -265,14 +265,25 @@ def _cmd_check(args) -> int:
     return 0
 
 
-def _check_estimate(scene, args) -> None:
+def _stored(out: Path):
+    """Complete realizations per point of an existing (already verified) results file."""
+    from .store import Store
+
+    if not out.exists():
+        return None
+    with Store.open(out) as store:
+        return [len(p.completed_indices()) for p in store.points]
+
+
+def _check_estimate(scene, args, done=None) -> None:
     """Print the estimated wall time; refuse above ensemble.max_estimated_time without --yes."""
     from .cost import estimate, format_duration
 
-    cost = estimate(scene, args.executor, args.workers)
+    cost = estimate(scene, args.executor, args.workers, done)
     limit = scene.data["ensemble"]["max_estimated_time"]
     print(f"polyfem: estimated wall time {format_duration(cost.wall_s)} "
-          f"({cost.element_steps:.3g} element-steps on {cost.workers} worker(s))",
+          f"({cost.element_steps:.3g} element-steps on {cost.workers} worker(s)"
+          + (f"; {sum(done)} realization(s) already stored" if done else "") + ")",
           file=sys.stderr)
     if cost.wall_s > limit and not args.yes:
         raise ParameterError(

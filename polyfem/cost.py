@@ -98,22 +98,24 @@ def step_seconds(elements: int) -> float:
     return SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements
 
 
-def point_cost(point, workers: int = 1) -> PointCost:
-    """:class:`PointCost` of a :class:`~polyfem.scene.ScenePoint` on ``workers`` workers."""
+def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
+    """:class:`PointCost` of a :class:`~polyfem.scene.ScenePoint` on ``workers`` workers,
+    ``done`` of its realizations being stored already (a resume)."""
     from .scene.builders import build_schedule
 
     n_el = int(point.physics["elements"])
     if point.physics["mode"] != "brownian":
         return PointCost(0, n_el, 1, 0.0, 0.0)
     steps = int(sum(seg.steps for seg in build_schedule(point).segments()))
-    n = int(point.values["ensemble"]["realizations"])
+    n = max(0, int(point.values["ensemble"]["realizations"]) - int(done))
     one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el)
-    w = max(1, min(workers, n, _cores()))
+    w = max(1, min(workers, max(n, 1), _cores()))
     wall = math.ceil(n / w) * one
     return PointCost(steps, n_el, n, one, wall)
 
 
-def estimate(scene, executor: Optional[str] = None, workers=None) -> SceneCost:
+def estimate(scene, executor: Optional[str] = None, workers=None,
+             done: Optional[List[int]] = None) -> SceneCost:
     """Expected wall time of running ``scene`` (a :class:`~polyfem.scene.Scene`).
 
     Parameters
@@ -121,16 +123,19 @@ def estimate(scene, executor: Optional[str] = None, workers=None) -> SceneCost:
     scene : Scene
     executor, workers : optional
         As for :func:`polyfem.run.run_scene` (default: the scene's).
+    done : list of int, optional
+        Realizations already stored per point (resuming a results file).
     """
     from .run import resolve_executor
 
     kind, nworkers = resolve_executor(scene, executor, workers)
     w = 1 if kind == "serial" else int(nworkers or _cores())
-    points = [point_cost(p, w) for p in scene.points]
+    done = list(done or []) + [0] * len(scene.points)
+    points = [point_cost(p, w, d) for p, d in zip(scene.points, done)]
     wall = sum(p.wall_s for p in points)
     if kind != "serial":  # each point starts its workers (in parallel, on the cores there are)
         wall += sum(SECONDS_PER_WORKER_START * math.ceil(min(w, p.realizations) / _cores())
-                    for p in points if p.steps)
+                    for p in points if p.steps and p.realizations)
     return SceneCost(points, w, float(wall))
 
 

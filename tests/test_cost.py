@@ -27,6 +27,7 @@ def test_estimate_scales_with_steps_elements_and_realizations():
                                                        "filament.elements": 40})
     b, m = estimate(base).points[0], estimate(more).points[0]
     assert m.steps == b.steps and m.realizations == 2 * b.realizations
+    assert estimate(base, done=[4]).points[0].realizations == 2  # a resume counts what is left
     assert np.isclose(m.realization_s - b.realization_s, b.steps * (step_seconds(40)
                                                                    - step_seconds(20)))
 
