@@ -113,10 +113,11 @@ def assert_gone(pids, within):
     raise AssertionError(f"processes still running {within} s later: {left}")
 
 
-@pytest.mark.parametrize("executor", ["processes", "dask"])
+@pytest.mark.parametrize("executor", ["processes", "dask", "serial"])
 def test_one_ctrl_c_stops_the_run_keeps_finished_work_and_leaves_no_process(tmp_path, executor):
-    proc, out = start_run(tmp_path, executor)
-    seen, stored = wait_for_realizations(proc, out, 1, workers=2)
+    serial = executor == "serial"
+    proc, out = start_run(tmp_path, executor, ["--workers", "1"] if serial else [])
+    seen, stored = wait_for_realizations(proc, out, 1, workers=0 if serial else 2)
     os.killpg(proc.pid, signal.SIGINT)  # what a terminal's Ctrl-C does
     t0 = time.monotonic()
     try:
