@@ -53,6 +53,11 @@ def test_summary_and_report_read_a_file_while_a_run_writes_it(tmp_path, capsys):
                     assert f"of 8 realization(s) stored" in text
                     assert main(["report", str(out), "-d", str(tmp_path / "report")]) == 0
                     assert "not finished" in (tmp_path / "report" / "report.md").read_text()
+                    capsys.readouterr()
+                    # a second run on the same file is refused in one line, the first goes on
+                    assert main(["run", str(scene), "-o", str(out), "--no-progress"]) == 2
+                    err = capsys.readouterr().err.strip().splitlines()
+                    assert len(err) == 1 and "open for writing by another process" in err[0]
                     break
         time.sleep(0.2)
     assert run.wait(timeout=240) == 0, (tmp_path / "stderr").read_text()
