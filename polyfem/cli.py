@@ -329,7 +329,7 @@ def _report_directory(d: Path) -> Path:
     while not parent.exists():
         parent = parent.parent
     if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise FileError(f"cannot write the report to {d}: {parent} is not writable")
+        raise FileError(f"cannot write the report to {d}: {parent} is not a writable directory")
     return d
 
 

@@ -1052,8 +1052,8 @@ def _open_h5(path: Path, mode: str):
     except OSError as exc:
         if _lock_error(exc):
             if mode != "r":
-                raise FileError(f"{path} is open for writing by another process (a run in "
-                                "progress?); wait for it to finish or write to a new file") \
+                raise FileError(f"{path} is in use by another process (a run writing it, or a "
+                                "reader holding it); wait for it, or write to a new file") \
                     from None
             try:
                 return h5py.File(path, "r", locking=False), True
