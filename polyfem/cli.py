@@ -219,22 +219,30 @@ def _cmd_run(args) -> int:
 
 @contextlib.contextmanager
 def _one_interrupt():
-    """The first Ctrl-C stops the run (KeyboardInterrupt); later ones are ignored
-    while it stores what finished and ends its workers (a few seconds), so a
-    second Ctrl-C cannot break that clean-up into a traceback."""
+    """The first Ctrl-C stops the run: KeyboardInterrupt, and a stop request that
+    the ensemble checks (an exception raised inside a weakref callback would be
+    dropped); later ones are ignored while the run stores what finished and
+    ends its workers (a few seconds), so that a second Ctrl-C cannot break that
+    clean-up into a traceback."""
+    from .ensemble.lifeline import clear_stop, request_stop, stop_requested
+
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def first(signum, frame):
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if stop_requested():
+            return  # the clean-up is under way
+        request_stop()
         raise KeyboardInterrupt
 
+    clear_stop()
     previous = signal.signal(signal.SIGINT, first)
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+        clear_stop()
 
 
 def _cmd_check(args) -> int:

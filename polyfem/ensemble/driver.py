@@ -16,6 +16,7 @@ from polyfem.ensemble.executors import (
     _resolve_executor,
     _start_backend,
 )
+from polyfem.ensemble.lifeline import POLL_S, stop_requested
 from polyfem.ensemble.results import EnsembleResult, RealizationError
 from polyfem.errors import ParameterError, check_integer
 from polyfem.seeding import as_seed_sequence, realization_seed, same_stream
@@ -203,6 +204,8 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
             backend = _start_backend(kind, workers, target, task)
             limit = max_in_flight or (1 if kind == "serial" else 2 * backend.workers)
             while state.stop is None:
+                if stop_requested():  # a Ctrl-C whose KeyboardInterrupt was swallowed
+                    raise KeyboardInterrupt
                 first_fail = min(failures) if failures else None
                 if first_fail is not None and state.prefix >= first_fail:
                     break
@@ -210,7 +213,7 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
                                                          or todo[0] < first_fail):
                     i = todo.popleft()
                     backend.submit(i, realization_seed(root, i))
-                for outcome in backend.wait():
+                for outcome in backend.wait(timeout=POLL_S):
                     accept(outcome)
                     if progress is not None:
                         progress(len(results), n, elapsed())

@@ -107,8 +107,9 @@ def _execute_in_pool(index: int, seed) -> _Outcome:
 class Executor:
     """The interface every backend implements (the driver uses only this).
 
-    ``submit(index, seed)`` queues a realization; ``wait()`` blocks until at
-    least one finishes and returns the finished outcomes; ``cancel(keep)``
+    ``submit(index, seed)`` queues a realization; ``wait(timeout)`` blocks until at
+    least one finishes and returns the finished outcomes (``[]`` after
+    ``timeout`` s, so that the driver can notice a stop request); ``cancel(keep)``
     cancels queued realizations whose index does not satisfy ``keep``;
     ``drain()`` returns the outcomes of what is still running;
     ``harvest()`` returns, without waiting, the outcomes already finished
@@ -128,7 +129,7 @@ class Executor:
     def submit(self, index, seed):  # pragma: no cover - interface
         raise NotImplementedError
 
-    def wait(self):  # pragma: no cover - interface
+    def wait(self, timeout=None):  # pragma: no cover - interface
         raise NotImplementedError
 
     def cancel(self, keep):  # pragma: no cover - interface
@@ -158,7 +159,7 @@ class _SerialBackend(Executor):
     def submit(self, index, seed):
         self._queue.append((index, seed))
 
-    def wait(self):
+    def wait(self, timeout=None):
         index, seed = self._queue.popleft()
         return [_execute(self._task, index, seed, copy=True)]
 
@@ -210,8 +211,9 @@ class _ProcessBackend(Executor):
                 out.append(fut.result())
         return out
 
-    def wait(self):
-        done, _ = _cf.wait(list(self._futures), return_when=_cf.FIRST_COMPLETED)
+    def wait(self, timeout=None):
+        done, _ = _cf.wait(list(self._futures), timeout=timeout,
+                           return_when=_cf.FIRST_COMPLETED)
         return self._collect(done)
 
     def cancel(self, keep):
@@ -245,6 +247,16 @@ class _ProcessBackend(Executor):
             if proc.is_alive():
                 proc.kill()
                 proc.join(1.0)
+        # A worker killed while sending its result leaves the pool's manager thread
+        # blocked in recv() for the rest of that message; the parent holds the last
+        # write end of that pipe, so closing it turns the wait into an EOF (the pool
+        # is then marked broken and its thread ends, instead of hanging at exit).
+        writer = getattr(getattr(self._pool, "_result_queue", None), "_writer", None)
+        if writer is not None:
+            try:
+                writer.close()
+            except OSError:  # pragma: no cover - already closed
+                pass
         self._pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -270,8 +282,16 @@ class _DaskBackend(Executor):
         self._futures[fut.key] = (fut, index)
         self._completed.add(fut)
 
-    def wait(self):
-        batch = [next(self._completed)]
+    def wait(self, timeout=None):
+        if timeout is None:
+            batch = [next(self._completed)]
+        else:
+            deadline = time.monotonic() + timeout
+            while not self._completed.has_ready():
+                if time.monotonic() >= deadline:
+                    return []
+                time.sleep(0.05)
+            batch = []
         batch += self._completed.next_batch(block=False) if self._completed.has_ready() else []
         out = []
         for fut in batch:

@@ -34,7 +34,8 @@ import sys
 import threading
 import time
 
-__all__ = ["POLL_S", "ignore_interrupts", "children_ignore_interrupts", "die_with_parent"]
+__all__ = ["POLL_S", "ignore_interrupts", "children_ignore_interrupts", "die_with_parent",
+           "request_stop", "stop_requested", "clear_stop"]
 
 logger = logging.getLogger(__name__)
 
@@ -47,6 +48,29 @@ def ignore_interrupts() -> None:
     """Ignore SIGINT in this process (call in a worker's main thread)."""
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+_STOP = threading.Event()
+
+
+def request_stop() -> None:
+    """Ask a running ensemble to stop (what a Ctrl-C handler calls).
+
+    A signal handler that raises KeyboardInterrupt is not enough: raised
+    while Python runs a weakref callback or a ``__del__``, the exception is
+    printed and dropped.  The ensemble driver also checks this flag at least
+    every :data:`POLL_S` s and raises KeyboardInterrupt itself.
+    """
+    _STOP.set()
+
+
+def stop_requested() -> bool:
+    """True once :func:`request_stop` was called (until :func:`clear_stop`)."""
+    return _STOP.is_set()
+
+
+def clear_stop() -> None:
+    _STOP.clear()
 
 
 @contextlib.contextmanager
