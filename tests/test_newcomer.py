@@ -146,3 +146,19 @@ def test_persistence_length_must_be_positive_and_sweeps():
         load_scene(ACTIN % "persistence_length = -1.0")
     scene = load_scene(ACTIN % "persistence_length = [10.0, 17.0]")
     assert [round(p.physics["persistence_length"], 6) for p in scene.points] == [10.0, 17.0]
+
+
+def test_progress_bar_says_it_is_compiling_until_the_first_realization():
+    import io
+
+    from polyfem.ensemble import tqdm_progress
+
+    out = io.StringIO()
+    bar = tqdm_progress(starting="compiling the kernels", file=out, mininterval=0)
+    bar(0, 4, 0.0)
+    assert "compiling the kernels" in out.getvalue()
+    bar(1, 4, 40.0)  # the first realization, after a long compilation
+    tail = out.getvalue().split("\r")[-1]
+    assert "compiling" not in tail and "1/4" in tail
+    assert bar._bar.initial == 1  # the rate (and time left) count from here
+    bar(4, 4, 41.0)

@@ -21,8 +21,15 @@ class _TqdmProgress:
                 self._bar.set_postfix_str(self._starting)
         bar = self._bar
         if self._starting and done > self._initial:
-            self._starting = None  # the first realization is in: the rate means something now
-            bar.set_postfix_str("", refresh=False)
+            # the first realization is in: restart the clock, so that the rate and
+            # the time left do not count the compilation
+            self._starting = None
+            bar.reset(total=total)
+            bar.initial = bar.n = bar.last_print_n = done
+            bar.set_postfix_str("", refresh=True)
+            if done >= total:
+                self.close()
+            return
         if bar.total != total:  # a stopping rule ended the ensemble early
             bar.total = total
         if done > bar.n:
