@@ -29,6 +29,7 @@ Units: um, s, pN.
 """
 from __future__ import annotations
 
+import logging
 import math
 import os
 from pathlib import Path
@@ -42,6 +43,9 @@ from .scene import Scene, ScenePoint, build_task, load_scene
 
 __all__ = ["run_scene", "read_results", "point_summary", "resolve_executor", "stop_rule_for",
            "RunError"]
+
+
+logger = logging.getLogger(__name__)
 
 
 class RunError(RuntimeError):
@@ -163,10 +167,11 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     ConvergenceError, RunError
         A realization failed; everything finished is kept in the file, and
         running the same command again resumes.
+    KeyboardInterrupt
+        Interrupted (Ctrl-C): likewise; a file that this call created and in
+        which no realization had finished is removed.
     """
-    from .ensemble import RealizationError, run_ensemble
     from .provenance import provenance
-    from .seeding import point_seed
     from .store import Store
 
     scene = load_scene(scene, overrides=overrides)
@@ -178,9 +183,39 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     out.parent.mkdir(parents=True, exist_ok=True)
     prov = provenance()
     root = scene.data["ensemble"]["seed"]
+    created = not out.exists()
     store = Store.open_or_create(out, scene.text, scene.hash, root, prov,
                                  points=[p.parameters for p in scene.points]
                                  if scene.is_sweep else None)
+    try:
+        _run_points(scene, store, out, prov, root, kind, nworkers, progress)
+    except KeyboardInterrupt:
+        if created:
+            _remove_if_empty(out)
+        raise
+    return read_results(out)
+
+
+def _remove_if_empty(out: Path) -> None:
+    """Delete a results file that this session created and in which nothing finished
+    (an interrupt before the first realization): it would hold no result."""
+    from .store import Store
+
+    try:
+        with Store.open(out) as store:
+            empty = not any(p.completed_indices() for p in store.points)
+    except ParameterError:
+        return
+    if empty:
+        out.unlink()
+        logger.warning("no realization had finished; removed %s, which this run had created",
+                       out)
+
+
+def _run_points(scene, store, out, prov, root, kind, nworkers, progress) -> None:
+    from .ensemble import RealizationError, run_ensemble
+    from .seeding import point_seed
+
     with store:
         # same hash, but keys outside it (realizations, workers ...) may differ: the file
         # shows the scene of its latest session (earlier texts in scene_text_history)
@@ -212,7 +247,6 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
                     raise ParameterError(msg) from exc
                 raise RunError(msg) from exc
             spoint.write_summary(point_summary(point, task, result, spoint, prov))
-    return read_results(out)
 
 
 def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:

@@ -151,3 +151,17 @@ def test_killed_parent_takes_its_workers_with_it(tmp_path, executor):
         for p in seen:
             if alive(p):
                 os.kill(p, signal.SIGKILL)
+
+
+def test_ctrl_c_before_the_first_realization_leaves_no_empty_file(tmp_path):
+    proc, out = start_run(tmp_path, "serial", ["--workers", "1"])
+    t0 = time.monotonic()
+    while not out.exists() and time.monotonic() - t0 < 120:
+        assert proc.poll() is None, proc.stderr_path.read_text()
+        time.sleep(0.1)
+    time.sleep(0.5)  # the first realization (about 4 s) is running
+    os.killpg(proc.pid, signal.SIGINT)
+    assert proc.wait(timeout=20) == 130
+    err = proc.stderr_path.read_text()
+    assert "Traceback" not in err and "removed" in err, err
+    assert not out.exists()
