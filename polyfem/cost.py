@@ -140,11 +140,13 @@ def estimate(scene, executor: Optional[str] = None, workers=None,
 
 
 def format_duration(seconds: float) -> str:
-    """'45 s', '12 min', '3.2 h', '41 days'.
+    """'under 1 s', '45 s', '12 min', '3.2 h', '41 days'.
 
     >>> format_duration(42.0), format_duration(720.0), format_duration(11520.0)
     ('42 s', '12 min', '3.2 h')
     """
+    if seconds < 1:
+        return "under 1 s"
     if seconds < 90:
         return f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s"
     if seconds < 5400:
