@@ -219,12 +219,14 @@ def _cmd_run(args) -> int:
 
 @contextlib.contextmanager
 def _one_interrupt():
-    """The first Ctrl-C stops the run: KeyboardInterrupt, and a stop request that
-    the ensemble checks (an exception raised inside a weakref callback would be
-    dropped); later ones are ignored while the run stores what finished and
-    ends its workers (a few seconds), so that a second Ctrl-C cannot break that
+    """The first Ctrl-C stops the run: a stop request that the ensemble polls while
+    it waits for workers (an exception raised there could land in a weakref
+    callback and be dropped, or interrupt a write), else KeyboardInterrupt at
+    once; later ones are ignored while the run stores what finished and ends
+    its workers (a few seconds), so that a second Ctrl-C cannot break that
     clean-up into a traceback."""
-    from .ensemble.lifeline import clear_stop, request_stop, stop_requested
+    from .ensemble.lifeline import (clear_stop, interrupts_deferred, request_stop,
+                                    stop_requested)
 
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -234,7 +236,8 @@ def _one_interrupt():
         if stop_requested():
             return  # the clean-up is under way
         request_stop()
-        raise KeyboardInterrupt
+        if not interrupts_deferred():  # the ensemble polls the request while it waits
+            raise KeyboardInterrupt
 
     clear_stop()
     previous = signal.signal(signal.SIGINT, first)

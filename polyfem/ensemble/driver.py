@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import collections
+import contextlib
 import datetime as _dt
 import logging
 import math
@@ -16,7 +17,7 @@ from polyfem.ensemble.executors import (
     _resolve_executor,
     _start_backend,
 )
-from polyfem.ensemble.lifeline import POLL_S, stop_requested
+from polyfem.ensemble.lifeline import POLL_S, deferred_interrupts, stop_requested
 from polyfem.ensemble.results import EnsembleResult, RealizationError
 from polyfem.errors import ParameterError, check_integer
 from polyfem.seeding import as_seed_sequence, realization_seed, same_stream
@@ -203,25 +204,31 @@ def run_ensemble(task, realizations: int, seed=None, *, executor="serial", worke
                 workers = min(workers, len(todo))  # no idle processes to start
             backend = _start_backend(kind, workers, target, task)
             limit = max_in_flight or (1 if kind == "serial" else 2 * backend.workers)
-            while state.stop is None:
-                if stop_requested():  # a Ctrl-C whose KeyboardInterrupt was swallowed
-                    raise KeyboardInterrupt
-                first_fail = min(failures) if failures else None
-                if first_fail is not None and state.prefix >= first_fail:
-                    break
-                while todo and len(backend) < limit and (first_fail is None
-                                                         or todo[0] < first_fail):
-                    i = todo.popleft()
-                    backend.submit(i, realization_seed(root, i))
-                for outcome in backend.wait(timeout=POLL_S):
-                    accept(outcome)
-                    if progress is not None:
-                        progress(len(results), n, elapsed())
-                if failures:
-                    # only realizations before the first failure can still matter
-                    first_fail = min(failures)
-                    backend.cancel(lambda i: i < first_fail)
-                state.advance(results)
+            # with workers, this process only waits and writes: a Ctrl-C then just
+            # requests the stop, seen here within POLL_S (an exception raised by the
+            # handler could land in a weakref callback and be dropped, or mid-write);
+            # serially the realization runs here, and the handler raises at once
+            deferral = deferred_interrupts() if kind != "serial" else contextlib.nullcontext()
+            with deferral:
+                while state.stop is None:
+                    if stop_requested():
+                        raise KeyboardInterrupt
+                    first_fail = min(failures) if failures else None
+                    if first_fail is not None and state.prefix >= first_fail:
+                        break
+                    while todo and len(backend) < limit and (first_fail is None
+                                                             or todo[0] < first_fail):
+                        i = todo.popleft()
+                        backend.submit(i, realization_seed(root, i))
+                    for outcome in backend.wait(timeout=POLL_S):
+                        accept(outcome)
+                        if progress is not None:
+                            progress(len(results), n, elapsed())
+                    if failures:
+                        # only realizations before the first failure can still matter
+                        first_fail = min(failures)
+                        backend.cancel(lambda i: i < first_fail)
+                    state.advance(results)
             backend.cancel(lambda i: False)
             for outcome in backend.drain():
                 accept(outcome)

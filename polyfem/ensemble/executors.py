@@ -257,7 +257,12 @@ class _ProcessBackend(Executor):
                 writer.close()
             except OSError:  # pragma: no cover - already closed
                 pass
+        manager = getattr(self._pool, "_executor_manager_thread", None)
         self._pool.shutdown(wait=False, cancel_futures=True)
+        # let the manager thread finish its teardown now: racing it at interpreter
+        # exit makes concurrent.futures write to a closed pipe (a printed traceback)
+        if manager is not None:
+            manager.join(timeout=5.0)
 
 
 class _DaskBackend(Executor):

@@ -35,7 +35,8 @@ import threading
 import time
 
 __all__ = ["POLL_S", "ignore_interrupts", "children_ignore_interrupts", "die_with_parent",
-           "request_stop", "stop_requested", "clear_stop"]
+           "request_stop", "stop_requested", "clear_stop", "deferred_interrupts",
+           "interrupts_deferred"]
 
 logger = logging.getLogger(__name__)
 
@@ -71,6 +72,26 @@ def stop_requested() -> bool:
 
 def clear_stop() -> None:
     _STOP.clear()
+
+
+_DEFERRED = [0]
+
+
+@contextlib.contextmanager
+def deferred_interrupts():
+    """Inside, a Ctrl-C handler that honours :func:`interrupts_deferred` only
+    requests the stop (:func:`request_stop`) instead of raising; the code
+    inside polls :func:`stop_requested` and raises KeyboardInterrupt itself."""
+    _DEFERRED[0] += 1
+    try:
+        yield
+    finally:
+        _DEFERRED[0] -= 1
+
+
+def interrupts_deferred() -> bool:
+    """True inside :func:`deferred_interrupts`."""
+    return _DEFERRED[0] > 0
 
 
 @contextlib.contextmanager
