@@ -6,6 +6,7 @@ builds one from a validated executor kind (:func:`_resolve_executor`).
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import multiprocessing
 import os
@@ -342,6 +343,21 @@ class _DaskBackend(Executor):
                 obj.close()
 
 
+@contextlib.contextmanager
+def _environment(**values):
+    """Environment variables set while child processes are started, then restored."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _dask_client_type():
     try:
         import distributed
@@ -385,7 +401,9 @@ def _start_backend(kind, workers, target, task):
     if kind == "local-dask":
         from polyfem.ensemble.lifeline import children_ignore_interrupts
 
-        with children_ignore_interrupts():  # Ctrl-C is for the parent to handle
+        # Ctrl-C is for the parent to handle; the workers log errors only (a stop
+        # would otherwise print a warning per cancelled realization)
+        with children_ignore_interrupts(), _environment(DASK_LOGGING__DISTRIBUTED="error"):
             cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
                                                processes=True, dashboard_address=":0")
         try:
