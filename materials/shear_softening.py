@@ -62,6 +62,7 @@ class ShearSoftening(TransverselyIsotropic):
     """
 
     model = "shear-softening"
+    exactly_one_of = (("chi", "G12"),)
     parameters = {
         **TransverselyIsotropic.parameters,
         "chi": Parameter("", "anisotropy order of the initial shear modulus", low=-3.0, high=12.0),

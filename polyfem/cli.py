@@ -17,17 +17,23 @@ with status 2. The progress bar lives here only; the library never prints.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
+import signal
 import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import List, Optional
 
-from .errors import ConvergenceError, ParameterError
+from .errors import ConvergenceError, FileError, ParameterError
 
 __all__ = ["main", "format_summary"]
 
 EXIT_ERROR = 2
+#: beside the progress bar until the first realization is in
+_STARTING = "compiling or loading the kernels (the first time: about a minute)"
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,6 +55,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override ensemble.executor")
     r.add_argument("--workers", type=int, help="override ensemble.workers")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--yes", action="store_true",
+                   help="run even if the estimated wall time is above the limit "
+                   "(run.max_estimated_time)")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     c = sub.add_parser("check", help="validate a scene and list its points without running")
@@ -92,6 +101,11 @@ def main(argv: Optional[List[str]] = None) -> int:
             return 0
         except (ParameterError, ConvergenceError) as exc:
             print(f"polyfem: error: {_one_line(exc)}", file=sys.stderr)
+            return EXIT_ERROR
+        except OSError as exc:
+            # a file problem the checks did not foresee (disk full, permissions ...)
+            name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            print(f"polyfem: error: {name}{exc.strerror or _one_line(exc)}", file=sys.stderr)
             return EXIT_ERROR
         except KeyboardInterrupt:
             print("polyfem: interrupted; finished realizations are kept, run the same command "
@@ -139,7 +153,28 @@ def _scene_arg(args):
         return default_scene_path()
     if not args.scene:
         raise ParameterError("a scene file is required (or --default for the built-in scene)")
-    return Path(args.scene)
+    return check_scene_file(Path(args.scene))
+
+
+def check_scene_file(path: Path) -> Path:
+    """``path`` if it is a readable UTF-8 text file, else one-line :class:`FileError`."""
+    if path.is_dir():
+        raise FileError(f"{path} is a directory; the scene must be a TOML file")
+    if not path.exists():
+        raise FileError(f"scene file {path} does not exist")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise FileError(f"cannot read scene file {path}: {exc.strerror or exc}") from None
+    if b"\0" in data:
+        raise FileError(f"{path} is a binary file, not a scene (a scene is a UTF-8 TOML text "
+                        "file, see docs/scenes.md)")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FileError(f"{path} is not UTF-8 text (byte {exc.start}); a scene is a UTF-8 "
+                        "TOML text file, see docs/scenes.md") from None
+    return path
 
 
 def _overrides(items):
@@ -162,10 +197,18 @@ def _cmd_run(args) -> int:
         desc = f"point {point.index + 1}/{n_points}" if n_points > 1 else "realizations"
         if point.label:
             desc += f" ({point.label})"
-        return tqdm_progress(desc=desc, file=sys.stderr, leave=True)
+        return tqdm_progress(desc=desc, file=sys.stderr, leave=True,
+                             starting=_STARTING if point.index == 0 else None)
 
-    summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
-                        progress=None if args.no_progress else progress)
+    from .store import Store
+
+    # every refusal before the estimate, so that an error is the only line
+    Store.check_resumable(out, scene.hash, scene.data["ensemble"]["seed"],
+                          [p.parameters for p in scene.points] if scene.is_sweep else None)
+    _check_estimate(scene, args, _stored(out))
+    with _one_interrupt():
+        summary = run_scene(scene, out, executor=args.executor, workers=args.workers,
+                            progress=None if args.no_progress else progress)
     if args.json:
         from .jsontree import plain
 
@@ -175,23 +218,90 @@ def _cmd_run(args) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _one_interrupt():
+    """The first Ctrl-C stops the run: a stop request that the ensemble polls while
+    it waits for workers (an exception raised there could land in a weakref
+    callback and be dropped, or interrupt a write), else KeyboardInterrupt at
+    once; later ones are ignored while the run stores what finished and ends
+    its workers (a few seconds), so that a second Ctrl-C cannot break that
+    clean-up into a traceback."""
+    from .ensemble.lifeline import clear_stop, interrupts_deferred, request_stop, stop_requested
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def first(signum, frame):
+        if stop_requested():
+            return  # the clean-up is under way
+        request_stop()
+        if not interrupts_deferred():  # the ensemble polls the request while it waits
+            raise KeyboardInterrupt
+
+    clear_stop()
+    previous = signal.signal(signal.SIGINT, first)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        clear_stop()
+
+
 def _cmd_check(args) -> int:
+    from .cost import COMPILE_S, estimate, format_duration
     from .scene import load_scene
 
     scene = load_scene(_scene_arg(args), overrides=_overrides(args.set))
+    cost = estimate(scene)
     print(f"{scene.source}: valid scene {scene.title!r}, {len(scene.points)} point(s), "
           f"hash {scene.hash[:16]}")
-    for p in scene.points:
-        line = (f"  [{p.index}] {p.label or 'no sweep'}: tau_c = {p.tau_c:.4g} s "
-                f"({p.physics['tau_convention']})")
-        if p.physics["mode"] == "brownian":
-            s = p.seconds
-            line += (f", dt = {s['run.dt']:.3g} s, duration = {s['run.duration']:.3g} s "
-                     f"({p.steps()} steps), realizations = {p.values['ensemble']['realizations']}")
+    for p, c in zip(scene.points, cost.points):
+        ph = p.physics
+        print(f"  [{p.index}] {p.label or 'no sweep'}: EI = {ph['bending_stiffness']:.4g} pN um^2, "
+              f"GA = {ph['shear_stiffness']:.4g} pN, lp = EI/kT = {ph['persistence_length']:.4g} "
+              f"um, tau_c = {p.tau_c:.4g} s ({ph['tau_convention']})")
+        if ph["mode"] == "brownian":
+            sec = p.seconds
+            print(f"      dt = {sec['run.dt']:.3g} s, duration = {sec['run.duration']:.3g} s, "
+                  f"{c.steps} steps x {c.elements} elements per realization, "
+                  f"realizations = {c.realizations}; estimated "
+                  f"{format_duration(c.realization_s)} per realization")
         else:
-            line += ", static solve"
-        print(line)
+            print("      static solve")
+    limit = scene.data["ensemble"]["max_estimated_time"]
+    print(f"estimated wall time {format_duration(cost.wall_s)} on {cost.workers} worker(s) "
+          f"(plus about {format_duration(COMPILE_S)} of one-off compilation in a fresh "
+          f"install); limit ensemble.max_estimated_time = {format_duration(limit)}")
     return 0
+
+
+def _stored(out: Path):
+    """Complete realizations per point of an existing (already verified) results file."""
+    from .store import Store
+
+    if not out.exists():
+        return None
+    with Store.open(out) as store:
+        return [len(p.completed_indices()) for p in store.points]
+
+
+def _check_estimate(scene, args, done=None) -> None:
+    """Print the estimated wall time; refuse above ensemble.max_estimated_time without --yes."""
+    from .cost import estimate, format_duration
+
+    cost = estimate(scene, args.executor, args.workers, done)
+    limit = scene.data["ensemble"]["max_estimated_time"]
+    print(f"polyfem: estimated wall time {format_duration(cost.wall_s)} "
+          f"({cost.element_steps:.3g} element-steps on {cost.workers} worker(s)"
+          + (f"; {sum(done)} realization(s) already stored" if done else "") + ")",
+          file=sys.stderr)
+    if cost.wall_s > limit and not args.yes:
+        raise ParameterError(
+            f"the estimated wall time {format_duration(cost.wall_s)} is above the limit "
+            f"ensemble.max_estimated_time = {limit:g} s ({format_duration(limit)}); pass --yes "
+            "to run it anyway, raise the limit in the scene, or use fewer steps, elements or "
+            "realizations (`polyfem check` shows them)")
 
 
 def _cmd_summary(args) -> int:
@@ -209,26 +319,63 @@ def _cmd_summary(args) -> int:
 
 def _cmd_report(args) -> int:
     from .report import write_report
+    from .run import read_results
 
-    files = write_report(args.results, args.directory)
+    read_results(args.results)  # verified before anything is written
+    directory = _report_directory(Path(args.directory))
+    try:
+        files = write_report(args.results, directory)
+    except OSError as exc:
+        raise FileError(f"cannot write the report to {directory}: "
+                        f"{exc.strerror or _one_line(exc)}") from None
     for f in files:
         print(f)
     return 0
 
 
+def _report_directory(d: Path) -> Path:
+    """The report's directory, checked: a directory (new or existing) that we may write."""
+    if d.exists() and not d.is_dir():
+        raise FileError(f"{d} exists and is not a directory; give a new or existing directory "
+                        "for the report (-d DIR)")
+    parent = d
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise FileError(f"cannot write the report to {d}: {parent} is not a writable directory")
+    return d
+
+
 def _cmd_materials() -> int:
     from .material import available_materials, failed_materials
+    from .scene.schema import MATERIAL_PARAMETER_DEFAULTS
 
+    print("name  (plugin)\n    parameter          unit      default          range        meaning")
     for name, cls in available_materials().items():
         doc = (cls.__doc__ or "").strip().splitlines()
         print(f"{name}  ({cls.__module__}:{cls.__name__})")
         if doc:
             print(f"    {doc[0]}")
+        groups = {p: g for g in getattr(cls, "exactly_one_of", ()) for p in g}
         for pname, spec in cls.parameters.items():
             rng = spec.range_text()
-            default = "required" if spec.default is None else f"{spec.default:g}"
-            print(f"    {pname:<18} {spec.unit or '-':<9} {default:<9} {rng:<12} "
+            if spec.default is not None:
+                default = f"{spec.default:g}"
+            elif pname in MATERIAL_PARAMETER_DEFAULTS:
+                default = f"{MATERIAL_PARAMETER_DEFAULTS[pname]:g} (scene)"
+            elif pname in groups:
+                default = "one of " + "/".join(groups[pname])
+            else:
+                default = "required"
+            print(f"    {pname:<18} {spec.unit or '-':<9} {default:<16} {rng:<12} "
                   f"{spec.description}")
+        for g in getattr(cls, "exactly_one_of", ()):
+            print(f"    give exactly one of {', '.join(g)}")
+        modulus = next((p for p in MATERIAL_PARAMETER_DEFAULTS if p in cls.parameters), None)
+        if modulus:
+            print(f"    in a scene, {modulus} defaults to the seed paper's microtubule and may be "
+                  "replaced by persistence_length (um, at fluid.kT) or bending_rigidity "
+                  "(pN um^2)")
     for name, why in failed_materials().items():
         print(f"{name}  (failed to load: {why})")
     return 0
@@ -261,8 +408,9 @@ def _table(rows) -> List[str]:
 
 def _point_block(p) -> List[str]:
     if not p.get("finished", True) and "comparison" not in p:
-        return [f"  not finished: {p.get('realizations_stored', 0)} realization(s) stored; run "
-                "`polyfem run` with the same scene and file to finish"]
+        of = p.get("realizations_requested")
+        return [f"  not finished: {p.get('realizations_stored', 0)}"
+                + (f" of {of}" if of is not None else "") + " realization(s) stored"]
     lines = []
     tau = p.get("tau_c")
     if p.get("mode") == "static":
@@ -294,10 +442,12 @@ def format_summary(summary: dict, path=None) -> str:
     lines = [f"polyfem: {summary.get('title') or 'results'}" + (f"  [{path}]" if path else "")]
     prov = summary.get("provenance") or {}
     git = prov.get("git_revision")
-    lines.append(f"  scene hash {str(summary.get('scene_hash'))[:16]}, seed {summary.get('seed')}, "
-                 f"polyfem {prov.get('polyfem')}" + (f" (git {git[:10]})" if git else "")
-                 + f"; {summary.get('realizations')} realizations, wall time "
+    head = (f"  scene hash {str(summary.get('scene_hash'))[:16]}, seed {summary.get('seed')}, "
+            f"polyfem {prov.get('polyfem')}" + (f" (git {git[:10]})" if git else ""))
+    if "points" in summary:  # without a sweep the point's own line says it
+        head += (f"; {summary.get('realizations')} realizations, wall time "
                  f"{summary.get('wall_time_s', 0.0):.1f} s")
+    lines.append(head)
     if "points" in summary:
         for p in summary["points"]:
             lines.append("")
@@ -306,10 +456,13 @@ def format_summary(summary: dict, path=None) -> str:
         lines += _sweep_table(summary["points"])
     else:
         lines += _point_block(summary)
-    if not summary.get("finished", True):
+    if summary.get("being_written"):
         lines.append("")
-        lines.append("  the run is not finished; run the same `polyfem run` command again to "
-                     "resume")
+        lines.append(f"  a run is writing this file now: {summary.get('realizations_stored', 0)} "
+                     "realization(s) in so far (as of its last flush)")
+    elif not summary.get("finished", True):
+        lines.append("")
+        lines.append("  to finish it, run the same `polyfem run` command again (it resumes)")
     return "\n".join(lines)
 
 

@@ -29,6 +29,7 @@ Units: um, s, pN.
 """
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
@@ -43,6 +44,9 @@ from .scene import Scene, ScenePoint, build_task, load_scene
 
 __all__ = ["run_scene", "read_results", "point_summary", "resolve_executor", "stop_rule_for",
            "RunError"]
+
+
+logger = logging.getLogger(__name__)
 
 
 class RunError(RuntimeError):
@@ -156,10 +160,11 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     ConvergenceError, RunError
         A realization failed; everything finished is kept in the file, and
         running the same command again resumes.
+    KeyboardInterrupt
+        Interrupted (Ctrl-C): likewise; a file that this call created and in
+        which no realization had finished is removed.
     """
-    from .ensemble import RealizationError, run_ensemble
     from .provenance import provenance
-    from .seeding import point_seed
     from .store import Store
 
     scene = load_scene(scene, overrides=overrides)
@@ -171,10 +176,43 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     out.parent.mkdir(parents=True, exist_ok=True)
     prov = provenance()
     root = scene.data["ensemble"]["seed"]
+    created = not out.exists()
     store = Store.open_or_create(out, scene.text, scene.hash, root, prov,
                                  points=[p.parameters for p in scene.points]
                                  if scene.is_sweep else None)
+    try:
+        _run_points(scene, store, out, prov, root, kind, nworkers, progress)
+    except KeyboardInterrupt:
+        if created:
+            _remove_if_empty(out)
+        raise
+    return read_results(out)
+
+
+def _remove_if_empty(out: Path) -> None:
+    """Delete a results file that this session created and in which nothing finished
+    (an interrupt before the first realization): it would hold no result."""
+    from .store import Store
+
+    try:
+        with Store.open(out) as store:
+            empty = not any(p.completed_indices() for p in store.points)
+    except ParameterError:
+        return
+    if empty:
+        out.unlink()
+        logger.warning("no realization had finished; removed %s, which this run had created",
+                       out)
+
+
+def _run_points(scene, store, out, prov, root, kind, nworkers, progress) -> None:
+    from .ensemble import RealizationError, run_ensemble
+    from .seeding import point_seed
+
     with store:
+        # same hash, but keys outside it (realizations, workers ...) may differ: the file
+        # shows the scene of its latest session (earlier texts in scene_text_history)
+        store.update_scene_text(scene.text)
         # the run-level summary first, so an unfinished file still names its scene
         store.write_summary(_run_summary(scene, prov))
         for point in scene.points:
@@ -202,7 +240,6 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
                     raise ParameterError(msg) from exc
                 raise RunError(msg) from exc
             spoint.write_summary(point_summary(point, task, result, spoint, prov))
-    return read_results(out)
 
 
 def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
@@ -227,9 +264,40 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
                             f"theta = {task.model.integrator.theta:g}")
 
 
+def _summarize_naming_unreliable(point: ScenePoint, task, results) -> dict:
+    """``task.summarize(results)``, with the statistics' "blocking" warnings (one per
+    too-short series) folded into one that names the point's observables, the
+    duration of a realization in tau_c and what to change."""
+    import warnings
+
+    from .statistics import UnreliableEstimateWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        measured = task.summarize(results)
+    unreliable = [w for w in caught if issubclass(w.category, UnreliableEstimateWarning)]
+    for w in caught:
+        if w not in unreliable:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if unreliable:
+        where = f"point {point.index} ({point.label}): " if point.label else ""
+        observed = ", ".join(f"observe.{n}" for n in point.observables) or "the observables"
+        duration = point.seconds.get("run.duration")
+        span = f" (now {duration / point.tau_c:.3g} tau_c)" if duration and point.tau_c else ""
+        first = str(unreliable[0].message).split(";")[0]
+        warnings.warn(
+            f"{where}the standard errors of {observed} are unreliable, probably too small: "
+            f"{len(unreliable)} per-realization series are too short for their correlation "
+            f"time (e.g. {first.removeprefix('blocking: ')}); give each realization at least "
+            f"~100 correlation times of the quantity: a longer run.duration{span} (sampling "
+            "more often does not help)", UnreliableEstimateWarning,
+            stacklevel=2)
+    return measured
+
+
 def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dict:
     """The stored summary of one point: measured estimates, theory, tau_c, timing."""
-    measured = task.summarize(result.results)
+    measured = _summarize_naming_unreliable(point, task, result.results)
     out: dict = {
         "index": point.index,
         "parameters": dict(point.parameters),
@@ -301,38 +369,61 @@ def read_results(path) -> dict:
     the table). With a sweep they are per point under ``points`` (each with its
     ``parameters``), and the top level has ``sweep``, ``wall_time_s`` and
     ``realizations`` summed over the points. Points not finished yet appear
-    as ``{"index", "parameters", "finished": False, "realizations_stored"}``.
-    """
-    from .store import Store
+    as ``{"index", "parameters", "finished": False, "realizations_stored",
+    "realizations_requested"}``; ``realizations_stored`` at the top level counts
+    every complete realization on disk, and ``being_written`` is True while a
+    run is writing the file (its state at the writer's last flush).
 
-    with Store.open(path, "r") as store:
-        run = store.read_summary() or {}
-        points = []
-        for sp in store.points:
-            s = sp.read_summary()
-            if s is None:
-                s = {"index": sp.index, "parameters": sp.parameters, "finished": False,
-                     "realizations_stored": len(sp.completed_indices())}
-            else:
-                s = dict(s)
-                s["finished"] = True
-            points.append(s)
-        head = {
-            "title": run.get("title"),
-            "scene": run.get("scene"),
-            "scene_hash": store.scene_hash,
-            "scene_text": store.scene_text,
-            "seed": store.seed,
-            "created_utc": store.created_utc,
-            "provenance": store.provenance,
-            "sessions": 1 + len(store.resumes),
-            "finished": all(p["finished"] for p in points),
-        }
-        sweep = store.sweep
+    The file is verified first (:meth:`polyfem.store.Store.verify`: structure
+    and checksums); a damaged or unreadable file raises
+    :class:`~polyfem.errors.FileError` (one line).
+    """
+    from .store import read_verified
+
+    return _assemble(read_verified(path, _read_store))
+
+
+def _read_store(store):
+    """Everything :func:`read_results` needs, read from an open, verified store."""
+    run = store.read_summary() or {}
+    points = []
+    for sp in store.points:
+        s = sp.read_summary()
+        if s is None:
+            s = {"index": sp.index, "parameters": sp.parameters, "finished": False,
+                 "realizations_stored": len(sp.completed_indices())}
+        else:
+            s = dict(s)
+            s["finished"] = True
+        points.append(s)
+    head = {
+        "title": run.get("title"),
+        "scene": run.get("scene"),
+        "scene_hash": store.scene_hash,
+        "scene_text": store.scene_text,
+        "seed": store.seed,
+        "created_utc": store.created_utc,
+        "provenance": store.provenance,
+        "sessions": 1 + len(store.resumes),
+        "finished": all(p["finished"] for p in points),
+        "being_written": store.being_written,
+    }
+    return head, points, (run.get("sweep", []) if store.sweep else None)
+
+
+def _assemble(read) -> dict:
+    head, points, sweep = read
+    requested = ((head.get("scene") or {}).get("ensemble") or {}).get("realizations")
+    for p in points:
+        if not p["finished"] and requested is not None:
+            p["realizations_requested"] = requested
     head["wall_time_s"] = float(sum(p.get("wall_time_s", 0.0) for p in points))
     head["realizations"] = int(sum(p.get("realizations", 0) for p in points))
-    if sweep:
-        head["sweep"] = run.get("sweep", [])
+    head["realizations_stored"] = int(sum(
+        p.get("realizations", 0) if p["finished"] else p.get("realizations_stored", 0)
+        for p in points))
+    if sweep is not None:
+        head["sweep"] = sweep
         head["points"] = points
         return head
     point = dict(points[0])

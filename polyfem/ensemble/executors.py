@@ -6,6 +6,7 @@ builds one from a validated executor kind (:func:`_resolve_executor`).
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import multiprocessing
 import os
@@ -81,9 +82,15 @@ def _execute(task, index: int, seed, copy: bool = False) -> _Outcome:
 _WORKER_TASK = None
 
 
-def _init_worker(task) -> None:
+def _init_worker(task, parent_pid=None) -> None:
+    """Pool initializer: keep the task; leave Ctrl-C to the parent and die with it."""
     global _WORKER_TASK
     _WORKER_TASK = task
+    if parent_pid is not None:
+        from polyfem.ensemble.lifeline import die_with_parent, ignore_interrupts
+
+        ignore_interrupts()
+        die_with_parent(parent_pid)
 
 
 def _execute_in_pool(index: int, seed) -> _Outcome:
@@ -95,11 +102,16 @@ def _execute_in_pool(index: int, seed) -> _Outcome:
 class Executor:
     """The interface every backend implements (the driver uses only this).
 
-    ``submit(index, seed)`` queues a realization; ``wait()`` blocks until at
-    least one finishes and returns the finished outcomes; ``cancel(keep)``
+    ``submit(index, seed)`` queues a realization; ``wait(timeout)`` blocks until at
+    least one finishes and returns the finished outcomes (``[]`` after
+    ``timeout`` s, so that the driver can notice a stop request); ``cancel(keep)``
     cancels queued realizations whose index does not satisfy ``keep``;
     ``drain()`` returns the outcomes of what is still running;
-    ``close(abort)`` releases the workers; ``len()`` is the number in
+    ``harvest()`` returns, without waiting, the outcomes already finished
+    (used on an interrupt, so that nothing finished is lost);
+    ``close(abort)`` releases the workers (``abort``: at once, stopping
+    running realizations, with every worker process ended when it returns);
+    ``len()`` is the number in
     flight; ``name`` and ``workers`` describe the backend.
     """
 
@@ -112,7 +124,7 @@ class Executor:
     def submit(self, index, seed):  # pragma: no cover - interface
         raise NotImplementedError
 
-    def wait(self):  # pragma: no cover - interface
+    def wait(self, timeout=None):  # pragma: no cover - interface
         raise NotImplementedError
 
     def cancel(self, keep):  # pragma: no cover - interface
@@ -120,6 +132,9 @@ class Executor:
 
     def drain(self):  # pragma: no cover - interface
         raise NotImplementedError
+
+    def harvest(self):
+        return []
 
     def close(self, abort=False):  # pragma: no cover - interface
         raise NotImplementedError
@@ -139,7 +154,7 @@ class _SerialBackend(Executor):
     def submit(self, index, seed):
         self._queue.append((index, seed))
 
-    def wait(self):
+    def wait(self, timeout=None):
         index, seed = self._queue.popleft()
         return [_execute(self._task, index, seed, copy=True)]
 
@@ -161,14 +176,21 @@ class _ProcessBackend(Executor):
         self.workers = workers
         self._pool = _cf.ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker, initargs=(task,))
+            initializer=_init_worker, initargs=(task, os.getpid()))
         self._futures = {}
 
     def __len__(self):
         return len(self._futures)
 
     def submit(self, index, seed):
-        self._futures[self._pool.submit(_execute_in_pool, index, seed)] = index
+        from polyfem.ensemble.lifeline import children_ignore_interrupts
+
+        if len(getattr(self._pool, "_processes", None) or ()) < self.workers:
+            with children_ignore_interrupts():  # a submit may spawn a worker
+                fut = self._pool.submit(_execute_in_pool, index, seed)
+        else:
+            fut = self._pool.submit(_execute_in_pool, index, seed)
+        self._futures[fut] = index
 
     def _collect(self, done):
         out = []
@@ -184,8 +206,9 @@ class _ProcessBackend(Executor):
                 out.append(fut.result())
         return out
 
-    def wait(self):
-        done, _ = _cf.wait(list(self._futures), return_when=_cf.FIRST_COMPLETED)
+    def wait(self, timeout=None):
+        done, _ = _cf.wait(list(self._futures), timeout=timeout,
+                           return_when=_cf.FIRST_COMPLETED)
         return self._collect(done)
 
     def cancel(self, keep):
@@ -200,8 +223,41 @@ class _ProcessBackend(Executor):
         done, _ = _cf.wait(list(self._futures))
         return self._collect(done)
 
+    def harvest(self):
+        return self._collect([f for f in self._futures if f.done()])
+
     def close(self, abort=False):
-        self._pool.shutdown(wait=not abort, cancel_futures=True)
+        if not abort:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            return
+        # a running realization cannot be cancelled: end the worker processes
+        # (the pool has no public handle on them before Python 3.14)
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        deadline = time.monotonic() + 3.0
+        for proc in processes:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
+        # A worker killed while sending its result leaves the pool's manager thread
+        # blocked in recv() for the rest of that message; the parent holds the last
+        # write end of that pipe, so closing it turns the wait into an EOF (the pool
+        # is then marked broken and its thread ends, instead of hanging at exit).
+        writer = getattr(getattr(self._pool, "_result_queue", None), "_writer", None)
+        if writer is not None:
+            try:
+                writer.close()
+            except OSError:  # pragma: no cover - already closed
+                pass
+        manager = getattr(self._pool, "_executor_manager_thread", None)
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        # let the manager thread finish its teardown now: racing it at interpreter
+        # exit makes concurrent.futures write to a closed pipe (a printed traceback)
+        if manager is not None:
+            manager.join(timeout=5.0)
 
 
 class _DaskBackend(Executor):
@@ -226,8 +282,16 @@ class _DaskBackend(Executor):
         self._futures[fut.key] = (fut, index)
         self._completed.add(fut)
 
-    def wait(self):
-        batch = [next(self._completed)]
+    def wait(self, timeout=None):
+        if timeout is None:
+            batch = [next(self._completed)]
+        else:
+            deadline = time.monotonic() + timeout
+            while not self._completed.has_ready():
+                if time.monotonic() >= deadline:
+                    return []
+                time.sleep(0.05)
+            batch = []
         batch += self._completed.next_batch(block=False) if self._completed.has_ready() else []
         out = []
         for fut in batch:
@@ -251,6 +315,14 @@ class _DaskBackend(Executor):
             for k, _ in drop:
                 del self._futures[k]
 
+    def harvest(self):
+        out = []
+        for key, (fut, index) in list(self._futures.items()):
+            if fut.status == "finished":
+                del self._futures[key]
+                out.append(fut.result())
+        return sorted(out, key=lambda o: o.index)
+
     def drain(self):
         # running dask tasks cannot be interrupted; their results are dropped
         self.cancel(lambda i: False)
@@ -263,6 +335,21 @@ class _DaskBackend(Executor):
         finally:
             for obj in self._owned:
                 obj.close()
+
+
+@contextlib.contextmanager
+def _environment(**values):
+    """Environment variables set while child processes are started, then restored."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _dask_client_type():
@@ -315,10 +402,19 @@ def _start_backend(kind, workers, target, task):
     import distributed
 
     if kind == "dask":
-        cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
-                                           processes=True, dashboard_address=":0")
+        from polyfem.ensemble.lifeline import children_ignore_interrupts
+
+        # Ctrl-C is for the parent to handle; the workers log errors only (a stop
+        # would otherwise print a warning per cancelled realization)
+        with children_ignore_interrupts(), _environment(DASK_LOGGING__DISTRIBUTED="error"):
+            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1,
+                                               processes=True, dashboard_address=":0")
         try:
             client = distributed.Client(cluster)
+            from polyfem.ensemble.dask_plugins import DieWithParentNannyPlugin, DieWithParentPlugin
+
+            client.register_plugin(DieWithParentNannyPlugin(os.getpid()))
+            client.register_plugin(DieWithParentPlugin(os.getpid()))
         except BaseException:
             cluster.close()
             raise

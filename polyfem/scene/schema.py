@@ -20,6 +20,9 @@ SCENE_FORMAT = "polyfem-scene/1"
 MATERIAL_PARAMETER_DEFAULTS = {"E": units.MICROTUBULE_YOUNG_MODULUS,
                                "E1": units.MICROTUBULE_YOUNG_MODULUS}
 
+#: Scene keys of [material] that replace the plugin's Young's modulus (E or E1).
+MODULUS_ALTERNATIVES = ("persistence_length", "bending_rigidity")
+
 
 _MISSING = object()
 
@@ -126,6 +129,15 @@ KEYS: Tuple[Key, ...] = (
     _K("material.model", "string", "isotropic",
        "Material plugin name (`polyfem materials` lists them with their parameters); the "
        "plugin's parameters follow in the same table.", sweep=True),
+    _K("material.persistence_length", "number", None,
+       "Instead of the plugin's Young's modulus (E or E1): the persistence length "
+       "lp = EI/kT at fluid.kT; E = lp kT / I of the section. Give exactly one of E (E1), "
+       "persistence_length and bending_rigidity.", "um", **_POS,
+       default_doc="none (E given, or its default)"),
+    _K("material.bending_rigidity", "number", None,
+       "Instead of the plugin's Young's modulus (E or E1): the bending rigidity EI; "
+       "E = EI / I of the section.", "pN um^2", **_POS,
+       default_doc="none (E given, or its default)"),
     # [fluid]
     _K("fluid.viscosity", "number", units.WATER_VISCOSITY, "Solvent viscosity eta.",
        "pN s/um^2", **_POS),
@@ -227,6 +239,10 @@ KEYS: Tuple[Key, ...] = (
        "Stop when the relative standard error of the stop_on quantity reaches this "
        "(realizations is then the cap).", low=0.0, high=1.0, low_open=True, high_open=True,
        sweep=False, hashed=False, default_doc="none (run all realizations)"),
+    _K("ensemble.max_estimated_time", "number", 3600.0,
+       "`polyfem run` refuses a scene whose estimated wall time (printed by `polyfem check`; "
+       "polyfem.cost) is above this, unless given --yes.", "s", **_POS, sweep=False,
+       hashed=False),
     _K("ensemble.min_realizations", "integer", 10,
        "With target_relative_error: realizations before the rule is first evaluated "
        "(capped at realizations).", low=2, high=1000000, sweep=False, hashed=False),
