@@ -425,6 +425,16 @@ def _point_block(p) -> List[str]:
                      f"gives {p.get(other):.4g} s), realizations {p.get('realizations')}"
                      + (" (stopped by target error)" if p.get("stopped_by_rule") else "")
                      + f", wall time {p.get('wall_time_s', 0.0):.1f} s")
+    work = p.get("work") or {}
+    settings = work.get("integrator_settings") or {}
+    if settings:
+        text = ", ".join(f"{k} {v}" for k, v in settings.items() if k != "integrator")
+        acc = work.get("acceptance_rate")
+        lines.append(f"  step: {settings.get('integrator')} ({text})"
+                     + (f"; acceptance {acc:.4f}" if settings.get("integrator") == "metropolis"
+                        and acc is not None else ""))
+    if work.get("drag"):
+        lines.append(f"  drag: {work['drag']}")
     note = (p.get("theory") or {}).get("note")
     if note:
         lines.append(f"  note: {note}")

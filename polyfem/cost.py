@@ -93,9 +93,16 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def step_seconds(elements: int) -> float:
+#: cost of a step relative to the theta method, by run.integrator (benchmarks/bench_step.py,
+#: docs/benchmarks.md: the Metropolis step 1.5-1.9x; the equilibrium sampler draws only the
+#: recorded states, ~0.05x as an upper bound)
+INTEGRATOR_FACTOR = {"theta": 1.0, "metropolis": 1.7, "equilibrium": 0.05}
+
+
+def step_seconds(elements: int, integrator: str = "theta") -> float:
     """Expected seconds of one time step of a filament of ``elements`` elements."""
-    return SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements
+    return (SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements) * INTEGRATOR_FACTOR.get(
+        integrator, 1.0)
 
 
 def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
@@ -108,7 +115,8 @@ def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
         return PointCost(0, n_el, 1, 0.0, 0.0)
     steps = int(sum(seg.steps for seg in build_schedule(point).segments()))
     n = max(0, int(point.values["ensemble"]["realizations"]) - int(done))
-    one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el)
+    integrator = point.values["run"].get("integrator", "theta")
+    one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el, integrator)
     w = max(1, min(workers, max(n, 1), _cores()))
     wall = math.ceil(n / w) * one
     return PointCost(steps, n_el, n, one, wall)

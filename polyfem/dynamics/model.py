@@ -404,7 +404,8 @@ class BrownianFilament:
             problem = self.stability_problem(dt)
             if problem:
                 log.warning(problem)
-        kick = 0.0 if self.sampler else self.thermal_kick(dt)
+        # the chain proposal and the sampler solve no Newton problem
+        kick = 0.0 if (self.sampler or self.strain_proposal) else self.thermal_kick(dt)
         if kick > 0.5 and dt not in self._warned:
             self._warned.add(dt)
             log.warning("run.dt = %.3g s gives a thermal displacement of %.2f element lengths per "

@@ -44,6 +44,9 @@ def build_drag(point: ScenePoint, filament):
     largest = _largest_dt(point)
     extra = dict(kind=fluid["drag_matrix"], anisotropic=fluid["friction"] == "anisotropic",
                  parallel_ratio=fluid["parallel_drag_ratio"])
+    if rot == "auto" and point.values["run"].get("integrator", "theta") != "theta":
+        # the exact-equilibrium steps need no friction tuned to dt: the physical one
+        rot = "rayleigh"
     if rot == "thermalized":
         return Drag(zeta, rotational="thermalized",
                     rotational_time=ROTATIONAL_TIME_PER_STEP * largest, **extra)

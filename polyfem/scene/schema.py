@@ -150,8 +150,9 @@ KEYS: Tuple[Key, ...] = (
        "Quadrature of the drag (mass) form: 'lumped' (diagonal) or 'consistent'.",
        choices=("lumped", "consistent")),
     _K("fluid.rotational_drag", "number-or-choice", "auto",
-       "Rotational drag per unit length: 'auto' (thermalized rotations when the rms thermal "
-       "shear angle per element exceeds 0.03 rad, else 'rayleigh'), 'rayleigh' (zeta I/A, the "
+       "Rotational drag per unit length: 'auto' (with run.integrator 'theta': thermalized "
+       "rotations when the rms thermal shear angle per element exceeds 0.03 rad, else "
+       "'rayleigh'; with 'metropolis' or 'equilibrium': 'rayleigh'), 'rayleigh' (zeta I/A, the "
        "seed paper's), 'none', 'thermalized' (relaxation time 10 x the largest step; "
        "docs/model.md section 6) or a number.", "pN s",
        choices=("auto", "rayleigh", "none", "thermalized"), **_NONNEG),
