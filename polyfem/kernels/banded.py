@@ -224,3 +224,18 @@ def cholesky_solve_block3(ab, x):
         x0n = x0
         x1n = x1
         x2n = x2
+
+
+@njit(cache=True, nogil=True)
+def identity_rows(band, free):
+    """Make the rows and columns of the fixed DOFs (free[d] False) of a lower band matrix
+    those of the identity (their unknowns then solve to the right-hand side, zero)."""
+    n = band.shape[1]
+    w1 = band.shape[0]
+    for d in range(n):
+        if not free[d]:
+            for k in range(w1):
+                band[k, d] = 0.0
+                if k > 0 and d - k >= 0:
+                    band[k, d - k] = 0.0
+            band[0, d] = 1.0

@@ -49,7 +49,7 @@ from numba import njit, prange
 
 from .banded import cholesky_block3 as cholesky
 from .banded import cholesky_solve_block3 as cholesky_solve
-from .banded import symmetric_matvec
+from .banded import identity_rows, symmetric_matvec
 from .element import beam_force, beam_force_tangent_cs, element_strain_gradients, mean_rotation_trig
 from .stepper import (
     _anisotropic_drag,
@@ -69,20 +69,6 @@ STATUS_OK = 0
 #: proposal coordinates of the chain step: polar chords (True) or section-frame chord
 #: components a, b (False; the Reissner strains, in which a linear law is quadratic)
 POLAR = False
-
-
-@njit(cache=True, nogil=True)
-def _fix_band(band, free):
-    """Identity rows/columns on the fixed DOFs of a lower band matrix."""
-    n = band.shape[1]
-    w1 = band.shape[0]
-    for d in range(n):
-        if not free[d]:
-            for k in range(w1):
-                band[k, d] = 0.0
-                if k > 0 and d - k >= 0:
-                    band[k, d - k] = 0.0
-            band[0, d] = 1.0
 
 
 @njit(cache=True, nogil=True)
@@ -121,7 +107,7 @@ def _noise_covariance(cb, kmb, kT, h, free, out):
     for k in range(out.shape[0]):
         for j in range(out.shape[1]):
             out[k, j] = kT * h * (2.0 * cb[k, j] + h * kmb[k, j])
-    _fix_band(out, free)
+    identity_rows(out, free)
     if not cholesky(out):
         return False, 0.0
     return True, _log_det_factor(out)
@@ -133,7 +119,7 @@ def _jacobian(cb, kb, h, free, out):
     for k in range(out.shape[0]):
         for j in range(out.shape[1]):
             out[k, j] = cb[k, j] + h * kb[k, j]
-    _fix_band(out, free)
+    identity_rows(out, free)
     if not cholesky(out):
         return False, 0.0
     return True, _log_det_factor(out)
@@ -284,6 +270,30 @@ def _band_matvec(cb, kb, h, v, out, tmp):
 
 
 @njit(cache=True, nogil=True)
+def _proposal_impulse(x, noise_row, nth, sband, efac, anisotropic, nodefac, amp, h, kT, l0,
+                      params, response, measure, channels, free, eta, xi, work, grad, stiff):
+    """eta ~ N(0, Sigma(x)): sqrt(2 kT h) (S z + sum_e G_e z_e [+ anisotropic L_i z_i]) plus
+    the stress noise sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e (all channels); 0 on fixed DOFs."""
+    n = x.shape[0]
+    nel = l0.shape[0]
+    _impulse(sband, efac, noise_row[:nth], eta)
+    if anisotropic:
+        _anisotropic_impulse(nodefac, noise_row[:nth], eta)
+    for i in range(n):
+        eta[i] *= amp
+    _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
+                 noise_row[nth:nth + 3 * nel], xi, work, grad, stiff)
+    for i in range(n):
+        eta[i] = eta[i] + xi[i] if free[i] else 0.0
+
+
+@njit(cache=True, nogil=True)
+def _record(x, record_dofs, out):
+    for j in range(record_dofs.shape[0]):
+        out[j] = x[record_dofs[j]]
+
+
+@njit(cache=True, nogil=True)
 def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
              params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
              residual_tol, reversibility_check, record_every, record_dofs, records, status):
@@ -300,7 +310,6 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     n = q.shape[1]
     nsteps = noise.shape[1]
     nel = l0.shape[0]
-    nrec_dofs = record_dofs.shape[0]
     anisotropic = aniso.shape[0] > 0
     work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
             np.zeros(6), np.zeros(4), np.zeros((4, 4)))
@@ -355,15 +364,9 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     amp = math.sqrt(2.0 * kT * h)
     for k in range(nsteps):
         # ---- proposal noise eta ~ N(0, Sigma(x))
-        _impulse(sband, efac, noise[b, k, :nth], eta)
-        if anisotropic:
-            _anisotropic_impulse(nodefac_x, noise[b, k, :nth], eta)
-        for i in range(n):
-            eta[i] *= amp
-        _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
-                     noise[b, k, nth:nth + 3 * nel], xi, work, grad, stiff)
-        for i in range(n):
-            eta[i] = eta[i] + xi[i] if free[i] else 0.0
+        _proposal_impulse(x, noise[b, k], nth, sband, efac, anisotropic, nodefac_x, amp, h, kT,
+                          l0, params, response, measure, channels, free, eta, xi, work, grad,
+                          stiff)
         z_accept = noise[b, k, nth + 3 * nel]
         accept = False
         # ---- implicit solve C(x)(y - x) + h (f(y) - F) = eta
@@ -472,8 +475,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
             counters[b, C_REJECT] += 1
         counters[b, C_STEPS] += 1
         if record_every > 0 and (k + 1) % record_every == 0:
-            for j in range(nrec_dofs):
-                records[b, rec, j] = x[record_dofs[j]]
+            _record(x, record_dofs, records[b, rec])
             rec += 1
 
 
@@ -496,7 +498,6 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     n = q.shape[1]
     nsteps = noise.shape[1]
     nel = l0.shape[0]
-    nrec_dofs = record_dofs.shape[0]
     anisotropic = aniso.shape[0] > 0
     work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
             np.zeros(6), np.zeros(4), np.zeros((4, 4)))
@@ -541,15 +542,10 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     rec = 0
     amp = math.sqrt(2.0 * kT * h)
     for k in range(nsteps):
-        _impulse(sband, efac, noise[b, k, :nth], eta)
-        if anisotropic:
-            _anisotropic_impulse(nodefac_x, noise[b, k, :nth], eta)
+        _proposal_impulse(x, noise[b, k], nth, sband, efac, anisotropic, nodefac_x, amp, h, kT,
+                          l0, params, response, measure, channels, free, eta, xi, work, grad,
+                          stiff)
         for i in range(n):
-            eta[i] *= amp
-        _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
-                     noise[b, k, nth:nth + 3 * nel], xi, work, grad, stiff)
-        for i in range(n):
-            eta[i] = eta[i] + xi[i] if free[i] else 0.0
             dq[i] = h * (fext[i] - fx[i]) + eta[i] if free[i] else 0.0
         cholesky_solve(jac_x, dq)
         for i in range(n):
@@ -616,8 +612,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             counters[b, C_REJECT] += 1
         counters[b, C_STEPS] += 1
         if record_every > 0 and (k + 1) % record_every == 0:
-            for j in range(nrec_dofs):
-                records[b, rec, j] = x[record_dofs[j]]
+            _record(x, record_dofs, records[b, rec])
             rec += 1
 
 

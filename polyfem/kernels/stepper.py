@@ -42,7 +42,7 @@ from numba import njit, prange
 
 from .banded import cholesky_block3 as cholesky
 from .banded import cholesky_solve_block3 as cholesky_solve
-from .banded import lower_matvec, symmetric_matvec
+from .banded import identity_rows, lower_matvec, symmetric_matvec
 from .element import (
     MODE_FAST,
     beam_energy,
@@ -106,13 +106,7 @@ def _build_system(q, q0, cvec, cband, kband, f, h, theta, free, r, hband, tmpa):
             r[i] = r[i] + ht * f[i] + cvec[i]
         else:
             r[i] = 0.0
-    for d in range(n):
-        if not free[d]:
-            for k in range(w1):
-                hband[k, d] = 0.0
-                if k > 0 and d - k >= 0:
-                    hband[k, d - k] = 0.0
-            hband[0, d] = 1.0
+    identity_rows(hband, free)
 
 
 @njit(cache=True, nogil=True)
