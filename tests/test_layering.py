@@ -27,7 +27,7 @@ LAYERS = {
     "polyfem.simulation": 5, "polyfem.store": 5, "polyfem.ensemble": 5,
     "polyfem.compare": 6, "polyfem.linear_response": 6,
     "polyfem.scene": 7, "polyfem.run": 7, "polyfem.report": 7, "polyfem.plots": 7,
-    "polyfem.cli": 7, "polyfem.stiff_cases": 7,
+    "polyfem.cli": 7, "polyfem.stiff_cases": 7, "polyfem.cost": 7,
     "polyfem.rod3d": 4,
 }
 #: the oracle: outside the layers
