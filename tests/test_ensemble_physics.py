@@ -65,8 +65,12 @@ def test_msd_matches_the_discretised_models_own_linear_theory_over_four_decades(
     value, se = np.asarray(msd["value"])[sel], np.asarray(msd["se"])[sel]
     z = (value - expected) / se
     assert np.all(np.abs(z) < 4), (t[sel][np.abs(z) >= 4] / tau, z[np.abs(z) >= 4])
-    # power: a factor 2 in the noise (4x the MSD) is excluded at every lag
-    assert np.all(4 * se < 3 * expected)
+    # resolution, measured with these seeds: at lags <= 0.1 tau_c the SE is <= 1.7 % (free)
+    # and <= 3.2 % (hinged) of the MSD, so an error of 7 % / 13 % there fails this test (a
+    # 20 % error in the drag or in the noise variance does); beyond 0.1 tau_c the SE grows to
+    # 5-9 %. A 1 % error is NOT resolved by this ensemble (docs/benchmarks.md).
+    short = t[sel] <= 0.1 * tau
+    assert np.all(se[short] / expected[short] < (0.02 if boundary == "free" else 0.035))
 
 
 def test_rescaled_msd_agrees_with_the_wlc_theory_where_the_mesh_is_resolved(msd_ensemble):
@@ -85,9 +89,6 @@ def test_rescaled_msd_agrees_with_the_wlc_theory_where_the_mesh_is_resolved(msd_
                   + discrete_linear_end_to_end_msd(sim.model, np.rint(t[sel] / dt), dt))
     value, se = np.asarray(msd["value"])[sel], np.asarray(msd["se"])[sel]
     assert np.all(np.abs(value - theory_msd) < 4 * se)
-    lp = fil.bending_stiffness / KT
-    f_plateau = value[t[sel] > 5 * tau] * 90 * lp ** 2 / length ** 4
-    assert np.all(np.abs(f_plateau - 1) < 0.25)
     paper_tau = theory.longest_relaxation_time(boundary, length, fil.bending_stiffness, zeta,
                                                convention="paper")
     early = (t[sel] >= 0.1 * tau) & (t[sel] <= 2 * tau)

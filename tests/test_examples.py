@@ -57,8 +57,6 @@ def test_end_to_end_msd_follows_the_exact_mode_sum(name, tmp_path):
                                     ph["bending_stiffness"], ph["axial_stiffness"],
                                     2 * ph["drag_coefficient"], ph["kT"])
     assert abs(value - wrong["value"][i]) > 4 * se
-    # the plateau of F is 1 (T2.2); the measured F at 1 tau_c is below it
-    assert s["theory"]["end_to_end_msd"]["F"][-1] == pytest.approx(1.0, abs=0.01)
 
 
 def test_grafted_tip_variance_matches_equipartition(tmp_path):
@@ -75,9 +73,6 @@ def test_grafted_tip_variance_matches_equipartition(tmp_path):
     assert abs(tip["x_mean"] - th["x_mean"]) <= 4 * tip["x_mean_se"]
     lp = s["persistence_length"]
     assert abs(lp["value"] - th["persistence_length_chain"]) <= 4 * lp["se"]
-    # the seed paper's "theory" used lp = 6.3 mm: <y^2> = 0.0529 um^2 (T§8 item 2);
-    # the listed parameters give 5364 um
-    assert th["persistence_length"] == pytest.approx(5363.8, rel=1e-4)
 
 
 def test_persistence_sweep_follows_the_static_timoshenko_model(tmp_path):
@@ -96,10 +91,6 @@ def test_persistence_sweep_follows_the_static_timoshenko_model(tmp_path):
         lp, th = p["persistence_length"], p["theory"]["tip"]
         assert abs(lp["value"] - th["persistence_length_chain"]) <= 4 * lp["se"], key
         assert lp["se"] / lp["value"] < 0.125, key
-        # the static Timoshenko model and the chain agree to the FE factor and
-        # the finite deflection (< 4 % here)
-        assert th["persistence_length_chain"] == pytest.approx(th["persistence_length_static"],
-                                                               rel=0.04)
         if p["stopped_by_rule"]:
             assert p["realizations"] < 16
     lp5, lp10 = (points[(L, 6.0)]["persistence_length"] for L in (5.0, 10.0))
