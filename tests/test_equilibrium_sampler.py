@@ -111,7 +111,8 @@ end_to_end = { every = "tau/10" }
 
 def test_summary_rows_of_a_flexible_free_filament_hold_the_exact_chain(tmp_path):
     """L = 4 lp (lp = EI/kT = 2.5 um): the <R>, Var R and <R^2> rows carry the
-    exact discrete chain (Var R is 2.7 x the stiff-limit L^4/(180 lp^2) here) and agree."""
+    exact discrete chain (Var R is 2.7 x the small-deflection series
+    L^4/(180 lp^2) (1 - 3 L/(14 lp)) here) and agree."""
     summary = run_scene(FLEXIBLE, tmp_path / "flex.h5")
     rows = {r["quantity"]: r for r in summary["comparison"]}
     for q in ("<R>", "Var R", "<R^2>"):
