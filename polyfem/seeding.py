@@ -33,6 +33,7 @@ from polyfem.errors import ParameterError, check_integer
 
 __all__ = [
     "MAX_SEED",
+    "child_seed",
     "SWEEP_DOMAIN",
     "check_seed",
     "as_seed_sequence",
@@ -78,9 +79,9 @@ def as_seed_sequence(seed, name: str = "seed") -> np.random.SeedSequence:
         f"got {seed!r}")
 
 
-def _child(parent: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
-    # What parent.spawn() would return as child number ``index`` of a fresh
-    # parent, independent of the parent's n_children_spawned counter.
+def child_seed(parent: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
+    """What ``parent.spawn()`` would return as child number ``index`` of a fresh parent,
+    independent of the parent's ``n_children_spawned`` counter."""
     return np.random.SeedSequence(parent.entropy,
                                   spawn_key=tuple(parent.spawn_key) + (index,),
                                   pool_size=parent.pool_size)
@@ -103,7 +104,7 @@ def realization_seed(root_seed, index: int) -> np.random.SeedSequence:
     """
     parent = as_seed_sequence(root_seed, "root_seed")
     index = check_integer("index", index, low=0, high=_MAX_INDEX)
-    return _child(parent, index)
+    return child_seed(parent, index)
 
 
 def realization_seeds(root_seed, n: int) -> list[np.random.SeedSequence]:
@@ -135,7 +136,7 @@ def realization_seeds(root_seed, n: int) -> list[np.random.SeedSequence]:
     """
     parent = as_seed_sequence(root_seed, "root_seed")
     n = check_integer("n", n, low=0, high=_MAX_INDEX)
-    return [_child(parent, i) for i in range(n)]
+    return [child_seed(parent, i) for i in range(n)]
 
 
 def point_seed(root_seed, point_index: int) -> np.random.SeedSequence:

@@ -22,6 +22,7 @@ import numpy as np
 from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
 from ..kernels import metropolis, stepper
+from ..seeding import child_seed
 from .drag import Drag, default_drag
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
 
@@ -271,8 +272,8 @@ class BrownianFilament:
             bridge = np.uint64(gen.integers(0, 2 ** 63))
         else:
             ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-            noise_ss = np.random.SeedSequence(ss.entropy, spawn_key=tuple(ss.spawn_key) + (0,))
-            bridge_ss = np.random.SeedSequence(ss.entropy, spawn_key=tuple(ss.spawn_key) + (1,))
+            noise_ss = child_seed(ss, 0)
+            bridge_ss = child_seed(ss, 1)
             gen = np.random.Generator(np.random.PCG64(noise_ss))
             bridge = np.uint64(bridge_ss.generate_state(1, np.uint64)[0])
         q = self.filament.reference_state()
