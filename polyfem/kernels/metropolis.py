@@ -270,6 +270,21 @@ def _band_matvec(cb, kb, h, v, out, tmp):
 
 
 @njit(cache=True, nogil=True)
+def _scratch(n, nel, cband):
+    """The work arrays both Metropolis loops use (allocated once per realization call):
+    element work tuple, two material bands, the two noise-covariance factors, a Jacobian
+    factor, the drag at x and y, the anisotropic factors at x and y, seven n-vectors, the
+    element gradient/tangent scratch, the channel mask and four nel trig vectors."""
+    work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
+            np.zeros(6), np.zeros(4), np.zeros((4, 4)))
+    return (work, np.zeros((6, n)), np.zeros((6, n)), np.zeros((6, n)), np.zeros((6, n)),
+            np.zeros((6, n)), cband.copy(), cband.copy(), np.zeros((n // 3, 3)),
+            np.zeros((n // 3, 3)), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
+            np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((3, 6)), np.zeros((3, 3)),
+            np.ones(3), np.zeros(nel), np.zeros(nel), np.zeros(nel), np.zeros(nel))
+
+
+@njit(cache=True, nogil=True)
 def _proposal_impulse(x, noise_row, nth, sband, efac, anisotropic, nodefac, amp, h, kT, l0,
                       params, response, measure, channels, free, eta, xi, work, grad, stiff):
     """eta ~ N(0, Sigma(x)): sqrt(2 kT h) (S z + sum_e G_e z_e [+ anisotropic L_i z_i]) plus
@@ -311,38 +326,16 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     nsteps = noise.shape[1]
     nel = l0.shape[0]
     anisotropic = aniso.shape[0] > 0
-    work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
-            np.zeros(6), np.zeros(4), np.zeros((4, 4)))
+    (work, km, _km_unused, sig_x, sig_y, jac, cx, cy, nodefac_x, nodefac_y, eta, xi, y, fy, phi,
+     tmp, tmp2, grad, stiff, channels, cpb, spb, cn, sn) = _scratch(n, nel, cband)
     ws = np.zeros((7, n))
     kscratch = np.zeros((6, n))
     hscratch = np.zeros((6, n))
     ky = np.zeros((6, n))
     kx = np.zeros((6, n))
-    km = np.zeros((6, n))
-    sig_x = np.zeros((6, n))
-    sig_y = np.zeros((6, n))
-    jac = np.zeros((6, n))
-    cx = cband.copy()
-    cy = cband.copy()
-    nodefac_x = np.zeros((n // 3, 3))
-    nodefac_y = np.zeros((n // 3, 3))
-    eta = np.zeros(n)
-    xi = np.zeros(n)
-    y = np.zeros(n)
-    fy = np.zeros(n)
     fdummy = np.zeros(n)
-    phi = np.zeros(n)
-    tmp = np.zeros(n)
-    tmp2 = np.zeros(n)
     xr = np.zeros(n)
-    grad = np.zeros((3, 6))
-    stiff = np.zeros((3, 3))
-    channels = np.ones(3)
     nth = n + nel * efac.shape[2]
-    cpb = np.zeros(nel)
-    spb = np.zeros(nel)
-    cn = np.zeros(nel)
-    sn = np.zeros(nel)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
     cr = np.zeros(nel)
@@ -499,34 +492,11 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     nsteps = noise.shape[1]
     nel = l0.shape[0]
     anisotropic = aniso.shape[0] > 0
-    work = (np.zeros(12), np.zeros(3), np.zeros(3), np.zeros((3, 3)), np.zeros((3, 6)),
-            np.zeros(6), np.zeros(4), np.zeros((4, 4)))
-    km_x = np.zeros((6, n))
-    km_y = np.zeros((6, n))
-    sig_x = np.zeros((6, n))
-    sig_y = np.zeros((6, n))
-    jac_x = np.zeros((6, n))
+    (work, km_x, km_y, sig_x, sig_y, jac_x, cx, cy, nodefac_x, nodefac_y, eta, xi, y, fy, phi,
+     tmp, tmp2, grad, stiff, channels, cpb, spb, cn, sn) = _scratch(n, nel, cband)
     jac_y = np.zeros((6, n))
-    cx = cband.copy()
-    cy = cband.copy()
-    nodefac_x = np.zeros((n // 3, 3))
-    nodefac_y = np.zeros((n // 3, 3))
-    eta = np.zeros(n)
-    xi = np.zeros(n)
     dq = np.zeros(n)
-    y = np.zeros(n)
-    fy = np.zeros(n)
-    phi = np.zeros(n)
-    tmp = np.zeros(n)
-    tmp2 = np.zeros(n)
-    grad = np.zeros((3, 6))
-    stiff = np.zeros((3, 3))
-    channels = np.ones(3)
     nth = n + nel * efac.shape[2]
-    cpb = np.zeros(nel)
-    spb = np.zeros(nel)
-    cn = np.zeros(nel)
-    sn = np.zeros(nel)
     h = dt
     status[b] = STATUS_OK
     x = q[b]
