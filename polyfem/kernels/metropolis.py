@@ -285,6 +285,21 @@ def _scratch(n, nel, cband):
 
 
 @njit(cache=True, nogil=True)
+def _take_state(x, fx, cx_trig, sx_trig, sig_x, c_x, k_x, nodefac_x,
+                y, fy, cy_trig, sy_trig, sig_y, c_y, k_y, nodefac_y):
+    """Make the accepted proposal y the current state: DOFs, force, element trig, the
+    noise-covariance factor, the drag band, a stiffness band and the anisotropic factors."""
+    x[:] = y
+    fx[:] = fy
+    cx_trig[:] = cy_trig
+    sx_trig[:] = sy_trig
+    sig_x[:, :] = sig_y
+    c_x[:, :] = c_y
+    k_x[:, :] = k_y
+    nodefac_x[:, :] = nodefac_y
+
+
+@njit(cache=True, nogil=True)
 def _proposal_impulse(x, noise_row, nth, sband, efac, anisotropic, nodefac, amp, h, kT, l0,
                       params, response, measure, channels, free, eta, xi, work, grad, stiff):
     """eta ~ N(0, Sigma(x)): sqrt(2 kT h) (S z + sum_e G_e z_e [+ anisotropic L_i z_i]) plus
@@ -446,24 +461,11 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
                             accept = False
                             counters[b, C_REVERSE] += 1
                     if accept:
-                        for i in range(n):
-                            x[i] = y[i]
-                            fx[i] = fy[i]
-                        for e in range(nel):
-                            cpb[e] = cn[e]
-                            spb[e] = sn[e]
+                        _take_state(x, fx, cpb, spb, sig_x, cx, kx, nodefac_x,
+                                    y, fy, cn, sn, sig_y, cy, ky, nodefac_y)
                         ux = uy
                         ldsx = ldsy
                         ldjx = ldjy
-                        for kk in range(6):
-                            for j in range(n):
-                                sig_x[kk, j] = sig_y[kk, j]
-                                cx[kk, j] = cy[kk, j]
-                                kx[kk, j] = ky[kk, j]
-                        if anisotropic:
-                            for i in range(n // 3):
-                                for c in range(3):
-                                    nodefac_x[i, c] = nodefac_y[i, c]
         if not accept:
             counters[b, C_REJECT] += 1
         counters[b, C_STEPS] += 1
@@ -558,26 +560,13 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         else:
             counters[b, C_INDEF] += 1
         if accept:
-            for i in range(n):
-                x[i] = y[i]
-                fx[i] = fy[i]
-            for e in range(nel):
-                cpb[e] = cn[e]
-                spb[e] = sn[e]
+            _take_state(x, fx, cpb, spb, sig_x, cx, km_x, nodefac_x,
+                        y, fy, cn, sn, sig_y, cy, km_y, nodefac_y)
+            jac_x[:, :] = jac_y
             ux = uy
             ldsx = ldsy
             ldjx = ldjy
             logj_x = logj_y
-            for kk in range(6):
-                for j in range(n):
-                    sig_x[kk, j] = sig_y[kk, j]
-                    jac_x[kk, j] = jac_y[kk, j]
-                    cx[kk, j] = cy[kk, j]
-                    km_x[kk, j] = km_y[kk, j]
-            if anisotropic:
-                for i in range(n // 3):
-                    for c in range(3):
-                        nodefac_x[i, c] = nodefac_y[i, c]
         else:
             counters[b, C_REJECT] += 1
         counters[b, C_STEPS] += 1
