@@ -178,3 +178,53 @@ def test_extremely_shear_soft_residual_is_removed_by_the_metropolis_step():
                                               ).mean_square_y
     assert est.standard_error / exact < 0.0025, est
     assert est.agrees_with(exact, n_se=4), (est, exact)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio,steps", [(0.6, 200_000), (4.0, 500_000)])
+def test_actin_like_free_filament_is_the_exact_chain(ratio, steps):
+    """Free filament at L/lp = 0.6 and 4 (actin's range), N = 10, dt = tau_1/10: <R^2> and
+    <kappa^2> against the exact discrete chain, SE <= 0.25 %."""
+    fil = flexible(10.0, 10, ratio)
+    model, rs, rec = run_metropolis(fil, tau1(fil, 2e-3) / 10, steps, 4, 13, 20)
+    n = fil.elements
+    r2 = mean(list((rec[:, :, 3 * n] - rec[:, :, 0]) ** 2
+                   + (rec[:, :, 3 * n + 1] - rec[:, :, 1]) ** 2))
+    exact = theory.chain_mean_square_end_to_end(fil.length, n, fil.axial_stiffness,
+                                                fil.shear_stiffness, fil.bending_stiffness, KT)
+    kappa = np.diff(rec[:, :, 2::3], axis=2) / fil.element_lengths[0]
+    k2 = mean(list((kappa ** 2).mean(axis=2)))
+    k2_exact = theory.chain_mean_square_curvature(fil.element_lengths[0],
+                                                  fil.bending_stiffness, KT)
+    for est, ref in ((r2, exact), (k2, k2_exact)):
+        assert est.standard_error / ref < 0.0025, (est, ref)
+        assert est.agrees_with(ref, n_se=4), (est, ref)
+
+
+@pytest.mark.slow
+def test_tip_msd_does_not_move_when_dt_is_halved():
+    """Grafted chi = 6 microtubule (L = 10 um, N = 20), physical Rayleigh rotational drag:
+    the tip y-MSD at lag 0.1 tau_c is the same at dt = tau_c/50 and tau_c/100 within 4 SE of
+    the difference (each MSD at SE <= 0.25 %; 40 realizations of 400 tau_c)."""
+    from simulation import grafted_relaxation_time
+
+    fil = microtubule(10.0, 20, chi=6, boundary="grafted")
+    tc = grafted_relaxation_time(fil, 2e-3)
+    msd = {}
+    for per in (50, 100):
+        dt = tc / per
+        model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT,
+                                 MetropolisAdjusted())
+        rs = [model.new_realization(s, initial="equilibrium")
+              for s in np.random.SeedSequence(5).spawn(40)]
+        every = per // 50
+        steps = int(400 * per) // every * every
+        y = model.advance(rs, steps, dt, record_every=every,
+                          record_dofs=np.array([3 * fil.elements + 1]))[:, :, 0]
+        lag = 5  # 0.1 tau_c at one record per tau_c/50
+        per_realization = ((y[:, lag:] - y[:, :-lag]) ** 2).mean(axis=1)
+        msd[per] = (per_realization.mean(),
+                    per_realization.std(ddof=1) / np.sqrt(per_realization.size))
+    (a, sa), (b, sb) = msd[50], msd[100]
+    assert sa / a < 0.0025 and sb / b < 0.0025, msd
+    assert abs(a - b) < 4 * np.hypot(sa, sb), msd
