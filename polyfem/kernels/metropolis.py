@@ -610,38 +610,3 @@ def run_block_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                  params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
                  residual_tol, reversibility_check, record_every, record_dofs, records, status)
     return 0
-
-
-FULL = False
-
-
-def log_acceptance_reference(filament, drag_matrix, kT, h, x, y, eta, loads=None):
-    """numpy twin of the acceptance ratio, for the tests: log a of the proposal x -> y
-    made with impulse eta (dense matrices on the free DOFs; isotropic constant drag).
-
-    drag_matrix: dense C (n, n). Returns (log_a, residual) with residual
-    Phi_x(y) - eta (should be ~0 for a solved proposal).
-    """
-    free = filament.free_mask
-    f = filament.internal_force
-    k_full = filament.tangent_stiffness
-    F = np.zeros_like(x) if loads is None else loads
-    c = drag_matrix[np.ix_(free, free)]
-
-    def sigma(q):
-        km = (filament.tangent_stiffness(q) if FULL else filament.material_stiffness(q))[np.ix_(free, free)]
-        return kT * h * (2.0 * c + h * km)
-
-    def logn(v, s):
-        sign, ld = np.linalg.slogdet(s)
-        return -0.5 * v @ np.linalg.solve(s, v) - 0.5 * ld
-
-    def u(q):
-        return filament.energy(q) - F[free] @ q[free]
-
-    phi_f = c @ (y - x)[free] + h * (f(y) - F)[free]
-    phi_r = c @ (x - y)[free] + h * (f(x) - F)[free]
-    jf = np.linalg.slogdet(c + h * k_full(y)[np.ix_(free, free)])[1]
-    jr = np.linalg.slogdet(c + h * k_full(x)[np.ix_(free, free)])[1]
-    log_a = (-(u(y) - u(x)) / kT + logn(phi_r, sigma(y)) - logn(phi_f, sigma(x)) + jr - jf)
-    return log_a, phi_f - eta[free]
