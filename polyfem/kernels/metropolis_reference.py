@@ -1,0 +1,150 @@
+"""Plain-numpy twin of one Metropolis-adjusted chain-coordinate step
+(:func:`polyfem.kernels.metropolis._run_one_strain`), for verifying the compiled kernel.
+
+Dense linear algebra on the free DOFs only, written from the formulas of
+docs/model.md section 10.1 and not from the kernel's code: the element strain gradients
+of the Reissner chain, K_m = sum_e l0 B_e^T D_e B_e, J = C + h K_m,
+Sigma = kT h (2 C + h K_m), the increment dq = J(x)^-1 [h (F - f(x)) + eta] taken along
+the chain coordinates (r_0, psi, a, b), and the acceptance
+
+    log a = -(U(y) - U(x))/kT + log N(Phi_y(x); Sigma(y)) + log det J(y)
+            - log N(eta; Sigma(x)) - log det J(x).
+
+Linear Reissner law only (D_e = diag(EA, k_s GA, EI)), isotropic friction, fixed DOFs on
+node 0 (free and grafted ends). Units as the kernel: um, s, pN, pN um.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def strain_gradients(q, l0):
+    """B_e = d(a - 1, b, kappa)/dq_e (nel, 3, 6) of the Reissner chain: a, b the chord
+    components in the frame of the mean section rotation psibar_e, kappa = dpsi/l0."""
+    nel = l0.size
+    out = np.zeros((nel, 3, 6))
+    for e in range(nel):
+        i0 = 3 * e
+        pb = 0.5 * (q[i0 + 2] + q[i0 + 5])
+        c, s = math.cos(pb), math.sin(pb)
+        dx, dy = q[i0 + 3] - q[i0], q[i0 + 4] - q[i0 + 1]
+        a = (dx * c + dy * s) / l0[e]
+        b = (-dx * s + dy * c) / l0[e]
+        t = np.array([c, s]) / l0[e]
+        n = np.array([-s, c]) / l0[e]
+        out[e, 0] = [-t[0], -t[1], 0.5 * b, t[0], t[1], 0.5 * b]
+        out[e, 1] = [-n[0], -n[1], -0.5 * a, n[0], n[1], -0.5 * a]
+        out[e, 2] = [0, 0, -1 / l0[e], 0, 0, 1 / l0[e]]
+    return out
+
+
+def material_stiffness(q, l0, params):
+    """K_m (n, n) = sum_e l0 B_e^T diag(params_e) B_e (pN/um, pN, pN um)."""
+    n = q.size
+    km = np.zeros((n, n))
+    for e, be in enumerate(strain_gradients(q, l0)):
+        sl = slice(3 * e, 3 * e + 6)
+        km[sl, sl] += l0[e] * be.T @ np.diag(params[e]) @ be
+    return km
+
+
+def chain_update(q, dq, l0):
+    """q + dq along the chain coordinates: psi and r_0 linearly, every element's (a, b)
+    by its linearised increment, the chain rebuilt from node 0 (docs/model.md 10.1)."""
+    out = q.copy()
+    out[2::3] = q[2::3] + dq[2::3]
+    out[:2] = q[:2] + dq[:2]
+    for e in range(l0.size):
+        i0 = 3 * e
+        pb = 0.5 * (q[i0 + 2] + q[i0 + 5])
+        dpb = 0.5 * (dq[i0 + 2] + dq[i0 + 5])
+        c, s = math.cos(pb), math.sin(pb)
+        d = q[i0 + 3:i0 + 5] - q[i0:i0 + 2]
+        dd = dq[i0 + 3:i0 + 5] - dq[i0:i0 + 2]
+        a = (d[0] * c + d[1] * s) / l0[e]
+        b = (-d[0] * s + d[1] * c) / l0[e]
+        an = a + (dd[0] * c + dd[1] * s) / l0[e] + b * dpb
+        bn = b + (-dd[0] * s + dd[1] * c) / l0[e] - a * dpb
+        cn, sn = math.cos(pb + dpb), math.sin(pb + dpb)
+        out[i0 + 3] = out[i0] + l0[e] * (an * cn - bn * sn)
+        out[i0 + 4] = out[i0 + 1] + l0[e] * (an * sn + bn * cn)
+    return out
+
+
+def chain_increment(y, x, l0):
+    """The dq with ``chain_update(y, dq) == x`` (solved element by element for the
+    chord-component increments, then mapped back to node increments)."""
+    dq = np.zeros(y.size)
+    dq[2::3] = x[2::3] - y[2::3]
+    dq[:2] = x[:2] - y[:2]
+    for e in range(l0.size):
+        i0 = 3 * e
+        pby = 0.5 * (y[i0 + 2] + y[i0 + 5])
+        pbx = 0.5 * (x[i0 + 2] + x[i0 + 5])
+        dpb = pbx - pby
+        cy, sy = math.cos(pby), math.sin(pby)
+        cx, sx = math.cos(pbx), math.sin(pbx)
+        dyv = y[i0 + 3:i0 + 5] - y[i0:i0 + 2]
+        dxv = x[i0 + 3:i0 + 5] - x[i0:i0 + 2]
+        ay, by = (dyv[0] * cy + dyv[1] * sy) / l0[e], (-dyv[0] * sy + dyv[1] * cy) / l0[e]
+        ax, bx = (dxv[0] * cx + dxv[1] * sx) / l0[e], (-dxv[0] * sx + dxv[1] * cx) / l0[e]
+        # chord-frame increments (u, v) at y with a_x = a_y + u/l0 + b_y dpb, likewise b
+        u = (ax - ay - by * dpb) * l0[e]
+        v = (bx - by + ay * dpb) * l0[e]
+        dq[i0 + 3] = dq[i0] + u * cy - v * sy
+        dq[i0 + 4] = dq[i0 + 1] + u * sy + v * cy
+    return dq
+
+
+def _log_normal(cov, v):
+    lc = np.linalg.cholesky(cov)
+    w = np.linalg.solve(lc, v)
+    return -0.5 * w @ w - np.log(np.diag(lc)).sum()
+
+
+def _log_det(a):
+    return 2.0 * np.log(np.diag(np.linalg.cholesky(a))).sum()
+
+
+def chain_step(filament, drag_matrix, noise_factor, element_factors, loads, kT, h, q, z):
+    """One step from q (n,) with the noise row z (n + nel m + 3 nel + 1 standard normals:
+    drag | element drag factors | stress | acceptance variate).
+
+    drag_matrix: C (n, n); noise_factor: S (n, n) lower, S S^T + sum G G^T = C;
+    element_factors: G (nel, 6, m). Returns (new state, accepted, log a)."""
+    l0 = filament.element_lengths
+    params = filament.params
+    free = filament.free_mask
+    n, nel = q.size, l0.size
+    m = element_factors.shape[2]
+    nth = n + nel * m
+    eta = noise_factor @ z[:n]
+    for e in range(nel):
+        eta[3 * e:3 * e + 6] += element_factors[e] @ z[n + m * e:n + m * (e + 1)]
+    eta *= math.sqrt(2.0 * kT * h)
+    for e, be in enumerate(strain_gradients(q, l0)):
+        eta[3 * e:3 * e + 6] += (math.sqrt(kT) * h * math.sqrt(l0[e])
+                                 * be.T @ (np.sqrt(params[e]) * z[nth + 3 * e:nth + 3 * e + 3]))
+    eta[~free] = 0.0
+    ix = np.ix_(free, free)
+
+    def parts(state):
+        km = material_stiffness(state, l0, params)
+        f = filament.internal_force(state)
+        u = filament.energy(state) - loads[free] @ state[free]
+        return ((drag_matrix + h * km)[ix], kT * h * (2.0 * drag_matrix + h * km)[ix], f, u)
+
+    jx, sx, fx, ux = parts(q)
+    dq = np.zeros(n)
+    dq[free] = np.linalg.solve(jx, (h * (loads - fx) + eta)[free])
+    y = chain_update(q, dq, l0)
+    jy, sy, fy, uy = parts(y)
+    back = chain_increment(y, q, l0)
+    phi = jy @ back[free] + h * (fy - loads)[free]
+    log_a = (-(uy - ux) / kT + _log_normal(sy, phi) + _log_det(jy)
+             - _log_normal(sx, eta[free]) - _log_det(jx))
+    u = 0.5 * math.erfc(-z[nth + 3 * nel] / math.sqrt(2.0))
+    accepted = bool(u > 0.0 and math.log(u) < log_a)
+    return (y if accepted else q.copy()), accepted, log_a
