@@ -415,9 +415,12 @@ def _point_block(p) -> List[str]:
     tau = p.get("tau_c")
     if p.get("mode") == "static":
         st = p.get("static", {})
+        rot = st.get("tip_rotation", float("nan"))
+        rot = ("[" + ", ".join(f"{r:.6g}" for r in rot) + "]" if isinstance(rot, list)
+               else f"{rot:.6g}")
         lines.append(f"  static solve: {st.get('load_steps')} load steps, "
                      f"{st.get('newton_iterations')} Newton iterations; tip {st.get('tip_position')}"
-                     f" um, rotation {st.get('tip_rotation', float('nan')):.6g} rad")
+                     f" um, rotation {rot} rad")
     else:
         other = "tau_paper" if p.get("tau_convention") == "exact" else "tau_exact"
         other_name = "the seed paper's q1*" if other == "tau_paper" else "the exact q1"
@@ -435,6 +438,10 @@ def _point_block(p) -> List[str]:
                         and acc is not None else ""))
     if work.get("drag"):
         lines.append(f"  drag: {work['drag']}")
+    if settings.get("dimension") == 3 and settings.get("integrator") == "metropolis":
+        lines.append(f"  rejections: {work.get('chart_rejection_rate', 0.0):.4f} of the steps "
+                     f"turned a node by more than pi/2, {work.get('newton_failure_rate', 0.0):.4f} "
+                     "had no factorisable step matrix / Newton root")
     note = (p.get("theory") or {}).get("note")
     if note:
         lines.append(f"  note: {note}")

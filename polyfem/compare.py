@@ -35,7 +35,8 @@ from polyfem.estimate import Estimate
 __all__ = [
     "relaxation_times", "tip_predictions", "end_to_end_predictions", "msd_predictions",
     "static_predictions", "predictions", "comparison_rows", "z_score", "tip_y_pdf",
-    "tip_x_pdf", "persistence_length_models", "MSD_REPORT_LAGS",
+    "tip_x_pdf", "persistence_length_models", "MSD_REPORT_LAGS", "predictions_3d",
+    "static_predictions_3d", "comparison_rows_3d", "chain3d_tip_statistics", "LINEAR_3D_LIMIT",
 ]
 
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
@@ -312,6 +313,8 @@ def predictions(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
         (which assume none) are left out and ``note`` says so.
     """
     p = physics
+    if p.get("dimension", 2) == 3:
+        return predictions_3d(p, measured)
     boundary = p["boundary"]
     out = {
         "tau_c": relaxation_times(boundary, p["length"], p["bending_stiffness"],
@@ -395,6 +398,8 @@ def comparison_rows(point: Mapping) -> list:
     :func:`predictions`; the point's ``tau_c`` (s) places the MSD rows.
     """
     th = point.get("theory", {})
+    if th.get("dimension", 2) == 3:
+        return comparison_rows_3d(point)
     rows = []
     tip, tt = point.get("tip"), th.get("tip")
     if tip and tip.get("samples", 0) and tt:
@@ -450,4 +455,194 @@ def comparison_rows(point: Mapping) -> list:
         rows.append(_row("tip y", "um", y, None, yr, name))
         rows.append(_row("tip rotation", "rad", st["tip_rotation"], None, ts["tip_rotation"],
                          name))
+    return rows
+
+
+# ---------------------------------------------------------------------------
+# three dimensions (filament.dimension = 3; docs/model3d.md)
+# ---------------------------------------------------------------------------
+#: Up to this L/lp (lp of the softer bending plane) the linear 3-D tip theory (kBT x
+#: compliance, kBT L/GJ) is shown as a reference: the exact discrete chain lies below it
+#: by about L/lp (measured with theory.chain3d.sample_chains, 4e5 draws, N = 20:
+#: -0.4 +- 0.2 % at L/lp = 0.002, -1.1 % at 0.01, -2.8 % at 0.03, -9.2 % at 0.1).
+LINEAR_3D_LIMIT = 0.01
+
+#: draws of the exact chain behind the 3-D oracle rows (element-draws, split over N)
+CHAIN_3D_ELEMENT_DRAWS = 4_000_000
+
+
+def _twist_of(rotations) -> np.ndarray:
+    """E1 component of the rotation vector of rotation matrices (k, 3, 3), rad."""
+    r = np.asarray(rotations, dtype=float)
+    c = np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    t = np.arccos(c)
+    s = np.sin(t)
+    fac = np.where(s > 1e-8, t / np.where(s > 1e-8, 2.0 * s, 1.0), 0.5)
+    return fac * (r[:, 2, 1] - r[:, 1, 2])
+
+
+def chain3d_tip_statistics(length, elements, kT, stiffness, samples=None, seed=0) -> dict:
+    """<y^2>, <z^2>, <phi^2> of the tip of the exact grafted 3-D chain by direct sampling
+    (:func:`polyfem.theory.chain3d.sample_chains`; phi the tip twist about the first
+    node's tangent); each as (value, SE), um^2 and rad^2."""
+    from polyfem.theory import chain3d
+
+    n = int(elements)
+    if samples is None:
+        samples = int(min(200_000, max(20_000, CHAIN_3D_ELEMENT_DRAWS // n)))
+    tip, rot = chain3d.sample_chains(samples, n, length, kT, stiffness,
+                                     np.random.default_rng(seed))
+    out = {"samples": samples}
+    for name, v in (("y_mean_square", tip[:, 1] ** 2), ("z_mean_square", tip[:, 2] ** 2),
+                    ("twist_mean_square", _twist_of(rot) ** 2)):
+        out[name] = float(v.mean())
+        out[name + "_se"] = float(v.std(ddof=1) / math.sqrt(samples))
+    return out
+
+
+def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
+    """Predictions for a 3-D point (``physics["dimension"] == 3``).
+
+    * grafted tip (Brownian): kBT x compliance in y and z (the discrete Timoshenko
+      cantilever, kBT [L^3 (1 - 1/(4N^2))/(3 EI) + L/kGA] with EI3, k2GA for y and
+      EI2, k3GA for z; docs/model3d.md section 1) and the twist kBT L/(G J), shown where
+      L/lp <= :data:`LINEAR_3D_LIMIT`; and the exact discrete chain by direct sampling
+      (the reference at any L/lp);
+    * end-to-end (free or grafted): <R^2> of the exact discrete chain
+      (:func:`polyfem.theory.chain3d.free_chain_mean_square_end_to_end`; a grafted chain
+      seen from its first node has the same law) and the continuum 3-D WLC;
+    * statics (grafted): :func:`static_predictions_3d`.
+    """
+    p = physics
+    out = {"dimension": 3,
+           "tau_c": relaxation_times(p["boundary"], p["length"], p["bending_stiffness"],
+                                     p["drag_coefficient"], p["shear_stiffness"]),
+           "persistence_length": float(p["bending_stiffness"] / p["kT"])}
+    stiffness = p["stiffness_3d"]
+    L, N, kT = p["length"], p["elements"], p["kT"]
+    if p.get("mode") == "static":
+        out["static"] = static_predictions_3d(L, N, stiffness, p["tip_force"], p["tip_moment"])
+        return out
+    if any(f != 0 for f in p.get("tip_force", ())):
+        out["note"] = "deterministic loads: the thermal equilibrium predictions assume none"
+        return out
+    obs = p.get("observables", ())
+    ea, k2ga, k3ga, gj, ei2, ei3 = stiffness
+    ratio = L / out["persistence_length"]
+    if "tip" in obs:
+        tip = {"length_over_lp": ratio, "linear_valid": bool(ratio <= LINEAR_3D_LIMIT),
+               "y_var_linear": float(theory.timoshenko_tip_variance(L, ei3, k2ga, kT, elements=N)),
+               "z_var_linear": float(theory.timoshenko_tip_variance(L, ei2, k3ga, kT, elements=N)),
+               "twist_var_linear": float(kT * L / gj)}
+        if p["boundary"] == "grafted":
+            tip["chain"] = chain3d_tip_statistics(L, N, kT, stiffness)
+        out["tip"] = tip
+    if "end_to_end" in obs:
+        from polyfem.theory import chain3d
+
+        out["end_to_end"] = {
+            "mean_square": float(chain3d.free_chain_mean_square_end_to_end(N, L, kT, stiffness)),
+            "mean_square_continuum": float(chain3d.wlc_mean_square_end_to_end_3d(
+                L, out["persistence_length"])),
+            "reference": "exact discrete 3-D chain (quadrature, docs/model3d.md section 4)"}
+    return out
+
+
+def static_predictions_3d(length, elements, stiffness, tip_force, tip_moment) -> dict:
+    """Static tip pose of a grafted 3-D rod on x under one dead tip load component.
+
+    A transverse force or a bending moment is the 2-D case of :func:`static_predictions`
+    in its plane (Fy, Mz: the x-y plane with EI3 and k2GA; Fz, My: the x-z plane with
+    EI2 and k3GA, My > 0 bending toward -z); a torque Mx twists by Mx L/(G J) (exact for
+    this element); an axial force stretches. Combined loads have no closed form.
+
+    Returns ``reference``, ``tip_position`` [x, y, z] (um) and ``tip_rotation`` (the
+    spatial rotation vector, rad).
+    """
+    L, N = float(length), int(elements)
+    ea, k2ga, k3ga, gj, ei2, ei3 = (float(s) for s in stiffness)
+    fx, fy, fz = (float(f) for f in tip_force)
+    mx, my, mz = (float(m) for m in tip_moment)
+    nonzero = [name for name, v in (("Fx", fx), ("Fy", fy), ("Fz", fz), ("Mx", mx), ("My", my),
+                                    ("Mz", mz)) if v != 0.0]
+    out: dict = {"reference": None}
+    if not nonzero:
+        out.update(reference="unloaded", tip_position=[L, 0.0, 0.0], tip_rotation=[0.0] * 3)
+        return out
+    if len(nonzero) > 1:
+        out["note"] = "combined loads: no closed-form reference"
+        return out
+    which = nonzero[0]
+    if which == "Mx":
+        out.update(reference="torsion T L/(G J)", tip_position=[L, 0.0, 0.0],
+                   tip_rotation=[mx * L / gj, 0.0, 0.0])
+        return out
+    if which in ("Fx", "Fy", "Mz"):
+        plane = static_predictions(L, N, ei3, k2ga, ea, (fx, fy), mz)
+        if plane.get("reference"):
+            x, y = plane["tip_position"]
+            out.update(reference=plane["reference"], tip_position=[x, y, 0.0],
+                       tip_rotation=[0.0, 0.0, plane["tip_rotation"]])
+        else:
+            out["note"] = plane.get("note")
+        return out
+    # the x-z plane: 2-D y' = z for Fz, y' = -z for My (a moment about +y turns x to -z)
+    plane = static_predictions(L, N, ei2, k3ga, ea, (0.0, fz if which == "Fz" else 0.0),
+                               my if which == "My" else 0.0)
+    x, y = plane["tip_position"]
+    sign = 1.0 if which == "Fz" else -1.0
+    out.update(reference=plane["reference"], tip_position=[x, 0.0, sign * y],
+               tip_rotation=[0.0, -sign * plane["tip_rotation"], 0.0])
+    return out
+
+
+def _oracle_row(quantity, unit, measured, se, oracle, oracle_se, note):
+    """A row against a sampled oracle: z = (m - o)/sqrt(se^2 + se_o^2)."""
+    row = _row(quantity, unit, measured, se, oracle, note)
+    if measured is not None and se is not None and oracle is not None:
+        row["z"] = z_score(measured, math.hypot(se, oracle_se), oracle)
+    return row
+
+
+def comparison_rows_3d(point: Mapping) -> list:
+    """Rows of a 3-D point summary (:func:`comparison_rows` dispatches here)."""
+    th = point.get("theory", {})
+    rows = []
+    tip, tt = point.get("tip"), th.get("tip")
+    if tip and tip.get("samples", 0) and tt:
+        chain = tt.get("chain")
+        lin_note = (f"kT x compliance (linear; L/lp = {tt['length_over_lp']:.3g}, the exact "
+                    f"chain is lower by ~L/lp)")
+        for label, key, lin in (("<y_tip^2>", "y_mean_square", "y_var_linear"),
+                                ("<z_tip^2>", "z_mean_square", "z_var_linear"),
+                                ("<phi_tip^2> (twist)", "twist_mean_square", "twist_var_linear")):
+            unit = "rad^2" if "twist" in key else "um^2"
+            if chain:
+                rows.append(_oracle_row(label, unit, tip[key], tip[key + "_se"], chain[key],
+                                        chain[key + "_se"],
+                                        f"exact discrete chain ({chain['samples']} draws, "
+                                        f"SE {chain[key + '_se']:.2g})"))
+            if tt.get("linear_valid") and (chain or "twist" in key):
+                note = "kT L/(G J) (linear)" if "twist" in key else lin_note
+                rows.append(_row(label, unit, tip[key], tip[key + "_se"], tt[lin], note))
+        if chain:
+            rows.append(_row("<y_tip z_tip>", "um^2", tip["yz_mean"], tip["yz_mean_se"], 0.0,
+                             "symmetry"))
+            rows.append(_row("<y_tip>", "um", tip["y_mean"], tip["y_mean_se"], 0.0))
+            rows.append(_row("<z_tip>", "um", tip["z_mean"], tip["z_mean_se"], 0.0))
+    e2e, te = point.get("end_to_end"), th.get("end_to_end")
+    if e2e and e2e.get("samples", 0) and te:
+        rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
+                         te["mean_square"], te["reference"] + "; continuum WLC "
+                         f"{te['mean_square_continuum']:.6g}"))
+        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], None, "no closed form"))
+    st, ts = point.get("static"), th.get("static")
+    if st and ts and ts.get("reference"):
+        name = ts["reference"]
+        for i, c in enumerate("xyz"):
+            rows.append(_row(f"tip {c}", "um", st["tip_position"][i], None,
+                             ts["tip_position"][i], name))
+        for i, c in enumerate("xyz"):
+            rows.append(_row(f"tip rotation {c}", "rad", st["tip_rotation"][i], None,
+                             ts["tip_rotation"][i], name))
     return rows

@@ -185,8 +185,12 @@ class EndToEndMSD(Observable):
     def start(self):
         return {"corr": None, "dt": None, "r0": None, "t": [], "d2": []}
 
+    def distance(self, values):
+        """R of the recorded columns (x0, y0, xN, yN), um."""
+        return EndToEnd.distance(values)
+
     def update(self, state, times, values):
-        r = EndToEnd.distance(values)
+        r = self.distance(values)
         if self.estimator == "single-origin":
             if state["r0"] is None:
                 state["r0"] = float(r[0])

@@ -25,6 +25,7 @@ LAYERS = {
     "polyfem.beam": 4, "polyfem.static": 4, "polyfem.dynamics": 4,
     "polyfem.statistics": 5, "polyfem.correlator": 5, "polyfem.observables": 5,
     "polyfem.simulation": 5, "polyfem.store": 5, "polyfem.ensemble": 5,
+    "polyfem.observables3d": 5, "polyfem.simulation3d": 5,
     "polyfem.compare": 6, "polyfem.linear_response": 6,
     "polyfem.scene": 7, "polyfem.run": 7, "polyfem.report": 7, "polyfem.plots": 7,
     "polyfem.cli": 7, "polyfem.stiff_cases": 7, "polyfem.cost": 7,

@@ -16,6 +16,9 @@ def build_filament(point: ScenePoint):
     boundary, strain measure and, if asked, the Abaqus shear compensation)."""
     from ..beam import Filament, abaqus_shear_factor
 
+    if point.dimension != 2:
+        raise ParameterError("filament.dimension: build_filament builds the 2-D model; use "
+                             "polyfem.scene.builders3d.build_rod3d for 3")
     v = point.values
     section = point.section()
     factor = None
@@ -137,5 +140,11 @@ def build_static(point: ScenePoint) -> StaticTask:
 
 
 def build_task(point: ScenePoint):
-    """:func:`build_simulation` or :func:`build_static`, by ``run.mode``."""
+    """:func:`build_simulation` or :func:`build_static`, by ``run.mode`` (their 3-D
+    versions in :mod:`polyfem.scene.builders3d` with ``filament.dimension = 3``)."""
+    if point.dimension == 3:
+        from .builders3d import build_simulation3d, build_static3d
+
+        return build_static3d(point) if point.physics["mode"] == "static" else \
+            build_simulation3d(point)
     return build_static(point) if point.physics["mode"] == "static" else build_simulation(point)

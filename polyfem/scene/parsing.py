@@ -83,6 +83,7 @@ class Scene:
                     for p in parts[:-1]:
                         node = node.get(p, {})
                     node.pop(parts[-1], None)
+        _drop_unused_dimension_keys(data)
         body = {"format": SCENE_FORMAT, "scene": data}
         return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
@@ -92,6 +93,16 @@ class Scene:
 
     def __repr__(self):
         return f"<Scene {self.title!r} from {self.source}: {len(self.points)} point(s)>"
+
+
+def _drop_unused_dimension_keys(data: dict) -> None:
+    """A 2-D scene hashes as before filament.dimension existed: the dimension (2) and
+    the unset rectangle sizes are left out of its canonical form."""
+    if data.get("filament", {}).get("dimension") == 2:
+        data["filament"].pop("dimension", None)
+        for name in ("width", "height"):
+            if data.get("section", {}).get(name, 0) is None:
+                data["section"].pop(name)
 
 
 def default_scene_path() -> Path:

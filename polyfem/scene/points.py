@@ -94,10 +94,18 @@ class ScenePoint:
         from ..section import make_section
 
         s = self.values["section"]
+        if s["shape"] == "rectangle":
+            return make_section("rectangle", width=s["width"], height=s["height"],
+                                shear_coefficient=s["shear_coefficient"])
         kw = {"outer_radius": s["outer_radius"], "shear_coefficient": s["shear_coefficient"]}
         if s["shape"] == "hollow-circle":
             kw["inner_radius"] = s["inner_radius"]
         return make_section(s["shape"], **kw)
+
+    @property
+    def dimension(self) -> int:
+        """2 (the plane model) or 3 (polyfem.rod3d)."""
+        return int(self.values["filament"].get("dimension", 2))
 
     def __repr__(self):
         return f"<ScenePoint {self.index}: {self.label or 'no sweep'}; tau_c = {self.tau_c:.4g} s>"
@@ -122,11 +130,17 @@ class ScenePoint:
         except ParameterError as exc:
             raise ParameterError(_prefixed("material", str(exc)) + where) from None
         ea, kga, ei = material.section_stiffnesses(section)
+        dim = self.dimension
+        if dim == 3:
+            stiffness_3d = [float(x) for x in material.section_stiffnesses_3d(section)]
+            ea, k2ga, k3ga, _, ei2, ei3 = stiffness_3d
+            # the softer bending plane sets tau_c and lp (EI3: deflection along y)
+            ei, kga = (ei3, k2ga) if ei3 <= ei2 else (ei2, k3ga)
         length = v["filament"]["length"]
         elements = v["filament"]["elements"]
         l0 = length / elements
         factor = 1.0
-        if v["section"]["abaqus_shear_compensation"]:
+        if v["section"].get("abaqus_shear_compensation", False):
             factor = float(abaqus_shear_factor(l0, section))
         fluid = v["fluid"]
         if fluid["drag"] == "slender-body":
@@ -146,18 +160,20 @@ class ScenePoint:
         self.tau_c = self.tau_exact if v["run"]["tau_convention"] == "exact" else self.tau_paper
         self.physics = {
             "mode": v["run"]["mode"],
+            "dimension": dim,
             "boundary": kind,
             "length": float(length),
             "elements": int(elements),
             "element_length": float(l0),
-            "strain_measure": v["filament"]["strain_measure"],
+            "strain_measure": v["filament"].get("strain_measure", "reissner"),
             "bending_stiffness": float(ei),
             "shear_stiffness": float(kga * factor),
             "shear_stiffness_physical": float(kga),
             "shear_stiffness_factor": factor,
             "shear_correction_factor": float(section.shear_correction_factor(
                 material.poisson_ratio)),
-            "abaqus_shear_compensation": bool(v["section"]["abaqus_shear_compensation"]),
+            "abaqus_shear_compensation": bool(v["section"].get("abaqus_shear_compensation",
+                                                              False)),
             "axial_stiffness": float(ea),
             "young_modulus": float(material.young_modulus),
             "shear_modulus": float(material.shear_modulus),
@@ -168,18 +184,52 @@ class ScenePoint:
             "persistence_length": float(ei / kT),
             "drag_coefficient": float(zeta),
             "tip_force": list(v["loads"]["tip_force"]),
-            "tip_moment": float(v["loads"]["tip_moment"]),
+            "tip_moment": (float(v["loads"]["tip_moment"]) if dim == 2
+                           else [float(m) for m in v["loads"]["tip_moment"]]),
             "tau_c": self.tau_c,
             "tau_exact": self.tau_exact,
             "tau_paper": self.tau_paper,
             "tau_convention": v["run"]["tau_convention"],
             "observables": self.observables,
         }
+        if dim == 3:
+            self.physics.update(self._physics_3d(stiffness_3d, section, zeta, l0))
         self.seconds = {}
         for path in _TIME_KEYS:
             val = self.get(path)
             self.seconds[path] = None if val is None else parse_time(val, path).seconds(self.tau_c)
         self._check_times(where)
+
+    def _physics_3d(self, stiffness_3d, section, zeta, l0) -> dict:
+        """The 3-D rod's stiffnesses, rotational drag and step (docs/model3d.md)."""
+        from ..rod3d.brownian import rotational_drag
+
+        v = self.values
+        ea, k2ga, k3ga, gj, ei2, ei3 = stiffness_3d
+        rot = v["fluid"]["rotational_drag"]
+        if rot == "auto":
+            zr, how = rotational_drag(v["fluid"]["viscosity"], 0.5 * section.diameter), \
+                "spin drag 4 pi eta r^2, r = d/2"
+        elif rot == "element":
+            zr, how = zeta * l0 ** 2 / 12.0, "element end-over-end drag zeta l0^2/12"
+        else:
+            zr, how = float(rot), "given"
+        proposal = v["run"].get("proposal", "auto")
+        return {
+            "stiffness_3d": list(stiffness_3d),
+            "shear_stiffnesses": [k2ga, k3ga],
+            "torsional_stiffness": gj,
+            "bending_stiffnesses": [ei2, ei3],
+            "second_moments": [float(section.second_moment_2), float(section.second_moment_3)],
+            "torsion_constant": float(section.torsion_constant),
+            "torsional_modulus": float(self.material().torsional_modulus),
+            "rotational_drag": float(zr),
+            "rotational_drag_model": how,
+            "integrator": v["run"]["integrator"],
+            "proposal": "chain" if proposal == "auto" else proposal,
+            "tip_force": [float(f) for f in v["loads"]["tip_force"]],
+            "tip_moment": [float(m) for m in v["loads"]["tip_moment"]],
+        }
 
     def _check_times(self, where):
         s = self.seconds

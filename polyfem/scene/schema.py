@@ -57,6 +57,10 @@ class Key:
         or how many realizations are run, never what one computes).
     default_doc : str
         The default as documented, where it depends on other keys.
+    dimensions : tuple
+        The values of ``filament.dimension`` the key applies to: (2, 3), (2,) for the
+        plane model only or (3,) for the 3-D rod only; a key given for the other
+        dimension is refused.
     """
 
     path: str
@@ -72,6 +76,7 @@ class Key:
     sweep: bool = True
     hashed: bool = True
     default_doc: str = ""
+    dimensions: tuple = (2, 3)
 
     @property
     def table(self) -> str:
@@ -101,20 +106,31 @@ KEYS: Tuple[Key, ...] = (
        sweep=False, hashed=False),
     # [filament]
     _K("filament.length", "number", 10.0, "Contour length L.", "um", **_POS),
+    _K("filament.dimension", "integer", 2,
+       "2 (the plane Timoshenko/Reissner beam, docs/model.md) or 3 (the geometrically exact "
+       "Simo-Reissner rod with torsion and two bending planes, polyfem.rod3d, docs/model3d.md).",
+       low=2, high=3, sweep=False),
     _K("filament.elements", "integer", 20, "Number of two-node elements N (the seed paper: 20).",
        low=2, high=100000),
     _K("filament.strain_measure", "choice", "reissner",
        "Element strains: 'reissner' (geometrically exact, default) or 'chord' (Crisfield's "
        "chord frame; a documented negative control, docs/model.md section 1).",
-       choices=("reissner", "chord")),
+       choices=("reissner", "chord"), dimensions=(2,)),
     # [section]
-    _K("section.shape", "choice", "hollow-circle", "Cross-section shape.",
-       choices=("hollow-circle", "circle")),
+    _K("section.shape", "choice", "hollow-circle",
+       "Cross-section shape; 'rectangle' (width along y, height along z) has two different "
+       "bending planes in 3-D (the 2-D model sees its in-plane I = height width^3/12).",
+       choices=("hollow-circle", "circle", "rectangle")),
     _K("section.outer_radius", "number", units.MICROTUBULE_OUTER_RADIUS,
-       "Outer radius r_o (the radius of a 'circle').", "um", **_POS),
+       "Outer radius r_o (the radius of a 'circle'; not allowed for 'rectangle').", "um",
+       **_POS),
     _K("section.inner_radius", "number", None,
        "Inner radius r_i of a 'hollow-circle' (not allowed for 'circle').", "um",
        low=0.0, default_doc=f"{units.MICROTUBULE_INNER_RADIUS} for 'hollow-circle'"),
+    _K("section.width", "number", None, "Width of a 'rectangle' along E2 (y), required with "
+       "that shape.", "um", **_POS, default_doc="none (required for 'rectangle')"),
+    _K("section.height", "number", None, "Height of a 'rectangle' along E3 (z), required with "
+       "that shape.", "um", **_POS, default_doc="none (required for 'rectangle')"),
     _K("section.shear_coefficient", "number", None,
        "Shear correction factor k_s; default Cowper's value for the shape and Poisson ratio "
        "(0.58238 for the microtubule tube at nu = 0.3, THEORY.md section 4).", "",
@@ -124,7 +140,8 @@ KEYS: Tuple[Key, ...] = (
        "f_p = 1/(1 + 0.25 l0^2 A/(12 I)) (polyfem.beam.abaqus_shear_factor). An emulation "
        "of that solver's default, to test the hypothesis of THEORY.md section 3.1 for the "
        "seed paper's chi = 6 result; not physics. For the whole emulation also set "
-       "section.shear_coefficient = 0.53, Abaqus's shear factor of a PIPE section."),
+       "section.shear_coefficient = 0.53, Abaqus's shear factor of a PIPE section.",
+       dimensions=(2,)),
     # [material]
     _K("material.model", "string", "isotropic",
        "Material plugin name (`polyfem materials` lists them with their parameters); the "
@@ -148,45 +165,63 @@ KEYS: Tuple[Key, ...] = (
        choices=("slender-body",), **_POS),
     _K("fluid.drag_matrix", "choice", "lumped",
        "Quadrature of the drag (mass) form: 'lumped' (diagonal) or 'consistent'.",
-       choices=("lumped", "consistent")),
+       choices=("lumped", "consistent"), dimensions=(2,)),
     _K("fluid.rotational_drag", "number-or-choice", "auto",
        "Rotational drag per unit length: 'auto' (with run.integrator 'theta': thermalized "
        "rotations when the rms thermal shear angle per element exceeds 0.03 rad, else "
        "'rayleigh'; with 'metropolis' or 'equilibrium': 'rayleigh'), 'rayleigh' (zeta I/A, the "
        "seed paper's), 'none', 'thermalized' (relaxation time 10 x the largest step; "
-       "docs/model.md section 6) or a number.", "pN s",
-       choices=("auto", "rayleigh", "none", "thermalized"), **_NONNEG),
+       "docs/model.md section 6) or a number. In 3-D: 'auto' (the spin drag 4 pi eta r^2 of "
+       "the section about every axis, docs/model3d.md section 3), 'element' (zeta l0^2/12, the "
+       "end-over-end drag of an element: resolves the rotations of a free filament, higher "
+       "acceptance) or a number > 0.", "pN s",
+       choices=("auto", "rayleigh", "none", "thermalized", "element"), **_NONNEG),
     _K("fluid.friction", "choice", "isotropic",
        "'isotropic' (zeta along and across the filament, the seed paper) or 'anisotropic' "
        "(Cyron & Wall 2010: zeta across, parallel_drag_ratio x zeta along the local tangent; "
        "needs drag_matrix = 'lumped'; leaves the equilibrium unchanged).",
-       choices=("isotropic", "anisotropic")),
+       choices=("isotropic", "anisotropic"), dimensions=(2,)),
     _K("fluid.parallel_drag_ratio", "number", 0.5,
        "Anisotropic friction: zeta_parallel / zeta_perpendicular (slender body: 1/2).", "",
-       low=0.0, low_open=True),
+       low=0.0, low_open=True, dimensions=(2,)),
     # [boundary]
     _K("boundary.kind", "choice", "grafted",
        "Boundary conditions: 'free', 'hinged' (both ends held in y, THEORY.md section 1) or "
-       "'grafted' (node 0 clamped).", choices=("free", "hinged", "grafted")),
+       "'grafted' (node 0 clamped). In 3-D: 'free' or 'grafted' (hinged 3-D ends have no "
+       "proposal with a useful acceptance yet, docs/model3d.md section 7).",
+       choices=("free", "hinged", "grafted")),
     # [loads]
-    _K("loads.tip_force", "pair", (0.0, 0.0), "Dead tip force [Fx, Fy].", "pN"),
-    _K("loads.tip_moment", "number", 0.0, "Dead tip moment M (positive bends toward +y).",
-       "pN um"),
+    _K("loads.tip_force", "vector", (0.0, 0.0),
+       "Dead tip force [Fx, Fy] (2-D) or [Fx, Fy, Fz] (3-D).", "pN",
+       default_doc="[0, 0] (2-D), [0, 0, 0] (3-D)"),
+    _K("loads.tip_moment", "number-or-vector", 0.0,
+       "Dead tip moment: M (2-D, positive bends toward +y) or the vector [Mx, My, Mz] (3-D; "
+       "Mx is the torque about the filament axis x, Mz bends toward +y, My toward -z). Static "
+       "mode only in 3-D (a dead moment has no potential energy).", "pN um",
+       default_doc="0 (2-D), [0, 0, 0] (3-D)"),
     # [run]
     _K("run.mode", "choice", "brownian",
        "'brownian' (Brownian dynamics, measures [observe]) or 'static' (one static "
        "equilibrium under [loads]; needs grafted ends).", choices=("static", "brownian"),
        sweep=False),
-    _K("run.integrator", "choice", "theta",
-       "'theta' (the one-step theta method, run.theta) or 'metropolis' (the "
+    _K("run.integrator", "choice", None,
+       "'theta' (2-D only: the one-step theta method, run.theta) or 'metropolis' (the "
        "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
        "model at any dt; rejections slow the dynamics, docs/model.md section 10) or "
        "'equilibrium' (independent exact draws of the discretised model's equilibrium, no "
-       "dynamics: free or grafted ends, linear law, static observables only).",
-       choices=("theta", "metropolis", "equilibrium")),
+       "dynamics: free or grafted ends, linear law, static observables only). In 3-D "
+       "'metropolis' is polyfem.rod3d's Metropolis-adjusted step (run.proposal) and "
+       "'equilibrium' draws the exact 3-D chain (polyfem.rod3d.equilibrium).",
+       choices=("theta", "metropolis", "equilibrium"),
+       default_doc="'theta' (2-D), 'metropolis' (3-D)"),
+    _K("run.proposal", "choice", "auto",
+       "3-D 'metropolis' only: 'chain' (the linear backward-Euler increment along the chain "
+       "coordinates, no Newton solve), 'newton' (the implicit equation in node coordinates; "
+       "low acceptance for stiff filaments) or 'auto' ('chain'; docs/model3d.md section 3).",
+       choices=("auto", "chain", "newton"), dimensions=(3,)),
     _K("run.theta", "number", 1.0,
        "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "
-       "undamped, THEORY.md section 6).", low=0.5, high=1.0),
+       "undamped, THEORY.md section 6).", low=0.5, high=1.0, dimensions=(2,)),
     _K("run.schedule", "choice", "constant",
        "'constant' (one dt while collecting) or 'paper' (the seed paper's variable steps: "
        "finest dt growing tenfold per decade up to largest_dt).",
@@ -209,10 +244,12 @@ KEYS: Tuple[Key, ...] = (
        "'bending' (default: exact equilibrium of every bending mode at any dt), 'none' (plain "
        "fluctuation-dissipation noise; with rotational_drag = 'rayleigh' this is the seed "
        "paper's 'rotations damped, not thermalized'), 'bending+shear', or 'all' (exact for the "
-       "linear regime only).", choices=("bending", "none", "bending+shear", "all")),
+       "linear regime only).", choices=("bending", "none", "bending+shear", "all"),
+       dimensions=(2,)),
     _K("run.initial", "choice", "equilibrium",
        "Initial state: 'equilibrium' (a draw from the discrete model's equilibrium; exact for "
-       "free and grafted ends, linearised for hinged) or 'straight' (the seed paper).",
+       "free and grafted ends, linearised for hinged; in 3-D the exact chain) or 'straight' "
+       "(the seed paper).",
        choices=("equilibrium", "straight")),
     _K("run.tau_convention", "choice", "exact",
        "tau_c used for 'tau' in time expressions: 'exact' (lowest exact mode, with the "
@@ -253,10 +290,12 @@ KEYS: Tuple[Key, ...] = (
        "'auto' takes the first observed of these.",
        choices=("auto", "tip", "end_to_end", "end_to_end_msd"), sweep=False, hashed=False),
     # [observe.*] (a table's presence switches the observable on)
-    _K("observe.tip.every", "time", 0.0, "Tip (x, y) sampling interval (0: every step).", "s",
+    _K("observe.tip.every", "time", 0.0, "Tip (x, y) sampling interval (0: every step); in 3-D "
+       "the tip (x, y, z) and its twist angle about the first node's tangent.", "s",
        **_NONNEG, sweep=False),
     _K("observe.end_to_end.every", "time", 0.0,
-       "End-to-end distance R sampling interval (0: every step).", "s", **_NONNEG, sweep=False),
+       "End-to-end distance R sampling interval (0: every step); in 3-D also the vector "
+       "(Rx, Ry, Rz).", "s", **_NONNEG, sweep=False),
     _K("observe.end_to_end_msd.every", "time", 0.0,
        "Sampling interval of R for the MSD (0: every step).", "s", **_NONNEG, sweep=False),
     _K("observe.end_to_end_msd.estimator", "choice", "auto",
@@ -279,6 +318,9 @@ TABLES = ("filament", "section", "material", "fluid", "boundary", "loads", "run"
 OBSERVABLE_NAMES = ("tip", "end_to_end", "end_to_end_msd", "shape")
 _TIME_KEYS = tuple(k.path for k in KEYS if k.kind == "time")
 _PAPER_ONLY = ("run.largest_dt", "run.steps_per_decade")
+#: 3-D defaults that differ from the 2-D ones (filled in by the validation)
+_DEFAULTS_3D = {"run.integrator": "metropolis", "loads.tip_force": [0.0, 0.0, 0.0],
+                "loads.tip_moment": [0.0, 0.0, 0.0]}
 _SCHEDULE_DEFAULTS = {
     "constant": {"run.dt": "tau/1000", "run.equilibration": "5 tau"},
     "paper": {"run.dt": "1e-5 tau", "run.equilibration": "1 tau",

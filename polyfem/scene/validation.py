@@ -6,6 +6,7 @@ as one :class:`~polyfem.errors.ParameterError` before any work.
 """
 from __future__ import annotations
 
+import copy
 import json
 import math
 from numbers import Integral, Real
@@ -15,8 +16,10 @@ from .. import units
 from ..errors import ParameterError
 from .schema import (
     _BY_PATH,
+    _DEFAULTS_3D,
     _PAPER_ONLY,
     _SCHEDULE_DEFAULTS,
+    KEYS,
     MATERIAL_PARAMETER_DEFAULTS,
     MODULUS_ALTERNATIVES,
     OBSERVABLE_NAMES,
@@ -52,6 +55,8 @@ def _expected(key: Key) -> str:
     alt = f" or one of {_choices(key)}" if key.choices else ""
     return {"string": "a string", "boolean": "true or false", "time": TIME_HINT,
             "pair": f"two numbers [x, y] ({key.unit})", "choice": f"one of {_choices(key)}",
+            "vector": f"two numbers [x, y] (2-D) or three [x, y, z] (3-D) ({key.unit})",
+            "number-or-vector": f"a number (2-D) or three numbers [x, y, z] (3-D) ({key.unit})",
             "integer": f"an integer in {_range_phrase(key)}",
             "integer-or-choice": f"an integer in {_range_phrase(key)}{alt}",
             }.get(key.kind, f"a number in {_range_phrase(key)}{alt}")
@@ -72,12 +77,14 @@ def _check_value(key: Key, value, path: Optional[str] = None):
         ok = isinstance(value, str)
     elif kind == "boolean":
         ok = isinstance(value, bool)
-    elif kind == "pair":
-        ok = (isinstance(value, (list, tuple)) and len(value) == 2
+    elif kind in ("pair", "vector") or (kind == "number-or-vector"
+                                        and isinstance(value, (list, tuple))):
+        sizes = {"pair": (2,), "vector": (2, 3), "number-or-vector": (3,)}[kind]
+        ok = (isinstance(value, (list, tuple)) and len(value) in sizes
               and all(isinstance(v, Real) and not isinstance(v, bool)
                       and math.isfinite(float(v)) for v in value))
         if ok:
-            return [float(value[0]), float(value[1])]
+            return [float(v) for v in value]
     elif isinstance(value, str) and key.choices:       # "choice" and "...-or-choice"
         ok = value in key.choices
     elif kind.startswith("integer"):
@@ -85,6 +92,10 @@ def _check_value(key: Key, value, path: Optional[str] = None):
         ok = real and isinstance(value, Integral) and _number_ok(key, int(value))
         if ok:
             return int(value)
+    elif kind == "number-or-vector":
+        ok = real and math.isfinite(float(value))
+        if ok:
+            return float(value)
     elif kind.startswith("number"):
         ok = real and _number_ok(key, float(value))
         if ok:
@@ -92,22 +103,27 @@ def _check_value(key: Key, value, path: Optional[str] = None):
     else:
         ok = False
     if not ok:
-        got = repr(value) if kind == "pair" and isinstance(value, list) else _got(value)
+        got = repr(value) if kind in ("pair", "vector", "number-or-vector") and isinstance(
+            value, list) else _got(value)
         raise ParameterError(f"{path}: expected {_expected(key)}; got {got}")
     return value
 
 
-def _is_sweep(key: Key, value) -> bool:
+def _is_sweep(key: Key, value, dimension: int = 2) -> bool:
     if not isinstance(value, list):
         return False
-    if key.kind == "pair":
+    if key.kind in ("pair", "vector"):
+        return bool(value) and all(isinstance(v, (list, tuple)) for v in value)
+    if key.kind == "number-or-vector" and dimension == 3:
+        # in 3-D a flat list is one vector; a sweep is a list of vectors
         return bool(value) and all(isinstance(v, (list, tuple)) for v in value)
     return True
 
 
-def _check_entry(key: Key, value, path: str, errors: List[str], sweeps: Dict[str, list]):
+def _check_entry(key: Key, value, path: str, errors: List[str], sweeps: Dict[str, list],
+                 dimension: int = 2):
     """Validate a value (or a sweep list); returns the canonical value (lists for sweeps)."""
-    if _is_sweep(key, value):
+    if _is_sweep(key, value, dimension):
         if not key.sweep:
             errors.append(f"{path}: expected {_expected(key)}; got a list (this key cannot be "
                           "swept)")
@@ -134,8 +150,16 @@ def _check_entry(key: Key, value, path: str, errors: List[str], sweeps: Dict[str
         return None
 
 
+def _dimension_of(raw: dict) -> int:
+    """filament.dimension as given (2 when absent or invalid: its own check reports it)."""
+    fil = raw.get("filament")
+    dim = fil.get("dimension", 2) if isinstance(fil, dict) else 2
+    return dim if dim in (2, 3) and not isinstance(dim, bool) else 2
+
+
 def _validate(raw: dict) -> Tuple[dict, Dict[str, list]]:
     errors: List[str] = []
+    dimension = _dimension_of(raw)
     sweeps: Dict[str, list] = {}
     data: Dict[str, Any] = {}
     top_known = ["title"] + list(TABLES)
@@ -156,7 +180,9 @@ def _validate(raw: dict) -> Tuple[dict, Dict[str, list]]:
         elif table == "observe":
             data[table] = _validate_observe(given, errors, sweeps)
         else:
-            data[table] = _validate_table(table, given, errors, sweeps)
+            data[table] = _validate_table(table, given, errors, sweeps, dimension)
+    if not errors:
+        _dimension_checks(data, raw, errors)
     if not errors:
         _cross_checks(data, raw, errors)
     if errors:
@@ -164,7 +190,7 @@ def _validate(raw: dict) -> Tuple[dict, Dict[str, list]]:
     return data, sweeps
 
 
-def _validate_table(table: str, given: dict, errors, sweeps) -> dict:
+def _validate_table(table: str, given: dict, errors, sweeps, dimension: int = 2) -> dict:
     keys = {k.name: k for k in _keys_in(table)}
     out = {}
     for name, value in given.items():
@@ -173,7 +199,7 @@ def _validate_table(table: str, given: dict, errors, sweeps) -> dict:
                           f"{', '.join(keys)}")
     for name, key in keys.items():
         if name in given:
-            out[name] = _check_entry(key, given[name], key.path, errors, sweeps)
+            out[name] = _check_entry(key, given[name], key.path, errors, sweeps, dimension)
         else:
             d = key.default
             out[name] = list(d) if isinstance(d, tuple) else (
@@ -280,6 +306,84 @@ def _validate_observe(given: dict, errors, sweeps) -> dict:
     return {n: out[n] for n in OBSERVABLE_NAMES if n in out}
 
 
+#: what the 3-D rod (polyfem.rod3d) supports, named in the messages
+BOUNDARIES_3D = ("free", "grafted")
+INTEGRATORS_3D = ("metropolis", "equilibrium")
+ROTATIONAL_DRAG_3D = ("auto", "element")
+
+
+def _each(value) -> list:
+    return value if isinstance(value, list) else [value]
+
+
+def _each_vector(value) -> list:
+    """The vectors of a vector key: one, or those of a sweep (a list of lists)."""
+    if isinstance(value, list) and value and isinstance(value[0], list):
+        return value
+    return [value]
+
+
+def _dimension_checks(data: dict, raw: dict, errors: List[str]):
+    """Keys and values that one dimension does not use; the 3-D defaults that differ."""
+    dim = data["filament"]["dimension"]
+    for key in KEYS:
+        if dim in key.dimensions or "." not in key.path:
+            continue
+        given = raw.get(key.table)
+        if isinstance(given, dict) and key.name in given:
+            only = "/".join(f"{d}" for d in key.dimensions)
+            errors.append(f"{key.path}: only used with filament.dimension = {only}; got "
+                          f"filament.dimension = {dim} (remove it)")
+        data[key.table].pop(key.name, None)
+    run, fluid, loads = data["run"], data["fluid"], data["loads"]
+    given_loads = raw.get("loads", {}) if isinstance(raw.get("loads"), dict) else {}
+    if dim == 2:
+        if run["integrator"] is None:
+            run["integrator"] = "theta"
+        if "element" in _each(fluid["rotational_drag"]):
+            errors.append("fluid.rotational_drag: 'element' is for filament.dimension = 3; in "
+                          "2-D one of 'auto', 'rayleigh', 'none', 'thermalized' or a number")
+        if any(len(v) != 2 for v in _each_vector(loads["tip_force"])):
+            errors.append(f"loads.tip_force: two numbers [Fx, Fy] with filament.dimension = 2 "
+                          f"(three need filament.dimension = 3); got {given_loads.get('tip_force')!r}")
+        if any(isinstance(v, list) for v in _each(loads["tip_moment"])):
+            errors.append("loads.tip_moment: a number M with filament.dimension = 2 (a vector "
+                          f"needs filament.dimension = 3); got {given_loads.get('tip_moment')!r}")
+        return
+    for name, default in _DEFAULTS_3D.items():
+        table, key = name.split(".")
+        if key not in (raw.get(table) or {}):
+            data[table][key] = copy.deepcopy(default)
+    for kind in _each(data["boundary"]["kind"]):
+        if kind not in BOUNDARIES_3D:
+            errors.append(f"boundary.kind: filament.dimension = 3 supports "
+                          f"{', '.join(map(repr, BOUNDARIES_3D))} ends (hinged 3-D ends have no "
+                          f"proposal with a useful acceptance yet); got {kind!r}")
+    for integ in _each(run["integrator"]):
+        if integ not in INTEGRATORS_3D:
+            errors.append(f"run.integrator: filament.dimension = 3 is stepped by "
+                          f"{' or '.join(map(repr, INTEGRATORS_3D))}; got {integ!r}")
+    if run["schedule"] != "constant":
+        errors.append(f"run.schedule: filament.dimension = 3 needs 'constant'; got "
+                      f"{run['schedule']!r}")
+    for rot in _each(fluid["rotational_drag"]):
+        if (isinstance(rot, str) and rot not in ROTATIONAL_DRAG_3D) or rot == 0:
+            errors.append(f"fluid.rotational_drag: with filament.dimension = 3 one of "
+                          f"{', '.join(map(repr, ROTATIONAL_DRAG_3D))} or a number > 0 pN s; got "
+                          f"{rot!r}")
+    if any(len(v) != 3 for v in _each_vector(loads["tip_force"])):
+        errors.append("loads.tip_force: three numbers [Fx, Fy, Fz] with filament.dimension = 3; "
+                      f"got {given_loads.get('tip_force')!r}")
+    moments = loads["tip_moment"]
+    if not isinstance(moments, list) or (moments and not isinstance(moments[0], list)
+                                         and len(moments) != 3):
+        errors.append("loads.tip_moment: three numbers [Mx, My, Mz] with filament.dimension = 3 "
+                      f"(Mx the torque about the axis); got {given_loads.get('tip_moment')!r}")
+    elif run["mode"] == "brownian" and any(any(m != 0 for m in v) for v in _each_vector(moments)):
+        errors.append("loads.tip_moment: 3-D Brownian dynamics takes dead forces only (a dead "
+                      "moment has no potential energy); use run.mode = 'static' or remove it")
+
+
 def _cross_checks(data: dict, raw: dict, errors: List[str]):
     run = data["run"]
     sched = run["schedule"]
@@ -300,9 +404,23 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
     if sec["shape"] == "circle" and "inner_radius" in given_sec:
         errors.append("section.inner_radius: not used with section.shape = 'circle' (give "
                       "outer_radius only)")
+    if sec["shape"] == "rectangle":
+        for name in ("outer_radius", "inner_radius"):
+            if name in given_sec:
+                errors.append(f"section.{name}: not used with section.shape = 'rectangle' (give "
+                              "width and height)")
+        for name in ("width", "height"):
+            if sec[name] is None:
+                errors.append(f"section.{name}: required with section.shape = 'rectangle' (um)")
+        sec["outer_radius"] = None
+    else:
+        for name in ("width", "height"):
+            if name in given_sec:
+                errors.append(f"section.{name}: only used with section.shape = 'rectangle'; got "
+                              f"{sec['shape']!r}")
     if sec["shape"] == "hollow-circle" and sec["inner_radius"] is None:
         sec["inner_radius"] = units.MICROTUBULE_INNER_RADIUS
-    if sec["shape"] == "circle":
+    if sec["shape"] in ("circle", "rectangle"):
         sec["inner_radius"] = None
     mode = run["mode"]
     obs = data["observe"]
@@ -338,9 +456,8 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
                           "during collection (run.schedule = 'constant'); use 'single-origin' "
                           "with the paper schedule")
     fluid = data["fluid"]
-    frictions = fluid["friction"] if isinstance(fluid["friction"], list) else [fluid["friction"]]
-    matrices = fluid["drag_matrix"] if isinstance(fluid["drag_matrix"], list) else [
-        fluid["drag_matrix"]]
+    frictions = _each(fluid.get("friction", "isotropic"))
+    matrices = _each(fluid.get("drag_matrix", "lumped"))
     if "anisotropic" in frictions and "consistent" in matrices:
         errors.append("fluid.drag_matrix: anisotropic friction needs 'lumped'; got 'consistent'")
     ens = data["ensemble"]

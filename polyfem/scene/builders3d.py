@@ -1,0 +1,135 @@
+"""Builders of a 3-D scene point (``filament.dimension = 3``): the
+:class:`~polyfem.rod3d.Rod3D`, its simulation (:class:`~polyfem.simulation3d.Simulation3D`)
+or its static solve; only the observables the scene asks for are built."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import ConvergenceError, ParameterError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .points import ScenePoint
+
+
+def build_rod3d(point: ScenePoint):
+    """The :class:`~polyfem.rod3d.Rod3D` of a point: section, material plugin (its
+    :meth:`~polyfem.material.Material.section_stiffnesses_3d`) and boundary, along x."""
+    from ..rod3d import Rod3D
+
+    v = point.values
+    return Rod3D(v["filament"]["length"], v["filament"]["elements"], point.material(),
+                 section=point.section(), boundary=v["boundary"]["kind"])
+
+
+def tip_loads(point: ScenePoint, rod):
+    """Dead nodal loads (n, 6) of ``loads.tip_force`` / ``tip_moment`` (pN, pN um), or None."""
+    from ..rod3d import nodal_loads
+
+    f = point.values["loads"]["tip_force"]
+    m = point.values["loads"]["tip_moment"]
+    if not any(f) and not any(m):
+        return None
+    return nodal_loads(rod, force=f, moment=m)
+
+
+def build_observables3d(point: ScenePoint) -> list:
+    """Only the observables the scene asks for (3-D versions)."""
+    from ..observables3d import EndToEnd3D, EndToEndMSD3D, Shape3D, TipPosition3D
+
+    obs = point.values["observe"]
+    s = point.seconds
+    out = []
+    if "tip" in obs:
+        out.append(TipPosition3D(every=s["observe.tip.every"]))
+    if "end_to_end" in obs:
+        out.append(EndToEnd3D(every=s["observe.end_to_end.every"]))
+    if "end_to_end_msd" in obs:
+        m = obs["end_to_end_msd"]
+        out.append(EndToEndMSD3D(every=s["observe.end_to_end_msd.every"],
+                                 estimator=m["estimator"], points_per_level=m["points_per_level"],
+                                 coarsening=m["coarsening"],
+                                 max_lag=s["observe.end_to_end_msd.max_lag"]))
+    if "shape" in obs:
+        out.append(Shape3D(every=s["observe.shape.every"]))
+    return out
+
+
+def _drag_description(point: ScenePoint) -> str:
+    ph = point.physics
+    how = ("slender-body 4 pi eta/ln(L/d)" if point.values["fluid"]["drag"] == "slender-body"
+           else "given")
+    return (f"translational {ph['drag_coefficient']:.6g} pN s/um^2 ({how}, isotropic), "
+            f"rotational {ph['rotational_drag']:.6g} pN s ({ph['rotational_drag_model']}) "
+            "about every axis, per length, lumped on the nodes")
+
+
+def build_simulation3d(point: ScenePoint):
+    """The :class:`~polyfem.simulation3d.Simulation3D` of a Brownian 3-D point."""
+    from ..simulation3d import Simulation3D
+
+    if point.physics["mode"] != "brownian":
+        raise ParameterError(f"run.mode: build_simulation3d needs 'brownian'; got "
+                             f"{point.physics['mode']!r}")
+    rod = build_rod3d(point)
+    s = point.seconds
+    dt = s["run.dt"]
+    eq_dt = s["run.equilibration_dt"] or dt
+    eq_steps = int(round(s["run.equilibration"] / eq_dt)) if s["run.equilibration"] else 0
+    ph = point.physics
+    return Simulation3D(rod, ph["kT"], dt, point.steps(), build_observables3d(point),
+                        equilibration_steps=eq_steps, equilibration_dt=eq_dt,
+                        integrator=point.values["run"]["integrator"],
+                        proposal=point.values["run"]["proposal"],
+                        translational_drag=ph["drag_coefficient"],
+                        rotational_drag=ph["rotational_drag"], loads=tip_loads(point, rod),
+                        initial=point.values["run"]["initial"],
+                        drag_description=_drag_description(point))
+
+
+class StaticTask3D:
+    """The static solve of a 3-D point as an ensemble task (one "realization").
+
+    ``run(index, seed)`` ignores the seed and returns ``static.tip_x``, ``tip_y``,
+    ``tip_z`` (um), ``static.tip_rotation`` (the spatial rotation vector of the tip
+    section, rad), ``static.twist`` (its twist about the first node's tangent, rad),
+    ``static.positions``, ``static.quaternions``, ``static.load_steps`` and
+    ``static.newton_iterations``.
+    """
+
+    def __init__(self, rod, loads, load_steps):
+        self.rod = rod
+        self.loads = np.zeros((rod.n_nodes, 6)) if loads is None else np.asarray(loads, float)
+        self.load_steps = int(load_steps)
+
+    def run(self, index, seed):
+        from ..observables3d import tip_twist
+        from ..rod3d import solve_static
+
+        res = solve_static(self.rod, self.loads, steps=self.load_steps)
+        if not res.converged:
+            raise ConvergenceError(f"3-D static solve: {res.message}")
+        st = res.state
+        x, y, z = st.positions[-1]
+        return {"static.tip_x": float(x), "static.tip_y": float(y), "static.tip_z": float(z),
+                "static.tip_rotation": np.asarray(self.rod.tip_rotation_vector(st), float),
+                "static.twist": float(tip_twist(st.quaternions[None])[0]),
+                "static.positions": st.positions, "static.quaternions": st.quaternions,
+                "static.load_steps": int(self.load_steps),
+                "static.newton_iterations": int(res.newton_iterations)}
+
+    def summarize(self, results) -> dict:
+        r = results[0]
+        return {"static": {"tip_position": [float(r["static.tip_x"]), float(r["static.tip_y"]),
+                                            float(r["static.tip_z"])],
+                           "tip_rotation": [float(v) for v in r["static.tip_rotation"]],
+                           "twist": float(r["static.twist"]),
+                           "load_steps": int(r["static.load_steps"]),
+                           "newton_iterations": int(r["static.newton_iterations"])}}
+
+
+def build_static3d(point: ScenePoint) -> StaticTask3D:
+    """The static solve of a 3-D point (``run.mode = "static"``, grafted)."""
+    rod = build_rod3d(point)
+    return StaticTask3D(rod, tip_loads(point, rod), point.values["run"]["load_steps"])
