@@ -534,8 +534,10 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
                "y_var_linear": float(theory.timoshenko_tip_variance(L, ei3, k2ga, kT, elements=N)),
                "z_var_linear": float(theory.timoshenko_tip_variance(L, ei2, k3ga, kT, elements=N)),
                "twist_var_linear": float(kT * L / gj)}
-        if p["boundary"] == "grafted":
-            tip["chain"] = chain3d_tip_statistics(L, N, kT, stiffness)
+        # a free chain seen from its first node has the grafted chain's law: its tip
+        # twist relative to node 0 has the same oracle (its tip cloud has none)
+        tip["boundary"] = p["boundary"]
+        tip["chain"] = chain3d_tip_statistics(L, N, kT, stiffness)
         out["tip"] = tip
     if "end_to_end" in obs:
         from polyfem.theory import chain3d
@@ -613,19 +615,22 @@ def comparison_rows_3d(point: Mapping) -> list:
         chain = tt.get("chain")
         lin_note = (f"kT x compliance (linear; L/lp = {tt['length_over_lp']:.3g}, the exact "
                     f"chain is lower by ~L/lp)")
+        grafted = tt.get("boundary") == "grafted"
         for label, key, lin in (("<y_tip^2>", "y_mean_square", "y_var_linear"),
                                 ("<z_tip^2>", "z_mean_square", "z_var_linear"),
                                 ("<phi_tip^2> (twist)", "twist_mean_square", "twist_var_linear")):
             unit = "rad^2" if "twist" in key else "um^2"
+            if not grafted and "twist" not in key:
+                continue  # a free filament's tip cloud diffuses: no equilibrium value
             if chain:
                 rows.append(_oracle_row(label, unit, tip[key], tip[key + "_se"], chain[key],
                                         chain[key + "_se"],
                                         f"exact discrete chain ({chain['samples']} draws, "
                                         f"SE {chain[key + '_se']:.2g})"))
-            if tt.get("linear_valid") and (chain or "twist" in key):
+            if tt.get("linear_valid"):
                 note = "kT L/(G J) (linear)" if "twist" in key else lin_note
                 rows.append(_row(label, unit, tip[key], tip[key + "_se"], tt[lin], note))
-        if chain:
+        if grafted:
             rows.append(_row("<y_tip z_tip>", "um^2", tip["yz_mean"], tip["yz_mean_se"], 0.0,
                              "symmetry"))
             rows.append(_row("<y_tip>", "um", tip["y_mean"], tip["y_mean_se"], 0.0))

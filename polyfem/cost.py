@@ -99,8 +99,21 @@ def _cores() -> int:
 INTEGRATOR_FACTOR = {"theta": 1.0, "metropolis": 1.7, "equilibrium": 0.05}
 
 
-def step_seconds(elements: int, integrator: str = "theta") -> float:
+#: 3-D (polyfem.rod3d): s per step and per element-step of the compiled chain-proposal
+#: Metropolis step (docs/model3d.md section 6: 233 us at N = 20, 1979 us at N = 200 on the
+#: development machine, rounded up), and s per element of one exact equilibrium draw
+#: (polyfem.rod3d.equilibrium: ~2 us per element and draw, taken per recorded step)
+SECONDS_PER_STEP_3D = 2.0e-5
+SECONDS_PER_ELEMENT_STEP_3D = 1.0e-5
+SECONDS_PER_ELEMENT_DRAW_3D = 2.0e-6
+
+
+def step_seconds(elements: int, integrator: str = "theta", dimension: int = 2) -> float:
     """Expected seconds of one time step of a filament of ``elements`` elements."""
+    if dimension == 3:
+        if integrator == "equilibrium":
+            return SECONDS_PER_ELEMENT_DRAW_3D * elements
+        return SECONDS_PER_STEP_3D + SECONDS_PER_ELEMENT_STEP_3D * elements
     return (SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements) * INTEGRATOR_FACTOR.get(
         integrator, 1.0)
 
@@ -116,7 +129,8 @@ def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
     steps = int(sum(seg.steps for seg in build_schedule(point).segments()))
     n = max(0, int(point.values["ensemble"]["realizations"]) - int(done))
     integrator = point.values["run"].get("integrator", "theta")
-    one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el, integrator)
+    one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el, integrator,
+                                                         int(point.physics.get("dimension", 2)))
     w = max(1, min(workers, max(n, 1), _cores()))
     wall = math.ceil(n / w) * one
     return PointCost(steps, n_el, n, one, wall)
