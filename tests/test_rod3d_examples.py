@@ -1,4 +1,5 @@
-"""The 3-D examples run in smoke mode and show the physics they demonstrate (4 SE)."""
+"""The 3-D examples (Python API and scene files) run in smoke mode and show the physics
+they demonstrate (4 SE)."""
 import importlib.util
 from pathlib import Path
 
@@ -26,3 +27,47 @@ def test_grafted_microtubule_3d_tip_cloud_is_kT_times_compliance():
         assert abs(r[name] - r[name + "_theory"]) < 4 * r[name + "_se"], name
     assert r["y2_theory"] == pytest.approx(r["z2_theory"], rel=1e-9)
     assert r["acceptance"] > 0.9
+
+
+# -- the same two experiments as scene files (polyfem run examples/ex0[78]_*.toml) -------------
+SERIAL = {"ensemble.executor": "serial", "ensemble.workers": "auto"}
+
+
+def run_scene_example(name, tmp_path, **overrides):
+    from polyfem.run import run_scene
+
+    return run_scene(EXAMPLES / name, tmp_path / (Path(name).stem + ".h5"),
+                     overrides={**SERIAL, **overrides})
+
+
+def rows_of(summary):
+    out = {}
+    for r in summary["comparison"]:
+        out.setdefault(r["quantity"], []).append(r)
+    return out
+
+
+def test_free_actin_3d_scene_end_to_end_matches_the_exact_chain(tmp_path):
+    s = run_scene_example("ex07_free_actin_3d.toml", tmp_path, **{
+        "ensemble.realizations": 2, "run.duration": "3000 tau"})
+    e2e, exact = s["end_to_end"], s["theory"]["end_to_end"]["mean_square"]
+    assert abs(e2e["mean_square"] - exact) < 4 * e2e["mean_square_se"]
+    # power: L^2 - <R^2> ~ kT; a factor 2 in the noise moves it by > 4 SE
+    assert 4 * e2e["mean_square_se"] < 0.5 * (s["physics"]["length"] ** 2 - exact)
+    twist = rows_of(s)["<phi_tip^2> (twist)"][0]
+    assert abs(twist["z"]) < 4 and "exact discrete chain" in twist["note"]
+    assert "<y_tip^2>" not in rows_of(s)     # a free tip cloud has no equilibrium value
+    assert s["work"]["acceptance_rate"] > 0.1
+
+
+def test_grafted_microtubule_3d_scene_tip_cloud_is_kT_times_compliance(tmp_path):
+    s = run_scene_example("ex08_grafted_microtubule_3d.toml", tmp_path, **{
+        "ensemble.realizations": 4, "run.duration": "75 tau"})
+    tip, th = s["tip"], s["theory"]["tip"]
+    assert th["y_var_linear"] == pytest.approx(th["z_var_linear"], rel=1e-12)
+    for key, lin in (("y_mean_square", "y_var_linear"), ("z_mean_square", "z_var_linear"),
+                     ("twist_mean_square", "twist_var_linear")):
+        assert abs(tip[key] - th[lin]) < 4 * tip[key + "_se"], key
+        assert tip[key + "_se"] / tip[key] < 0.125, key   # power: 2x noise is 8 SE
+    assert all(abs(r["z"]) < 4 for rs in rows_of(s).values() for r in rs if r["z"] is not None)
+    assert s["work"]["acceptance_rate"] > 0.9

@@ -41,8 +41,8 @@ def error_of(text, **kw):
 # -- validation messages ----------------------------------------------------------
 def test_unknown_key_is_named_with_its_path_and_the_valid_keys():
     msg = error_of("[filament]\nlenght = 3\n[observe]\ntip = {}\n")
-    assert msg == ("filament.lenght: unknown key; valid keys in [filament]: length, elements, "
-                   "strain_measure")
+    assert msg == ("filament.lenght: unknown key; valid keys in [filament]: dimension, length, "
+                   "elements, strain_measure")
 
 
 def test_unknown_table_and_observable_list_the_valid_ones():
@@ -62,7 +62,7 @@ def test_wrong_types_are_rejected_with_the_expected_type():
     assert error_of("[section]\nabaqus_shear_compensation = 1\n[observe]\ntip = {}") == (
         "section.abaqus_shear_compensation: expected true or false; got 1")
     assert error_of("[loads]\ntip_force = [1.0]\n[observe]\ntip = {}").startswith(
-        "loads.tip_force: expected two numbers [x, y] (pN)")
+        "loads.tip_force: expected two numbers [x, y] (2-D) or three [x, y, z] (3-D) (pN)")
 
 
 def test_out_of_range_values_give_the_range():

@@ -43,6 +43,8 @@ def keys_markdown() -> str:
         if key.kind == "boolean":
             allowed = "true, false"
         doc = key.doc.replace("<", "&lt;").replace(">", "&gt;")
+        if key.dimensions != (2, 3):
+            doc = f"**{key.dimensions[0]}-D only.** " + doc
         lines.append(f"| `{key.name}` | {key.kind} | {key.unit or '-'} | {_default_text(key)} | "
                      f"{allowed or '-'} | {'yes' if key.sweep else 'no'} | {doc} |")
         if key.path == last_material:

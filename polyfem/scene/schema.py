@@ -105,11 +105,11 @@ KEYS: Tuple[Key, ...] = (
     _K("title", "string", "polyfem scene", "Free text shown in summaries and reports.",
        sweep=False, hashed=False),
     # [filament]
-    _K("filament.length", "number", 10.0, "Contour length L.", "um", **_POS),
     _K("filament.dimension", "integer", 2,
        "2 (the plane Timoshenko/Reissner beam, docs/model.md) or 3 (the geometrically exact "
        "Simo-Reissner rod with torsion and two bending planes, polyfem.rod3d, docs/model3d.md).",
        low=2, high=3, sweep=False),
+    _K("filament.length", "number", 10.0, "Contour length L.", "um", **_POS),
     _K("filament.elements", "integer", 20, "Number of two-node elements N (the seed paper: 20).",
        low=2, high=100000),
     _K("filament.strain_measure", "choice", "reissner",
