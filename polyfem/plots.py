@@ -146,6 +146,52 @@ def tip_cloud_figure(point: Mapping, x, y, path, title: str = "",
     return _save(fig, path)
 
 
+def tip_cloud_3d_figure(point: Mapping, y, z, path, title: str = "",
+                        max_points: int = 20000) -> Optional[Path]:
+    """The tip cloud of a grafted 3-D filament in the y-z plane, with the marginals P(y)
+    and P(z) (Poisson error bars; the samples are correlated, so these bars understate
+    the scatter) and theory: Gaussians with the exact discrete 3-D chain's <y^2> and
+    <z^2> (docs/model3d.md section 4; direct sampling, polyfem.compare)."""
+    from .statistics import histogram_density
+
+    y = np.asarray(y, float).ravel()
+    z = np.asarray(z, float).ravel()
+    if y.size < 2:
+        return None
+    fig = _figure(6.5, 6.5)
+    gs = fig.add_gridspec(2, 2, width_ratios=(3, 1.2), height_ratios=(1.2, 3), wspace=0.06,
+                          hspace=0.06)
+    ax = fig.add_subplot(gs[1, 0])
+    axy = fig.add_subplot(gs[0, 0], sharex=ax)
+    axz = fig.add_subplot(gs[1, 1], sharey=ax)
+    step = max(1, y.size // max_points)
+    ax.plot(y[::step], z[::step], ".", ms=1.0, alpha=0.3, color="C0", rasterized=True)
+    ax.set_xlabel("tip y (um)")
+    ax.set_ylabel("tip z (um)")
+    hy = histogram_density(y, bins=50)
+    hz = histogram_density(z, bins=50)
+    axy.errorbar(hy.centers, hy.density, yerr=hy.error, fmt=".", ms=3, color="C0", lw=0.8,
+                 label="measured")
+    axz.errorbar(hz.density, hz.centers, xerr=hz.error, fmt=".", ms=3, color="C0", lw=0.8)
+    chain = ((point.get("theory") or {}).get("tip") or {}).get("chain")
+    if chain:
+        ys = np.linspace(hy.edges[0], hy.edges[-1], 400)
+        zs = np.linspace(hz.edges[0], hz.edges[-1], 400)
+        axy.plot(ys, compare.tip_y_pdf(ys, chain["y_mean_square"]), "-", color="C3", lw=1.2,
+                 label="Gaussian, chain <y^2>")
+        axz.plot(compare.tip_y_pdf(zs, chain["z_mean_square"]), zs, "-", color="C3", lw=1.2,
+                 label="chain <z^2>")
+        axy.legend(fontsize=7, loc="upper left")
+        axz.legend(fontsize=7, loc="lower right")
+    axy.set_ylabel("P(y) (1/um)")
+    axz.set_xlabel("P(z) (1/um)")
+    axy.tick_params(labelbottom=False)
+    axz.tick_params(labelleft=False)
+    n = point.get("tip", {}).get("samples", y.size)
+    fig.suptitle(title or f"Tip cloud in y and z ({n} samples)", fontsize=10)
+    return _save(fig, path)
+
+
 def _group_key(point: Mapping, along: str) -> tuple:
     return tuple((k, v) for k, v in sorted(point.get("parameters", {}).items()) if k != along)
 

@@ -22,20 +22,21 @@ __all__ = ["write_report", "tip_samples"]
 MAX_CLOUDS = 6
 
 
-def tip_samples(path, point_index: int = 0):
-    """All stored tip samples (x, y) of the used realizations of a point, um."""
+def tip_samples(path, point_index: int = 0, columns=("x", "y")):
+    """All stored tip samples (default x, y; ``columns=("y", "z")`` in 3-D) of the used
+    realizations of a point, um."""
     from .store import Store
 
-    xs, ys = [], []
+    out = [[] for _ in columns]
     with Store.open(path, "r") as store:
         for r in store.point(point_index).iter_realizations():
-            if r.used is False or "tip.x" not in r.arrays:
+            if r.used is False or any(f"tip.{c}" not in r.arrays for c in columns):
                 continue
-            xs.append(np.asarray(r.arrays["tip.x"], float))
-            ys.append(np.asarray(r.arrays["tip.y"], float))
-    if not xs:
-        return np.zeros(0), np.zeros(0)
-    return np.concatenate(xs), np.concatenate(ys)
+            for o, c in zip(out, columns):
+                o.append(np.asarray(r.arrays[f"tip.{c}"], float))
+    if not out[0]:
+        return tuple(np.zeros(0) for _ in columns)
+    return tuple(np.concatenate(o) for o in out)
 
 
 def _fmt(v, digits=6):
@@ -128,8 +129,22 @@ def write_report(results_path, directory) -> List[Path]:
             if not (p.get("tip") or {}).get("samples"):
                 continue
             k = p.get("index", 0)
-            x, y = tip_samples(results_path, k)
             name = "tip_cloud.png" if len(points) == 1 else f"tip_cloud_{k}.png"
+            if (p.get("physics") or {}).get("dimension") == 3:
+                if (p.get("physics") or {}).get("boundary") != "grafted":
+                    continue   # a free tip diffuses: no cloud to show
+                y, z = tip_samples(results_path, k, ("y", "z"))
+                fig = plots.tip_cloud_3d_figure(p, y, z, out / name,
+                                                title=f"Tip cloud in y and z "
+                                                      f"{p.get('label') or ''}".strip())
+                if fig:
+                    written.append(fig)
+                    per_point[k].append((fig.name, "Tip positions in the y-z plane with the "
+                                         "marginals P(y), P(z) (Poisson error bars) and the "
+                                         "Gaussians of the exact 3-D chain's <y^2>, <z^2> "
+                                         "(docs/model3d.md section 4)"))
+                continue
+            x, y = tip_samples(results_path, k)
             fig = plots.tip_cloud_figure(p, x, y, out / name,
                                          title=f"Tip cloud {p.get('label') or ''}".strip())
             if fig:

@@ -156,6 +156,11 @@ def test_a_3d_scene_runs_through_the_cli_and_its_summary_shows_the_3d_rows(tmp_p
     assert s["versions"]["polyfem"] and "numpy" in s["versions"]
     # a rerun resumes the same file (same hash) instead of computing again
     assert main(["run", str(path), "-o", str(out), "--no-progress"]) == 0
+    # the report draws the tip cloud in y and z
+    assert main(["report", str(out), "-d", str(tmp_path / "report")]) == 0
+    assert (tmp_path / "report" / "tip_cloud.png").is_file()
+    assert "<z_tip^2>" in (tmp_path / "report" / "report.md").read_text().replace("&lt;", "<") \
+        .replace("&gt;", ">")
 
 
 @pytest.mark.parametrize("load, check", [
