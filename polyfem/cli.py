@@ -261,6 +261,13 @@ def _cmd_check(args) -> int:
         print(f"  [{p.index}] {p.label or 'no sweep'}: EI = {ph['bending_stiffness']:.4g} pN um^2, "
               f"GA = {ph['shear_stiffness']:.4g} pN, lp = EI/kT = {ph['persistence_length']:.4g} "
               f"um, tau_c = {p.tau_c:.4g} s ({ph['tau_convention']})")
+        if ph.get("dimension") == 3:
+            ei2, ei3 = ph["bending_stiffnesses"]
+            print(f"      3-D rod: EI2 = {ei2:.4g}, EI3 = {ei3:.4g}, GJ = "
+                  f"{ph['torsional_stiffness']:.4g} pN um^2, rotational drag "
+                  f"{ph['rotational_drag']:.4g} pN s ({ph['rotational_drag_model']}); "
+                  f"run.integrator {ph['integrator']!r}"
+                  + (f", proposal {ph['proposal']!r}" if ph["integrator"] == "metropolis" else ""))
         if ph["mode"] == "brownian":
             sec = p.seconds
             print(f"      dt = {sec['run.dt']:.3g} s, duration = {sec['run.duration']:.3g} s, "

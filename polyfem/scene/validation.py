@@ -382,6 +382,11 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
     elif run["mode"] == "brownian" and any(any(m != 0 for m in v) for v in _each_vector(moments)):
         errors.append("loads.tip_moment: 3-D Brownian dynamics takes dead forces only (a dead "
                       "moment has no potential energy); use run.mode = 'static' or remove it")
+    if "equilibrium" in _each(run["integrator"]) and run["mode"] == "brownian" and any(
+            any(f != 0 for f in v) for v in _each_vector(loads["tip_force"])
+            if isinstance(v, list)):
+        errors.append("loads.tip_force: run.integrator = 'equilibrium' draws the unloaded 3-D "
+                      "chain; remove the load or use 'metropolis'")
 
 
 def _cross_checks(data: dict, raw: dict, errors: List[str]):
