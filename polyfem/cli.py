@@ -261,6 +261,13 @@ def _cmd_check(args) -> int:
         print(f"  [{p.index}] {p.label or 'no sweep'}: EI = {ph['bending_stiffness']:.4g} pN um^2, "
               f"GA = {ph['shear_stiffness']:.4g} pN, lp = EI/kT = {ph['persistence_length']:.4g} "
               f"um, tau_c = {p.tau_c:.4g} s ({ph['tau_convention']})")
+        if ph.get("dimension") == 3:
+            ei2, ei3 = ph["bending_stiffnesses"]
+            print(f"      3-D rod: EI2 = {ei2:.4g}, EI3 = {ei3:.4g}, GJ = "
+                  f"{ph['torsional_stiffness']:.4g} pN um^2, rotational drag "
+                  f"{ph['rotational_drag']:.4g} pN s ({ph['rotational_drag_model']}); "
+                  f"run.integrator {ph['integrator']!r}"
+                  + (f", proposal {ph['proposal']!r}" if ph["integrator"] == "metropolis" else ""))
         if ph["mode"] == "brownian":
             sec = p.seconds
             print(f"      dt = {sec['run.dt']:.3g} s, duration = {sec['run.duration']:.3g} s, "
@@ -415,9 +422,12 @@ def _point_block(p) -> List[str]:
     tau = p.get("tau_c")
     if p.get("mode") == "static":
         st = p.get("static", {})
+        rot = st.get("tip_rotation", float("nan"))
+        rot = ("[" + ", ".join(f"{r:.6g}" for r in rot) + "]" if isinstance(rot, list)
+               else f"{rot:.6g}")
         lines.append(f"  static solve: {st.get('load_steps')} load steps, "
                      f"{st.get('newton_iterations')} Newton iterations; tip {st.get('tip_position')}"
-                     f" um, rotation {st.get('tip_rotation', float('nan')):.6g} rad")
+                     f" um, rotation {rot} rad")
     else:
         other = "tau_paper" if p.get("tau_convention") == "exact" else "tau_exact"
         other_name = "the seed paper's q1*" if other == "tau_paper" else "the exact q1"
@@ -435,6 +445,10 @@ def _point_block(p) -> List[str]:
                         and acc is not None else ""))
     if work.get("drag"):
         lines.append(f"  drag: {work['drag']}")
+    if settings.get("dimension") == 3 and settings.get("integrator") == "metropolis":
+        lines.append(f"  rejections: {work.get('chart_rejection_rate', 0.0):.4f} of the steps "
+                     f"turned a node by more than pi/2, {work.get('newton_failure_rate', 0.0):.4f} "
+                     "had no factorisable step matrix / Newton root")
     note = (p.get("theory") or {}).get("note")
     if note:
         lines.append(f"  note: {note}")
