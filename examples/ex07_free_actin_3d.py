@@ -30,10 +30,10 @@ def run(steps=20000, seed=1):
     ea = 2.6e9 * sec.area * 1e-3   # a softened axial stiffness (docs/model3d.md, limits)
     stiffness = (ea, 0.5 * ea, 0.5 * ea, ei / 1.3, ei, ei)
     rod = Rod3D(length, n, stiffness, sec, boundary="free")
-    zeta = slender_body_drag(1e-9, length, sec.diameter)
+    zeta = slender_body_drag(1e-3, length, sec.diameter)
     tau1 = zeta / (ei * (4.73 / length) ** 4)
     l0 = length / n
-    bd = BrownianRod3D(rod, KT, tau1, viscosity=1e-9, seed=seed,
+    bd = BrownianRod3D(rod, KT, tau1, viscosity=1e-3, seed=seed,
                        rotational_drag_per_length=zeta * l0 ** 2 / 12)
     _, r2 = bd.run(rod.reference_state(), steps,
                    observe=lambda s: float(np.sum((s.positions[-1] - s.positions[0]) ** 2)))

@@ -26,7 +26,7 @@ def run(steps=4000, seed=1):
     rod = Rod3D(length, n, make_material("isotropic", E=1.3e9), HollowCircle(),
                 boundary="grafted")
     ei = min(rod.bending_stiffnesses)
-    zeta = slender_body_drag(1e-9, length, rod.section.diameter)
+    zeta = slender_body_drag(1e-3, length, rod.section.diameter)
     tau1 = zeta / (ei * (1.875 / length) ** 4)
     bd = BrownianRod3D(rod, KT, tau1 / 20, seed=seed)
     _, obs = bd.run(rod.reference_state(), steps,

@@ -35,7 +35,7 @@ def rectangle_rod(length=2.0, elements=8, l_over_lp=0.1, boundary="grafted", rat
 
 def grafted_time_step(rod, factor=1.0):
     """factor / lambda_1 of the grafted rod's slowest bending mode (s)."""
-    zeta = slender_body_drag(1e-9, rod.length, rod.section.diameter)
+    zeta = slender_body_drag(1e-3, rod.length, rod.section.diameter)
     return factor * zeta / (min(rod.bending_stiffnesses) * (1.875 / rod.length) ** 4)
 
 
@@ -125,7 +125,7 @@ def test_free_chain_end_to_end_matches_the_exact_discrete_chain(l_over_lp, steps
     ea = (0.1 * math.pi ** 2 * ei / l0 ** 1.5) ** 2 / KT
     stiffness = (ea, 0.5 * ea, 0.5 * ea, ei / 1.3, ei, ei)
     rod = Rod3D(length, n, stiffness, SolidCircle(radius=0.008), boundary="free")
-    zeta = slender_body_drag(1e-9, length, rod.section.diameter)
+    zeta = slender_body_drag(1e-3, length, rod.section.diameter)
     h = dt_factor / (ei * (4.73 / length) ** 4 / zeta)
     bd = BrownianRod3D(rod, KT, h, seed=7,
                        rotational_drag_per_length=rotational_factor * zeta * l0 ** 2 / 12)
@@ -154,11 +154,11 @@ def test_short_stiff_rod_diffuses_rotationally_with_the_friction_used():
     ei = KT * length / 1e-4
     rod = Rod3D(length, 2, (1e3 * ei / length ** 2, 1e3 * ei / length ** 2,
                             1e3 * ei / length ** 2, ei / 1.3, ei, ei), sec, boundary="free")
-    zt = slender_body_drag(1e-9, length, sec.diameter)
+    zt = slender_body_drag(1e-3, length, sec.diameter)
     # a spin drag of the size of the tumbling drag (zeta_r = zeta_t L^2/8; the section's
     # own 4 pi eta r^2 would make spin 20 x faster than tumbling and this test 20 x longer)
     zr = zt * length ** 2 / 8
-    assert zr > rotational_drag(1e-9, sec.radius)
+    assert zr > rotational_drag(1e-3, sec.radius)
     d_perp = KT / (zt * length ** 3 / 8 + zr * length)
     d_par = KT / (zr * length)
     h = 0.0005 / d_par
@@ -209,7 +209,7 @@ def test_dead_tip_force_shifts_the_grafted_tip_cloud_by_the_static_deflection():
     ei = min(rod.bending_stiffnesses)
     loads = nodal_loads(rod, force=(0.0, 0.0, 0.4 * ei / length ** 2))
     static = solve_static(rod, loads, steps=2).state.positions[-1]
-    zeta = slender_body_drag(1e-9, length, rod.section.diameter)
+    zeta = slender_body_drag(1e-3, length, rod.section.diameter)
     tau1 = zeta / (ei * (1.875 / length) ** 4)
     bd = BrownianRod3D(rod, KT, tau1 / 20, seed=5, loads=loads)
     _, tip = bd.run(rod.reference_state(), 3000, observe=lambda s: s.positions[-1].copy())

@@ -96,7 +96,7 @@ class BrownianRod3D:
     time_step : float
         h, s.
     viscosity : float, optional
-        eta, pN s/um^2 (water: 1e-9); sets both drags unless given explicitly.
+        eta, pN s/um^2 (water at 20 C: 1e-3); sets both drags unless given explicitly.
     translational_drag : float, optional
         zeta_t per length, pN s/um^2 (default :func:`slender_body_drag`).
     rotational_drag_per_length : float, optional
@@ -122,7 +122,7 @@ class BrownianRod3D:
         find; doubles the cost).
     """
 
-    def __init__(self, rod: Rod3D, kT: float, time_step: float, viscosity: float = 1e-9,
+    def __init__(self, rod: Rod3D, kT: float, time_step: float, viscosity: float = 1e-3,
                  translational_drag: Optional[float] = None,
                  rotational_drag_per_length: Optional[float] = None, loads=None, seed=0,
                  newton_tol: float = 1e-9, max_newton: int = 40, reverse_check: bool = False,
