@@ -56,11 +56,11 @@ def time_per_step(model, dt, batch, steps, repeats=5):
     model.advance(rs, 50, dt)  # compile + settle
     ts, its = [], []
     for _ in range(repeats):
-        c0 = sum(r.counters[1] for r in rs)
+        c0 = sum(r.statistics.newton_iterations for r in rs)
         t = time.perf_counter()
         model.advance(rs, steps, dt)
         ts.append((time.perf_counter() - t) / (steps * batch))
-        its.append((sum(r.counters[1] for r in rs) - c0) / (steps * batch))
+        its.append((sum(r.statistics.newton_iterations for r in rs) - c0) / (steps * batch))
     return float(np.median(ts)), float(np.median(its))
 
 

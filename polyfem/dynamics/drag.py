@@ -36,18 +36,16 @@ section 6, "Fast rotations").
 
 Anisotropic friction (``anisotropic=True``; Cyron & Wall 2010, off by
 default): per unit length the drag force is -[zeta_par t t^T + zeta_perp
-(I - t t^T)] r_dot with t the element's chord direction, zeta_perp = zeta and
-zeta_par = parallel_ratio zeta (slender body: 1/2). Lumped per node and
-evaluated at the start of each step (Ito); the drift term kT div(C^-1) that
-an Ito scheme with configuration-dependent friction would need for an exact
-Boltzmann equilibrium is left out (its effect, measured on the grafted tip
-variance, is in docs/model.md).
+(I - t t^T)] r_dot, zeta_perp = zeta and zeta_par = parallel_ratio zeta
+(slender body: 1/2). Lumped per node about the node's section director t_i =
+(cos psi_i, sin psi_i) and rebuilt by the kernel at the start of each step
+(:mod:`polyfem.kernels.drag`); the mobility block of a node then depends on its
+own rotation only, so div M = 0 and no kT div M drift is needed (docs/model.md
+section 8). Here only the per-element table [zeta_par, zeta_perp] is built.
 
-Noise: the impulse over a step h is sqrt(2 kT h) [S z + sum_e G_e z_e] with
-S S^T = C_0 (the mass-form part; S banded lower, per component) and
-G_e G_e^T = the element part (here sqrt(tau_s l0 k_sGA) b_e), z standard
-normals: covariance exactly 2 kT h C (fluctuation-dissipation for the drag
-matrix actually used).
+Noise: every drag here comes with its matched noise (covariance 2 kT h C over a
+step h): the element factors G_e below, the mass-form factor and the layout of
+the normals in :mod:`polyfem.dynamics.noise`.
 """
 from __future__ import annotations
 
@@ -198,30 +196,11 @@ class Drag:
         return sparse_to_band(self.matrix(filament, translations))
 
     def noise_factor(self, filament, translations: bool = True) -> np.ndarray:
-        """Lower band factor S (4, n) with S S^T = C_0 (half-bandwidth 3).
+        """Lower band factor S (4, n) with S S^T = C_0 (half-bandwidth 3): see
+        :func:`polyfem.dynamics.noise.mass_form_noise_factor`."""
+        from .noise import mass_form_noise_factor
 
-        C_0 couples only equal components of neighbouring nodes (K_rr of the
-        thermalized rotational drag too), so each component block
-        (tridiagonal, N+1) is factored separately; a component with zero drag
-        gets a zero factor (no noise where there is no drag).
-        """
-        from scipy.linalg import cholesky_banded
-
-        c = self.mass_form_matrix(filament, translations).tocsr()
-        n = c.shape[0]
-        s = np.zeros((4, n))
-        for comp in range(3):
-            idx = np.arange(comp, n, 3)
-            block = c[idx][:, idx]
-            if block.nnz == 0 or not np.any(block.data):
-                continue
-            tri = np.zeros((2, idx.size))
-            tri[0] = block.diagonal()
-            tri[1, :-1] = block.diagonal(-1)
-            lower = cholesky_banded(tri, lower=True)
-            s[0, idx] = lower[0]
-            s[3, idx[:-1]] = lower[1, :-1]  # L[i+1, i] sits 3 DOFs below the diagonal
-        return s
+        return mass_form_noise_factor(self, filament, translations)
 
     def element_anisotropy(self, filament) -> np.ndarray:
         """(nel, 2) table [zeta_par, zeta_perp] for the kernel ((0, 2) if isotropic)."""

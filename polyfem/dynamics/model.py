@@ -3,8 +3,9 @@
 Describe, build, run: :class:`BrownianFilament` is built once from a
 :class:`~polyfem.beam.Filament`, a :class:`~polyfem.dynamics.drag.Drag`, the
 thermal energy kT (pN um) and a :class:`~polyfem.dynamics.integrator.ThetaMethod`;
-it holds the drag band, its noise factor and the kernel arguments, and
-advances any number of :class:`Realization` objects in one compiled call.
+it holds the drag band, its noise factor and layout (:mod:`polyfem.dynamics.noise`)
+and the kernel configuration, and advances any number of :class:`Realization`
+objects in one compiled call.
 
 Every realization owns a numpy ``Generator`` (from a ``SeedSequence``) for its
 thermal noise and a 64-bit state for bridge refinements, so its numbers do
@@ -25,6 +26,7 @@ from ..kernels import metropolis, stepper
 from ..seeding import child_seed
 from .drag import Drag, default_drag
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
+from .noise import equilibrium_correction_channels, noise_layout
 
 __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
 
@@ -55,6 +57,8 @@ class StepStatistics:
 
     @classmethod
     def from_counters(cls, c):
+        """From a realization's counter array (the theta stepper's or the Metropolis
+        kernel's, told apart by their lengths)."""
         if len(c) == metropolis.N_COUNTERS:
             m = metropolis
             return cls(steps=int(c[m.C_STEPS]), newton_iterations=int(c[m.C_NEWTON]),
@@ -63,7 +67,10 @@ class StepStatistics:
                        indefinite_jacobians=int(c[m.C_INDEF]),
                        residual_failures=int(c[m.C_RESID]),
                        reversibility_failures=int(c[m.C_REVERSE]))
-        return cls(int(c[0]), int(c[1]), int(c[2]), int(c[3]), int(c[4]), int(c[5]))
+        s = stepper
+        return cls(steps=int(c[s.C_STEPS]), newton_iterations=int(c[s.C_NEWTON]),
+                   rejected_solves=int(c[s.C_REJECTED]), splits=int(c[s.C_SPLITS]),
+                   max_split_depth=int(c[s.C_MAX_DEPTH]), safeguarded_solves=int(c[s.C_SAFE]))
 
     @property
     def newton_per_step(self) -> float:
@@ -157,17 +164,34 @@ class BrownianFilament:
         self.element_factors = np.ascontiguousarray(drag.element_factors(filament))
         self.free = np.ascontiguousarray(filament.free_mask)
         self.mean_element_length = float(filament.element_lengths.mean())
-        self.fdt_channels = np.array([c in self.integrator.equilibrium_correction
-                                      for c in ("axial", "shear", "bending")], dtype=np.float64)
-        self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5)
+        self.fdt_channels = equilibrium_correction_channels(self.integrator)
+        # the Metropolis proposal always carries the full stress noise (its own code)
+        self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5
+                            and not self.metropolis)
         self._warned = set()
-        if self.metropolis:
-            self.use_fdt = False
-            self.noise_width = (n + filament.elements * self.element_factors.shape[2]
-                                + 3 * filament.elements + 1)
-        else:
-            self.noise_width = (n + filament.elements * self.element_factors.shape[2]
-                                + (3 * filament.elements if self.use_fdt else 0))
+        #: which normals of a step's noise row mean what, and their draw
+        self.noise_layout = noise_layout(filament, self.element_factors, fdt=self.use_fdt,
+                                         metropolis=self.metropolis)
+        #: the theta stepper's constant arguments (None for the other integrators)
+        self.kernel_config = None
+        if not (self.metropolis or self.sampler):
+            integ = self.integrator
+            self.kernel_config = stepper.stepper_config(
+                theta=integ.theta, kT=self.kT, loads=self.loads, drag_band=self.drag_band,
+                noise_band=self.noise_band, element_factors=self.element_factors,
+                anisotropy=self.anisotropy, free=self.free,
+                element_lengths=filament.element_lengths, params=filament.params,
+                response=filament.law.response, measure=filament.measure_code,
+                fdt=self.use_fdt, fdt_channels=self.fdt_channels,
+                position_tolerance=integ.position_tolerance * self.mean_element_length,
+                rotation_tolerance=integ.rotation_tolerance,
+                position_limit=self.mean_element_length, max_newton=integ.max_newton,
+                max_safeguarded=integ.max_safeguarded, max_splits=integ.max_splits)
+
+    @property
+    def noise_width(self) -> int:
+        """Standard normals per step and realization (:attr:`noise_layout`)."""
+        return self.noise_layout.width
 
     def thermal_kick(self, dt: float) -> float:
         """rms thermal displacement of a node in one step, sqrt(2 kT dt/(zeta l0)),
@@ -344,7 +368,7 @@ class BrownianFilament:
                 last = self.equilibrium_samples(r.generator, 1)[0]
             r.q = last.copy()
             r.fq = self.filament.internal_force(r.q)
-            r.counters[0] += steps
+            r.counters[stepper.C_STEPS] += steps
             r.time += steps * dt
         return out
 
@@ -438,17 +462,16 @@ class BrownianFilament:
         status = np.zeros(b, dtype=np.int64)
         integ = self.integrator
         fil = self.filament
+        steps_counter = metropolis.C_STEPS if self.metropolis else stepper.C_STEPS
         done = 0
         rec_pos = 0
         try:
             while done < steps:
                 m = min(chunk, steps - done)
-                noise = np.empty((b, m, self.noise_width))
-                for i, r in enumerate(realizations):
-                    r.generator.standard_normal(out=noise[i])
+                noise = self.noise_layout.draw(realizations, m)
                 nrec = m // record_every if record_every else 0
                 recs = np.zeros((b, nrec, rec_dofs.size))
-                before = counters[:, 0].copy()
+                before = counters[:, steps_counter].copy()
                 if self.metropolis:
                     kernel = (metropolis.run_block_parallel if (self.threads and b > 1)
                               else metropolis.run_block)
@@ -463,19 +486,12 @@ class BrownianFilament:
                 else:
                     kernel = (stepper.run_block_parallel if (self.threads and b > 1)
                               else stepper.run_block)
-                    kernel(q, fq, bridge, counters, noise, dt, integ.theta, self.kT,
-                           self.loads, self.drag_band, self.noise_band,
-                           self.element_factors, self.anisotropy, self.free,
-                           fil.element_lengths, fil.params, fil.law.response,
-                           fil.measure_code, self.use_fdt, self.fdt_channels,
-                           integ.position_tolerance * self.mean_element_length,
-                           integ.rotation_tolerance, self.mean_element_length,
-                           integ.max_newton, integ.max_safeguarded, integ.max_splits,
-                           record_every, rec_dofs, recs, status)
+                    kernel(self.kernel_config, q, fq, bridge, counters, noise, dt, record_every,
+                           rec_dofs, recs, status)
                 if nrec:
                     out[:, rec_pos:rec_pos + nrec] = recs
                 for i, r in enumerate(realizations):
-                    r.time += int(counters[i, 0] - before[i]) * dt
+                    r.time += int(counters[i, steps_counter] - before[i]) * dt
                 self._check_energy(q, realizations, out[:, :rec_pos + nrec], status)
                 if np.any(status != stepper.STATUS_OK):
                     bad = int(np.flatnonzero(status)[0])

@@ -30,32 +30,96 @@ from the Brownian bridge conditioned on the original increment, so the
 noise path is kept (redrawing would discard the large kicks and cool the
 filament); halves are split again up to ``max_depth`` levels (h / 2^max_depth).
 
-Counters per realization: [steps, newton_iterations, rejected_solves, splits,
-max_depth_reached, safeguarded_solves, failed_step_index (or -1)].
+The thermal impulses and the discrete-FDT stress noise are in
+:mod:`polyfem.kernels.noise`, the anisotropic drag about the nodal directors in
+:mod:`polyfem.kernels.drag` (both re-exported here for the Metropolis kernels).
+
+The constant arrays and settings of a model reach the kernel as one
+:class:`StepperConfig` (a named tuple, built by :func:`stepper_config`); a call
+adds only the state, the noise, dt and what to record.
+
+Counters per realization: indexed by the C_* constants, named in
+:data:`COUNTER_NAMES`.
 """
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit, prange
 
 from .banded import cholesky_block3 as cholesky
 from .banded import cholesky_solve_block3 as cholesky_solve
-from .banded import identity_rows, lower_matvec, symmetric_matvec
+from .banded import identity_rows, symmetric_matvec
+from .drag import _anisotropic_drag
 from .element import (
-    MODE_FAST,
     beam_energy,
     beam_force,
     beam_force_tangent_cs,
-    element_strain_gradients,
     mean_rotation_trig,
 )
+from .noise import _anisotropic_impulse, _fdt_impulse, _impulse, _unit_impulse
 from .rng import fill_normals
 
-N_COUNTERS = 7
+__all__ = ["COUNTER_NAMES", "N_COUNTERS", "STATUS_OK", "STATUS_FAILED", "StepperConfig",
+           "stepper_config", "run_block", "run_block_parallel",
+           # moved to .noise and .drag; kept here for the Metropolis kernels
+           "_anisotropic_drag", "_anisotropic_impulse", "_fdt_impulse", "_impulse"]
+
+#: counters per realization, cumulative: steps done, Newton iterations (all
+#: attempts), rejected solves (each failed attempt), bridge splits, deepest split
+#: level reached, solves that needed the safeguarded Newton, the index of the step
+#: that failed (-1 if none)
+COUNTER_NAMES = ("steps", "newton_iterations", "rejected_solves", "splits", "max_split_depth",
+                 "safeguarded_solves", "failed_step_index")
+N_COUNTERS = len(COUNTER_NAMES)
+C_STEPS, C_NEWTON, C_REJECTED, C_SPLITS, C_MAX_DEPTH, C_SAFE, C_FAILED = range(N_COUNTERS)
 STATUS_OK = 0
 STATUS_FAILED = 1
+
+#: What the kernel needs of a model, constant over its runs (numba sees a
+#: heterogeneous named tuple; the fields are read into locals once per block).
+#:
+#: theta, kT (pN um); fext (n,) dead loads; cband (6, n) lower band of the
+#: drag; sband (4, n) lower band noise factor and efac (nel, 6, m) element
+#: noise factors with S S^T + sum_e G_e G_e^T = C; aniso (nel, 2)
+#: [zeta_par, zeta_perp] per element for anisotropic friction (then cband and
+#: sband hold only the constant, non-translational part and the translational
+#: drag is rebuilt from the state at the start of every step) or shape (0, 2);
+#: free (n,) boolean; l0 (nel,) element lengths; params (nel, p) the law's
+#: table, response its compiled response, measure the mode code
+#: (:data:`polyfem.kernels.element.MODE_FAST` ...); fdt (bool) and fdt_channels (3,)
+#: the discrete-FDT correction and its strain channels; pos_tol, rot_tol the
+#: Newton tolerances (um, rad); pos_limit (um) the scale of a wild update;
+#: max_full, max_safe the plain and safeguarded Newton iteration limits;
+#: max_depth the deepest bridge split.
+StepperConfig = namedtuple("StepperConfig", [
+    "theta", "kT", "fext", "cband", "sband", "efac", "aniso", "free", "l0", "params",
+    "response", "measure", "fdt", "fdt_channels", "pos_tol", "rot_tol", "pos_limit",
+    "max_full", "max_safe", "max_depth"])
+
+
+def stepper_config(*, theta, kT, loads, drag_band, noise_band, element_factors, anisotropy,
+                   free, element_lengths, params, response, measure, fdt, fdt_channels,
+                   position_tolerance, rotation_tolerance, position_limit, max_newton,
+                   max_safeguarded, max_splits) -> StepperConfig:
+    """The :class:`StepperConfig` of a model, every field of the type the kernel is
+    compiled for (contiguous float64 arrays, a boolean mask, Python scalars), so that
+    every model shares one compiled (and cached) kernel. Arguments in the order and
+    units of :class:`StepperConfig`: ``position_tolerance`` and ``position_limit``
+    in um (already scaled by the element length)."""
+    def f64(a):
+        return np.ascontiguousarray(a, dtype=np.float64)
+
+    return StepperConfig(
+        theta=float(theta), kT=float(kT), fext=f64(loads), cband=f64(drag_band),
+        sband=f64(noise_band), efac=f64(element_factors), aniso=f64(anisotropy),
+        free=np.ascontiguousarray(free, dtype=np.bool_), l0=f64(element_lengths),
+        params=f64(params), response=response, measure=int(measure), fdt=bool(fdt),
+        fdt_channels=f64(fdt_channels), pos_tol=float(position_tolerance),
+        rot_tol=float(rotation_tolerance), pos_limit=float(position_limit),
+        max_full=int(max_newton), max_safe=int(max_safeguarded), max_depth=int(max_splits))
 
 
 @njit(cache=True, nogil=True)
@@ -312,126 +376,38 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
 
 
 @njit(cache=True, nogil=True)
-def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, out, work, grad,
-                 stiff):
-    """Discrete-FDT correction impulse sqrt((2 theta - 1) kT) h sum_e sqrt(l0) B^T L z_e,
-    restricted to the strain channels (eps, gamma, kappa) with channels[i] = 1."""
-    nel = l0.shape[0]
-    amp = math.sqrt(max(2.0 * theta - 1.0, 0.0) * kT) * h
-    for i in range(out.shape[0]):
-        out[i] = 0.0
-    if measure == MODE_FAST and channels[0] == 0.0 and channels[1] == 0.0:
-        # the default (bending only, linear law): B_kappa = (0,0,-1/l0,0,0,1/l0), L = sqrt(EI)
-        for e in range(nel):
-            v = amp * math.sqrt(l0[e] * params[e, 2]) * channels[2] * z[3 * e + 2] / l0[e]
-            out[3 * e + 2] -= v
-            out[3 * e + 5] += v
-        return
-    for e in range(nel):
-        element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
-        for i in range(3):
-            for j in range(3):
-                stiff[i, j] *= channels[i] * channels[j]
-        # Cholesky of the 3x3 section tangent (clipped to its positive part)
-        l00 = math.sqrt(max(stiff[0, 0], 0.0))
-        l10 = stiff[1, 0] / l00 if l00 > 0 else 0.0
-        l11 = math.sqrt(max(stiff[1, 1] - l10 * l10, 0.0))
-        l20 = stiff[2, 0] / l00 if l00 > 0 else 0.0
-        l21 = (stiff[2, 1] - l20 * l10) / l11 if l11 > 0 else 0.0
-        l22 = math.sqrt(max(stiff[2, 2] - l20 * l20 - l21 * l21, 0.0))
-        z0 = z[3 * e]
-        z1 = z[3 * e + 1]
-        z2 = z[3 * e + 2]
-        s0 = l00 * z0
-        s1 = l10 * z0 + l11 * z1
-        s2 = l20 * z0 + l21 * z1 + l22 * z2
-        scale = amp * math.sqrt(l0[e])
-        i0 = 3 * e
-        for i in range(6):
-            out[i0 + i] += scale * (grad[0, i] * s0 + grad[1, i] * s1 + grad[2, i] * s2)
+def _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
+             records, status):
+    """Advance realization b of the block by ``noise.shape[1]`` steps of length dt.
 
-
-@njit(cache=True, nogil=True)
-def _anisotropic_drag(q, l0, aniso, cband_const, cstep, nodefac):
-    """cstep = constant drag + the lumped anisotropic translational drag at q, built about
-    the nodal section directors: node i gets sum over its elements of
-    (l0/2) [zeta_par t_i t_i^T + zeta_perp n_i n_i^T] with t_i = (cos psi_i, sin psi_i).
-    The mobility block of node i then depends on psi_i alone and has no psi coupling, so
-    div M = 0 exactly: no kBT div M (Ito) drift exists (docs/model.md section 8).
-    nodefac (n_nodes, 3) receives its 2 x 2 Cholesky factor (l11, l21, l22) for the noise."""
-    n = q.shape[0]
-    nn = n // 3
-    for k in range(cband_const.shape[0]):
-        for j in range(n):
-            cstep[k, j] = cband_const[k, j]
-    for i in range(nn):
-        zp = 0.0
-        zn = 0.0
-        if i > 0:
-            zp += 0.5 * l0[i - 1] * aniso[i - 1, 0]
-            zn += 0.5 * l0[i - 1] * aniso[i - 1, 1]
-        if i < nn - 1:
-            zp += 0.5 * l0[i] * aniso[i, 0]
-            zn += 0.5 * l0[i] * aniso[i, 1]
-        tx = math.cos(q[3 * i + 2])
-        ty = math.sin(q[3 * i + 2])
-        a11 = zp * tx * tx + zn * ty * ty
-        a12 = (zp - zn) * tx * ty
-        a22 = zp * ty * ty + zn * tx * tx
-        cstep[0, 3 * i] += a11
-        cstep[1, 3 * i] += a12
-        cstep[0, 3 * i + 1] += a22
-        l11 = math.sqrt(a11)
-        l21 = a12 / l11
-        nodefac[i, 0] = l11
-        nodefac[i, 1] = l21
-        nodefac[i, 2] = math.sqrt(max(a22 - l21 * l21, 0.0))
-
-
-@njit(cache=True, nogil=True)
-def _anisotropic_impulse(nodefac, z, out):
-    """Add the translational noise L_i (z_x, z_y) of every node (z at its x, y slots)."""
-    for i in range(nodefac.shape[0]):
-        zx = z[3 * i]
-        zy = z[3 * i + 1]
-        out[3 * i] += nodefac[i, 0] * zx
-        out[3 * i + 1] += nodefac[i, 1] * zx + nodefac[i, 2] * zy
-
-
-@njit(cache=True, nogil=True)
-def _impulse(sband, efac, z, out):
-    """out = S z[:n] + sum_e G_e z[n + m e : n + m (e + 1)] (unit-variance impulse)."""
-    n = out.shape[0]
-    lower_matvec(sband, z[:n], out)
-    nel = efac.shape[0]
-    m = efac.shape[2]
-    if m == 0:
-        return
-    for e in range(nel):
-        i0 = 3 * e
-        for c in range(m):
-            zc = z[n + m * e + c]
-            for i in range(6):
-                out[i0 + i] += efac[e, i, c] * zc
-
-
-@njit(cache=True, nogil=True)
-def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-             aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
-             max_full, max_safe, max_depth, record_every, record_dofs, records, status):
-    """Advance B realizations by ``noise.shape[1]`` steps of length dt.
-
-    Arrays (B = batch): q, fq (B, n) in/out; bridge_state (B,) uint64 in/out;
-    counters (B, N_COUNTERS) int64 in/out; noise (B, steps, n [+ 3 nel if fdt])
-    standard normals; records (B, steps // record_every, len(record_dofs)) out;
-    status (B,) out. free: (n,) boolean; fext (n,); cband (6, n) drag band;
-    sband (4, n) lower noise factor and efac (nel, 6, m) element factors with
-    S S^T + sum_e G_e G_e^T = C; aniso (nel, 2) [zeta_par, zeta_perp] per element
-    for anisotropic friction (then cband and sband hold only the constant,
-    non-translational part and the translational drag is rebuilt from the state at
-    the start of every step), or shape (0, 2). Noise row layout per step:
-    [n normals for S | nel m for the G_e | 3 nel for the FDT term if fdt].
+    config: the model's :class:`StepperConfig`. Arrays (B = batch): q, fq (B, n)
+    in/out; bridge_state (B,) uint64 in/out; counters (B, N_COUNTERS) int64 in/out
+    (indices C_*); noise (B, steps, width) standard normals in the layout of
+    :mod:`polyfem.dynamics.noise`, per step [n normals for S | nel m for the G_e |
+    3 nel for the FDT term if config.fdt]; record_every (0: none) and record_dofs
+    (int64) what to record; records (B, steps // record_every, len(record_dofs))
+    out; status (B,) out.
     """
+    theta = config.theta
+    kT = config.kT
+    fext = config.fext
+    cband = config.cband
+    sband = config.sband
+    efac = config.efac
+    aniso = config.aniso
+    free = config.free
+    l0 = config.l0
+    params = config.params
+    response = config.response
+    measure = config.measure
+    fdt = config.fdt
+    fdt_channels = config.fdt_channels
+    pos_tol = config.pos_tol
+    rot_tol = config.rot_tol
+    pos_limit = config.pos_limit
+    max_full = config.max_full
+    max_safe = config.max_safe
+    max_depth = config.max_depth
     n = q.shape[1]
     nsteps = noise.shape[1]
     nel = l0.shape[0]
@@ -473,9 +449,7 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
         # thermal impulse of the whole step: sqrt(2 kT dt) (S z + sum_e G_e z_e)
         if anisotropic:
             _anisotropic_drag(qb, l0, aniso, cband, cstep, nodefac)
-        _impulse(sband, efac, noise[b, k, :nth], xi)
-        if anisotropic:
-            _anisotropic_impulse(nodefac, noise[b, k, :nth], xi)
+        _unit_impulse(sband, efac, nodefac, anisotropic, noise[b, k, :nth], xi)
         amp = math.sqrt(2.0 * kT * dt)
         for i in range(n):
             xi[i] *= amp
@@ -509,9 +483,9 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, need_force, qn, fn, ws, kband,
                                         hband, work, cpb, spb, cn, sn, ctmp, stmp)
-            counters[b, 1] += its
+            counters[b, C_NEWTON] += its
             if safe:
-                counters[b, 5] += 1
+                counters[b, C_SAFE] += 1
             if ok:
                 for i in range(n):
                     qb[i] = qn[i]
@@ -522,15 +496,13 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
                     for i in range(n):
                         fb[i] = fn[i]
                 continue
-            counters[b, 2] += 1
+            counters[b, C_REJECTED] += 1
             if depth >= max_depth:
                 failed = True
                 break
             # Brownian bridge: W(h/2) | W(h) ~ N(W/2, 2 kT C h/4); pending halves on the stack
             fill_normals(st, zb[:nth])
-            _impulse(sband, efac, zb[:nth], xi)
-            if anisotropic:
-                _anisotropic_impulse(nodefac, zb[:nth], xi)
+            _unit_impulse(sband, efac, nodefac, anisotropic, zb[:nth], xi)
             amp_b = math.sqrt(2.0 * kT * h / 4.0)
             for i in range(n):
                 first_half = 0.5 * stack_xi[top, i] + amp_b * xi[i]
@@ -542,14 +514,14 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
             stack_d[top] = depth + 1
             stack_d[top + 1] = depth + 1
             top += 2
-            counters[b, 3] += 1
-            if depth + 1 > counters[b, 4]:
-                counters[b, 4] = depth + 1
+            counters[b, C_SPLITS] += 1
+            if depth + 1 > counters[b, C_MAX_DEPTH]:
+                counters[b, C_MAX_DEPTH] = depth + 1
         if failed:
             status[b] = STATUS_FAILED
-            counters[b, 6] = counters[b, 0]
+            counters[b, C_FAILED] = counters[b, C_STEPS]
             break
-        counters[b, 0] += 1
+        counters[b, C_STEPS] += 1
         if record_every > 0 and (k + 1) % record_every == 0:
             for j in range(nrec_dofs):
                 records[b, rec, j] = qb[record_dofs[j]]
@@ -558,30 +530,23 @@ def _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband
 
 
 @njit(cache=True, nogil=True)
-def run_block(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-              aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol, pos_limit,
-              max_full, max_safe, max_depth, record_every, record_dofs, records, status):
+def run_block(config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
+              records, status):
     """Advance B realizations by ``noise.shape[1]`` steps of length dt, one after
     the other (arguments: see :func:`_run_one`)."""
     for b in range(q.shape[0]):
-        _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-                 aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
-                 pos_limit, max_full, max_safe, max_depth, record_every, record_dofs, records,
-                 status)
+        _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
+                 records, status)
     return 0
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def run_block_parallel(q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband,
-                       efac, aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol,
-                       rot_tol, pos_limit, max_full, max_safe, max_depth, record_every,
+def run_block_parallel(config, q, fq, bridge_state, counters, noise, dt, record_every,
                        record_dofs, records, status):
     """As :func:`run_block` with the realizations spread over threads. Each
     realization runs exactly the same arithmetic as serially (own work arrays,
     own noise rows), so the numbers are bitwise the same."""
     for b in prange(q.shape[0]):
-        _run_one(b, q, fq, bridge_state, counters, noise, dt, theta, kT, fext, cband, sband, efac,
-                 aniso, free, l0, params, response, measure, fdt, fdt_channels, pos_tol, rot_tol,
-                 pos_limit, max_full, max_safe, max_depth, record_every, record_dofs, records,
-                 status)
+        _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
+                 records, status)
     return 0

@@ -1,0 +1,107 @@
+"""Compiled thermal noise: the impulses of one step and the discrete-FDT stress noise.
+
+The thermal impulse of a step of length h (docs/model.md, THEORY.md section 6) is
+
+    xi = sqrt(2 kT h) [S z + sum_e G_e z_e + L_i (z_x, z_y)_i]
+         + sqrt((2 theta - 1) kT) h sum_e sqrt(l0) B_e^T L_e z'_e
+
+with z, z_e, z'_e standard normals and
+
+* S (4, n) the lower band factor of the constant drag, S S^T = C_0;
+* G_e (nel, 6, m) the element factors of the element part of the drag
+  (shear-rate damping), sum_e G_e G_e^T = C_e;
+* L_i the 2 x 2 Cholesky factor of node i's anisotropic translational drag
+  (:func:`polyfem.kernels.drag._anisotropic_drag` writes it);
+* the last term the optional discrete fluctuation-dissipation correction
+  (B_e the element strain gradients, L_e L_e^T = D_e the section tangent),
+  which makes the linear modes' stationary covariance exactly kT K^-1 at every
+  h and theta.
+
+The first three give the covariance 2 kT h C of the drag actually used. The
+functions here write unit-variance parts; the caller scales them. The layout of
+the standard normals in a noise row is owned on the Python side by
+:mod:`polyfem.dynamics.noise`.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .banded import lower_matvec
+from .element import MODE_FAST, element_strain_gradients
+
+
+@njit(cache=True, nogil=True)
+def _impulse(sband, efac, z, out):
+    """out = S z[:n] + sum_e G_e z[n + m e : n + m (e + 1)] (unit-variance impulse)."""
+    n = out.shape[0]
+    lower_matvec(sband, z[:n], out)
+    nel = efac.shape[0]
+    m = efac.shape[2]
+    if m == 0:
+        return
+    for e in range(nel):
+        i0 = 3 * e
+        for c in range(m):
+            zc = z[n + m * e + c]
+            for i in range(6):
+                out[i0 + i] += efac[e, i, c] * zc
+
+
+@njit(cache=True, nogil=True)
+def _anisotropic_impulse(nodefac, z, out):
+    """Add the translational noise L_i (z_x, z_y) of every node (z at its x, y slots)."""
+    for i in range(nodefac.shape[0]):
+        zx = z[3 * i]
+        zy = z[3 * i + 1]
+        out[3 * i] += nodefac[i, 0] * zx
+        out[3 * i + 1] += nodefac[i, 1] * zx + nodefac[i, 2] * zy
+
+
+@njit(cache=True, nogil=True)
+def _unit_impulse(sband, efac, nodefac, anisotropic, z, out):
+    """out = the unit-variance drag impulse S z + sum_e G_e z_e (+ L_i z_i if anisotropic)."""
+    _impulse(sband, efac, z, out)
+    if anisotropic:
+        _anisotropic_impulse(nodefac, z, out)
+
+
+@njit(cache=True, nogil=True)
+def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, out, work, grad,
+                 stiff):
+    """Discrete-FDT correction impulse sqrt((2 theta - 1) kT) h sum_e sqrt(l0) B^T L z_e,
+    restricted to the strain channels (eps, gamma, kappa) with channels[i] = 1."""
+    nel = l0.shape[0]
+    amp = math.sqrt(max(2.0 * theta - 1.0, 0.0) * kT) * h
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    if measure == MODE_FAST and channels[0] == 0.0 and channels[1] == 0.0:
+        # the default (bending only, linear law): B_kappa = (0,0,-1/l0,0,0,1/l0), L = sqrt(EI)
+        for e in range(nel):
+            v = amp * math.sqrt(l0[e] * params[e, 2]) * channels[2] * z[3 * e + 2] / l0[e]
+            out[3 * e + 2] -= v
+            out[3 * e + 5] += v
+        return
+    for e in range(nel):
+        element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
+        for i in range(3):
+            for j in range(3):
+                stiff[i, j] *= channels[i] * channels[j]
+        # Cholesky of the 3x3 section tangent (clipped to its positive part)
+        l00 = math.sqrt(max(stiff[0, 0], 0.0))
+        l10 = stiff[1, 0] / l00 if l00 > 0 else 0.0
+        l11 = math.sqrt(max(stiff[1, 1] - l10 * l10, 0.0))
+        l20 = stiff[2, 0] / l00 if l00 > 0 else 0.0
+        l21 = (stiff[2, 1] - l20 * l10) / l11 if l11 > 0 else 0.0
+        l22 = math.sqrt(max(stiff[2, 2] - l20 * l20 - l21 * l21, 0.0))
+        z0 = z[3 * e]
+        z1 = z[3 * e + 1]
+        z2 = z[3 * e + 2]
+        s0 = l00 * z0
+        s1 = l10 * z0 + l11 * z1
+        s2 = l20 * z0 + l21 * z1 + l22 * z2
+        scale = amp * math.sqrt(l0[e])
+        i0 = 3 * e
+        for i in range(6):
+            out[i0 + i] += scale * (grad[0, i] * s0 + grad[1, i] * s1 + grad[2, i] * s2)
