@@ -32,6 +32,7 @@ from typing import Callable, ClassVar, Dict, Mapping, Optional, Type
 
 import numpy as np
 
+from .builtin_law import linear_response as _linear_response_py
 from .errors import ParameterError, check_real, interval_text
 from .section import CrossSection
 
@@ -85,23 +86,8 @@ def _rebuild_law(cls, py_func, params, name, linear):
     return law
 
 
-def _linear_response_py(strain, params, stress, tangent):
-    ea = params[0]
-    ga = params[1]
-    ei = params[2]
-    stress[0] = ea * strain[0]
-    stress[1] = ga * strain[1]
-    stress[2] = ei * strain[2]
-    for i in range(3):
-        for j in range(3):
-            tangent[i, j] = 0.0
-    tangent[0, 0] = ea
-    tangent[1, 1] = ga
-    tangent[2, 2] = ei
-    return 0.5 * (ea * strain[0] ** 2 + ga * strain[1] ** 2 + ei * strain[2] ** 2)
-
-
-#: Compiled linear-elastic response (W = (EA e^2 + kGA g^2 + EI k^2)/2).
+#: Compiled linear-elastic response (W = (EA e^2 + kGA g^2 + EI k^2)/2;
+#: the Python function is :func:`polyfem.builtin_law.linear_response`).
 linear_response = response_function(_linear_response_py)
 
 

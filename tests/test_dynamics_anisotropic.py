@@ -59,7 +59,7 @@ def test_director_based_mobility_is_divergence_free():
     directors (finite differences at a deflected state): no kBT div M drift exists."""
     from polyfem.beam import band_to_dense
     from polyfem.dynamics.model import BrownianFilament
-    from polyfem.kernels.stepper import _anisotropic_drag
+    from polyfem.kernels.drag import _anisotropic_drag
 
     fil = microtubule(4.0, 6, boundary="free")
     drag = default_drag(fil, KT, 1e-4, anisotropic=True)

@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "polyfem"
 #: module (or package) -> layer; the longest matching prefix wins
 LAYERS = {
     "polyfem": 0, "polyfem.errors": 0, "polyfem.units": 0, "polyfem.estimate": 0,
-    "polyfem.seeding": 0, "polyfem.provenance": 0,
+    "polyfem.seeding": 0, "polyfem.provenance": 0, "polyfem.builtin_law": 0,
     "polyfem.geometry": 1, "polyfem.section": 1, "polyfem.material": 1, "polyfem.boundary": 1,
     "polyfem.forms": 2,
     "polyfem.kernels": 3,
@@ -38,12 +38,11 @@ THEORY_IMPORTERS = {"polyfem.compare", "polyfem.scene", "polyfem.run", "polyfem.
                     "polyfem.plots", "polyfem.cli"}
 #: what the simulator (layers 0-5) must never import
 PRESENTATION = {THEORY, "polyfem.compare", "polyfem.plots", "polyfem.cli", "polyfem.report"}
-#: the compiled kernels see arrays only: of polyfem they import kernels and errors
-KERNELS_MAY_IMPORT = {"polyfem.kernels", "polyfem.errors"}
-#: known exceptions, to be removed by the owner of the module:
-#: kernels/element.py takes the numpy twin of the linear law from polyfem.material
-#: (the lead moves it into the kernels in issue 13's kernel part)
-KNOWN = {("polyfem.kernels.element", "polyfem.material")}
+#: the compiled kernels see arrays only: of polyfem they import kernels, errors and
+#: the built-in linear law (plain Python, importing nothing), which they compile in
+KERNELS_MAY_IMPORT = {"polyfem.kernels", "polyfem.errors", "polyfem.builtin_law"}
+#: known exceptions, to be removed by the owner of the module (none left)
+KNOWN: set = set()
 
 
 def _module_name(path: Path) -> str:

@@ -5,7 +5,7 @@ function, not the files of the functions it calls and compiles in: after an
 edit of ``element.py`` (an editable install, a plugin author hacking on the
 beam), the cached step of ``stepper.py`` would go on running the *old* element
 code. polyfem therefore compiles its kernels into a cache directory named after
-a SHA-256 of every kernel source file (this package, plus ``polyfem/material.py``
+a SHA-256 of every kernel source file (this package, plus ``polyfem/builtin_law.py``
 whose built-in law the element kernel compiles in) and the numba version: any
 change to any of them starts a fresh cache. The directory is under
 ``$NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/polyfem/numba`` (default
@@ -28,7 +28,7 @@ _PACKAGE = Path(__file__).resolve().parent
 
 def kernel_sources() -> list:
     """The source files whose content keys the kernel cache."""
-    return sorted(_PACKAGE.glob("*.py")) + [_PACKAGE.parent / "material.py"]
+    return sorted(_PACKAGE.glob("*.py")) + [_PACKAGE.parent / "builtin_law.py"]
 
 
 def source_fingerprint(paths: Optional[Iterable[Path]] = None) -> str:

@@ -10,7 +10,8 @@ LAPACK lower band storage with half-bandwidth 5: ``band[i - j, j] = K[i, j]``
 for ``0 <= i - j <= 5``.
 
 The constitutive law enters as a compiled ``response(strain, params, stress,
-tangent) -> W`` and a per-element parameter table (see polyfem.material);
+tangent) -> W`` and a per-element parameter table (see polyfem.material;
+the built-in linear law is polyfem.builtin_law, below both);
 the strain measure and law kind as an integer mode (MODE_FAST, MODE_CHORD, MODE_CUSTOM_LAW).
 
 Implementation note: the element works in the reduced coordinates
@@ -28,7 +29,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..material import _linear_response_py
+from ..builtin_law import linear_response as _linear_response_py
 
 BANDWIDTH = 5  # half-bandwidth of the interleaved 3-DOF chain
 
@@ -91,8 +92,9 @@ def make_work():
             np.zeros(6), np.zeros(4), np.zeros((4, 4)))
 
 
-#: the built-in linear law compiled for inlining here (the same Python function
-#: as polyfem.material.linear_response, which is the first-class cfunc version)
+#: the built-in linear law compiled for inlining here (the same Python function,
+#: polyfem.builtin_law.linear_response, as the first-class cfunc
+#: polyfem.material.linear_response)
 _linear = njit(cache=True, nogil=True)(_linear_response_py)
 
 
