@@ -38,17 +38,18 @@ that relaxes inside a block (AR(1), phi = 0.9, b = 128: MSD plateau 2) it is
     g linear (Brownian motion) or constant (a plateau), and otherwise off by
     g''(K b) (b^2 - 1)/12, at most 0.09 % of g for an exponential approach
     to a plateau with p = 16, m = 2 (0.34 % with m = 4).  Every sample
-    contributes at every level: measured ensemble SE on AR(1) (phi = 0.9,
-    2^15 samples) 0.76 -- 1.0 times that of the all-origins ``msd_fft``.
+    contributes at every level, so its SE stays close to that of the
+    all-origins ``msd_fft`` (measured: docs/benchmarks.md, "Measured
+    properties of the estimators").
 ``"decimate"``
     Level l holds the raw samples x[j m^l] and correlates them at lags
     k m^l: exact pairs of raw samples, so at each lag the estimate equals
     ``msd_fft(x[::m**l])[k]`` to rounding, with no smoothing at all.  It
     drops the time origins that are not multiples of m^l: harmless while the
-    signal is still correlated over the origin spacing (Brownian motion: SE
-    within 3 % of ``msd_fft`` at all lags), but in a plateau far beyond the
-    relaxation time the SE grows as sqrt(m^l / (2 tau_int)) -- measured 3.5x
-    ``msd_fft``'s at lag 1152 and 17x at lag 18432 for the AR(1) above.
+    signal is still correlated over the origin spacing (Brownian motion), but
+    in a plateau far beyond the relaxation time the SE grows as
+    sqrt(m^l / (2 tau_int)) relative to ``msd_fft``'s (measured:
+    docs/benchmarks.md, "Measured properties of the estimators").
 
 Level 0 (lags 1 .. p-1) is identical in both modes and equals ``msd_fft(x)``
 at those lags.

@@ -13,17 +13,15 @@ rounds of realizations, with the workers capped at the cores available, plus
 
 Calibration
 -----------
-The constants were measured on the development machine (2 cores shared with
-other jobs, ``nice -n 10``, numba kernels already compiled), with the default
-scene's integrator (theta = 1, isotropic microtubule, about 1-2 Newton
-iterations per step): 3.3, 6.1, 10.9, 19.8 and 51 us per step for N = 4, 10,
-20, 40 and 100 elements, i.e. 1.0 us + 0.5 us * N.  They are rounded up a
-little.  A different machine, a shear-soft material (more Newton iterations)
-or a changed time step changes them; ``tests/test_cost.py`` holds the
-estimate to a factor of 2 of the measured time of the default scene, so that a
-change of the stepper that breaks the calibration fails a test.  The one-off
-compilation of the kernels in a fresh environment (about a minute) is not
-included; :data:`COMPILE_S` is reported beside the estimate.
+The constants were measured on the development machine, numba kernels already
+compiled, with the default scene's integrator, fitted to the form above and
+rounded up a little; the measurements are in docs/benchmarks.md ("Calibration
+of polyfem.cost").  A different machine, a shear-soft material (more Newton
+iterations) or a changed time step changes them; ``tests/test_cost.py`` holds
+the estimate to a factor of 2 of the measured time of the default scene, so
+that a change of the stepper that breaks the calibration fails a test.  The
+one-off compilation of the kernels in a fresh environment is not included;
+:data:`COMPILE_S` is reported beside the estimate.
 """
 from __future__ import annotations
 
@@ -93,9 +91,10 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-#: cost of a step relative to the theta method, by run.integrator (benchmarks/bench_step.py,
-#: docs/benchmarks.md: the Metropolis step 1.5-1.9x; the equilibrium sampler draws only the
-#: recorded states, ~0.05x as an upper bound)
+#: cost of a step relative to the theta method, by run.integrator (from
+#: benchmarks/bench_step.py, measured in docs/benchmarks.md, "Cost of the
+#: Metropolis-adjusted step"; the equilibrium sampler draws only the recorded states,
+#: its factor an upper bound)
 INTEGRATOR_FACTOR = {"theta": 1.0, "metropolis": 1.7, "equilibrium": 0.05}
 
 

@@ -59,7 +59,7 @@ def response_function(func: Callable) -> Callable:
     function of that fixed signature: the kernels' compiled code is then the
     same for every material and is loaded from numba's on-disk cache in every
     new process (a jitted function passed as an argument would make numba
-    recompile the whole stepper, ~8 s, in each process). The plain Python
+    recompile the whole stepper in each process). The plain Python
     function stays available as ``.py_func`` (the numpy twin).
     """
     import numba  # the one place outside polyfem.kernels that touches numba

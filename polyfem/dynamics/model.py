@@ -33,8 +33,8 @@ __all__ = ["Realization", "BrownianFilament", "StepStatistics"]
 log = logging.getLogger(__name__)
 
 #: advance() warns above this ratio of the per-step axial force noise to k_sGA
-#: (:meth:`BrownianFilament.axial_force_noise_ratio`): unbiased at <= 0.9 measured,
-#: biased at 7-19.
+#: (:meth:`BrownianFilament.axial_force_noise_ratio`); the ratios at which the
+#: sampler was found unbiased and biased are in docs/model.md section 5.
 SHEAR_SOFT_WARNING = 3.0
 
 
@@ -172,21 +172,34 @@ class BrownianFilament:
         #: which normals of a step's noise row mean what, and their draw
         self.noise_layout = noise_layout(filament, self.element_factors, fdt=self.use_fdt,
                                          metropolis=self.metropolis)
-        #: the theta stepper's constant arguments (None for the other integrators)
-        self.kernel_config = None
-        if not (self.metropolis or self.sampler):
+        self._kernel_config = None
+
+    @property
+    def kernel_config(self):
+        """The theta stepper's constants (:class:`polyfem.kernels.stepper.StepperConfig`),
+        built on first use (None for the other integrators). It holds the law's compiled
+        response, which does not pickle: a pickled model leaves it behind and its copy
+        builds its own (the same arrays, so the same numbers)."""
+        if self._kernel_config is None and not (self.metropolis or self.sampler):
             integ = self.integrator
-            self.kernel_config = stepper.stepper_config(
+            fil = self.filament
+            self._kernel_config = stepper.stepper_config(
                 theta=integ.theta, kT=self.kT, loads=self.loads, drag_band=self.drag_band,
                 noise_band=self.noise_band, element_factors=self.element_factors,
                 anisotropy=self.anisotropy, free=self.free,
-                element_lengths=filament.element_lengths, params=filament.params,
-                response=filament.law.response, measure=filament.measure_code,
+                element_lengths=fil.element_lengths, params=fil.params,
+                response=fil.law.response, measure=fil.measure_code,
                 fdt=self.use_fdt, fdt_channels=self.fdt_channels,
                 position_tolerance=integ.position_tolerance * self.mean_element_length,
                 rotation_tolerance=integ.rotation_tolerance,
                 position_limit=self.mean_element_length, max_newton=integ.max_newton,
                 max_safeguarded=integ.max_safeguarded, max_splits=integ.max_splits)
+        return self._kernel_config
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_kernel_config"] = None
+        return state
 
     @property
     def noise_width(self) -> int:
@@ -203,9 +216,8 @@ class BrownianFilament:
         """sd of the per-step axial force, sqrt(2 kT zeta l0/dt) (pN), over k_s G A.
 
         A measure of how shear-soft a filament is at this step, used to warn of
-        a regime where the sampler is measured to be biased (docs/model.md
-        section 5): no bias detected at ratios <= 0.9 (physical chi = 6); lp
-        5-15 % low at 7-19 (Abaqus shear emulation at chi = 6).
+        the extremely shear-soft regime where the sampled shear variance is biased
+        (the measured ratios and biases: docs/model.md section 5).
         """
         l0 = float(self.filament.element_lengths.min())
         force = math.sqrt(2.0 * self.kT * self.drag.coefficient * l0 / dt)
@@ -441,8 +453,8 @@ class BrownianFilament:
             self._warned.add(("shear", dt))
             log.warning("run.dt = %.3g s: the per-step axial force noise is %.3g times the shear "
                         "stiffness k_sGA = %.3g pN; in this extremely shear-soft regime the sampled "
-                        "shear variance is biased (lp 5-15 %% low measured at 7-19 times; "
-                        "docs/model.md section 5)", dt, ratio, self.filament.shear_stiffness)
+                        "shear variance is biased (measured in docs/model.md section 5)",
+                        dt, ratio, self.filament.shear_stiffness)
         record_every = check_integer("record_every", record_every, low=0)
         if record_every and steps % record_every:
             raise ParameterError(f"steps ({steps}) must be a multiple of record_every ({record_every})")

@@ -73,8 +73,8 @@ def chord_measure(a, b, g):
 
 
 #: kernel mode codes: MODE_FAST (0) = Reissner strains with the built-in linear
-#: law, written out inline (the common case, fully optimisable: ~70 ns per
-#: element with tangent); bit MODE_CHORD = chord-frame strains; bit MODE_CUSTOM_LAW
+#: law, written out inline (the common case, fully optimisable; its cost per
+#: element is in docs/benchmarks.md section 1); bit MODE_CHORD = chord-frame strains; bit MODE_CUSTOM_LAW
 #: = the law's compiled response (a first-class function of fixed signature, so
 #: the kernels stay cacheable across processes). The mode is a run-time integer,
 #: but the fast path is a separate straight-line branch, so the general path's
@@ -103,7 +103,8 @@ def _element_fast(q, e, l0, params, want_tangent, fz, kz, strain, c, s):
     """:func:`_element` for Reissner strains with the built-in linear law (MODE_FAST),
     written out: N = EA (a - 1), V = kGA b, M = EI kappa, D = diag(EA, kGA, EI).
     Small enough to be inlined into the assembly loops (a larger element
-    function is called out of line, with its arguments copied, ~3x slower)."""
+    function is called out of line, with its arguments copied, which is much
+    slower: docs/benchmarks.md, "Design measurements")."""
     i0 = 3 * e
     dx = q[i0 + 3] - q[i0]
     dy = q[i0 + 4] - q[i0 + 1]
@@ -157,11 +158,13 @@ def _element(q, e, l0, params, response, measure, want_tangent, fz, kz, work, c,
     response: the law's compiled response (called only with MODE_CUSTOM_LAW).
 
     c, s = cos and sin of the mean section rotation psibar (the caller may
-    keep them from the last curvilinear update: trigonometry is half the cost).
+    keep them from the last curvilinear update: trigonometry is a large part of
+    the cost).
     The element DOFs map linearly onto z (dx = x_b - x_a, dy = y_b - y_a,
     psibar = (psi_a + psi_b)/2, dpsi = psi_b - psi_a); :func:`_scatter_force`
     and :func:`_scatter_tangent` expand to the 6 element DOFs. Working in z
-    keeps the element at a few dozen flops (the 6 x 6 form is 4x slower).
+    keeps the element at a few dozen flops (the 6 x 6 form is several times
+    slower: docs/benchmarks.md, "Design measurements").
     work: the tuple of :func:`make_work`.
     """
     i0 = 3 * e

@@ -233,23 +233,19 @@ def blocking_standard_error(x, confidence: float = 0.99, min_blocks: int = 8) ->
 
     At the chosen level the lag-1 correlation of the block means is not
     significant but not zero either: the plain estimate ``S0 / (m (m - 1))``
-    is biased low by about twice that correlation.  Measured on AR(1) with phi
-    = 0.9 and n = 8192, Jonsson's level gives E[SE^2] / var(mean) = 0.76 and
-    |z| > 2 for 8.7 % of runs (instead of 4.55 %).  So the estimate returned
-    here keeps the lag-1 term,
+    is biased low by about twice that correlation (on AR(1) data it
+    underestimates the SE markedly: docs/benchmarks.md, "Measured properties of
+    the estimators").  So the estimate returned here keeps the lag-1 term,
 
         SE^2 = (S0 + 2 S1) / ((m - 1) (m - 2)),
 
     which is exactly unbiased for uncorrelated blocks and, for block means
-    whose correlation beyond lag 1 vanishes, correct to O(1/m).  Measured
-    (2000 runs each): E[SE^2] / var(mean) = 1.017, 1.019 and 1.006 for AR(1)
-    phi = 0.9 (n = 1e4), 0.99 (n = 1e5), 0.5 (n = 4000), with |z| > 2 in 4.6,
-    4.5 and 4.3 % of runs; the residual +1 to +3 % (+3.1 % for 24 runs of
-    90 -- 350 tau_int combined, tests/test_statistics.py) comes from the
-    data-dependent choice of level.  Single runs scatter: SE / true SE has a
-    1 -- 99 % range of 0.83 -- 1.28 at n = 860 tau_int, with rare runs up to
-    1.7 when a chance correlation at a coarse level fails the test.  If the
-    corrected value is not positive (strongly anti-correlated blocks) the
+    whose correlation beyond lag 1 vanishes, correct to O(1/m); a small
+    residual excess comes from the data-dependent choice of level, and single
+    runs scatter, rarely far when a chance correlation at a coarse level fails
+    the test (measured on AR(1) data: docs/benchmarks.md, "Measured properties
+    of the estimators"; tests/test_statistics.py checks the combined bias).  If
+    the corrected value is not positive (strongly anti-correlated blocks) the
     plain one is returned.
 
     Parameters

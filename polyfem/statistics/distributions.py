@@ -48,10 +48,10 @@ def ks_test(samples, cdf: Callable, autocorrelation_time: float | None = None, *
     the statistic and reject a true law far too often.  The series is
     therefore thinned with stride ``1 + ceil(thinning * tau_int)``
     (tau_int estimated by :func:`integrated_autocorrelation_time` unless
-    given).  Measured rejection rates at the 5 % level for AR(1) with phi =
-    0.9 (1000 runs each): 5.9 -- 6.6 % with a stride of 2 tau_int + 1
-    (residual lag correlation 0.11), 4.9 -- 6.0 % with 3 tau_int + 1 (0.04),
-    hence ``thinning = 3`` by default.
+    given).  A stride of 3 tau_int + 1 (``thinning = 3``, the default) keeps
+    the rejection rate of a true law at the nominal level on AR(1) data, a
+    stride of 2 tau_int + 1 does not quite (the measured rates:
+    docs/benchmarks.md, "Measured properties of the estimators").
 
     Parameters
     ----------

@@ -83,10 +83,9 @@ def mean(x, method: str = "blocking", *, combine: str = "auto",
         ``"autocorrelation"``: Sokal's windowed sum of the autocovariance,
         pooled over realizations, ``SE^2 = sum_{|k|<=M} C_k / (N - 2M - 1)``
         (each C_k about the sample mean is low by var(mean); the divisor
-        removes that bias for a fixed window M).  Measured over 4000 AR(1)
-        runs, phi = 0.9: E[SE^2]/var(mean) = 1.11, 1.016, 1.002 for runs of
-        108, 430 and 1700 tau_int -- the residual, conservative excess comes
-        from the data-dependent window (divisor N instead: 0.98, 0.99, 0.996);
+        removes that bias for a fixed window M; a small conservative excess
+        from the data-dependent window remains, measured in docs/benchmarks.md,
+        "Measured properties of the estimators");
         ``"iid"``: ``s^2 / N``, correct only for uncorrelated samples.
     combine : {"auto", "within", "between"}
         How realizations are combined (module docstring): per-realization SEs
