@@ -86,11 +86,14 @@ def test_counters_are_read_by_name():
     assert stepper.C_STEPS == metropolis.C_STEPS and stepper.C_NEWTON == metropolis.C_NEWTON
 
 
-def test_a_pickled_model_rebuilds_its_kernel_configuration_and_steps_bitwise_the_same():
+def test_the_kernel_configuration_follows_the_model_and_a_pickled_model_steps_the_same():
     fil = _filament()
     model = BrownianFilament(fil, default_drag(fil, KT, DT), KT)
     config = model.kernel_config
     assert isinstance(config, stepper.StepperConfig) and config.max_depth == 12
+    assert config.pos_tol == 1e-6 * fil.element_lengths.mean()
+    model.integrator = ThetaMethod(max_splits=3)  # read at every advance, never stale
+    assert model.kernel_config.max_depth == 3
     copy = pickle.loads(pickle.dumps(model))
     a, b = model.new_realization(3), copy.new_realization(3)
     model.advance([a], 30, DT)

@@ -172,33 +172,40 @@ class BrownianFilament:
         #: which normals of a step's noise row mean what, and their draw
         self.noise_layout = noise_layout(filament, self.element_factors, fdt=self.use_fdt,
                                          metropolis=self.metropolis)
-        self._kernel_config = None
 
     @property
     def kernel_config(self):
-        """The theta stepper's constants (:class:`polyfem.kernels.stepper.StepperConfig`),
-        built on first use (None for the other integrators). It holds the law's compiled
-        response, which does not pickle: a pickled model leaves it behind and its copy
-        builds its own (the same arrays, so the same numbers)."""
-        if self._kernel_config is None and not (self.metropolis or self.sampler):
-            integ = self.integrator
-            fil = self.filament
-            self._kernel_config = stepper.stepper_config(
-                theta=integ.theta, kT=self.kT, loads=self.loads, drag_band=self.drag_band,
-                noise_band=self.noise_band, element_factors=self.element_factors,
-                anisotropy=self.anisotropy, free=self.free,
-                element_lengths=fil.element_lengths, params=fil.params,
-                response=fil.law.response, measure=fil.measure_code,
-                fdt=self.use_fdt, fdt_channels=self.fdt_channels,
-                position_tolerance=integ.position_tolerance * self.mean_element_length,
-                rotation_tolerance=integ.rotation_tolerance,
-                position_limit=self.mean_element_length, max_newton=integ.max_newton,
-                max_safeguarded=integ.max_safeguarded, max_splits=integ.max_splits)
-        return self._kernel_config
+        """The theta stepper's constants (:class:`polyfem.kernels.stepper.StepperConfig`;
+        None for the other integrators), following the model's current attributes (a
+        replaced integrator or array takes effect at the next :meth:`advance`)."""
+        if self.metropolis or self.sampler:
+            return None
+        integ = self.integrator
+        fil = self.filament
+        arrays = (self.loads, self.drag_band, self.noise_band, self.element_factors,
+                  self.anisotropy, self.free, fil.element_lengths, fil.params, self.fdt_channels)
+        # the cached config holds the arrays, so their ids cannot be reused meanwhile
+        key = (integ, self.kT, fil.measure_code, self.use_fdt, self.mean_element_length,
+               tuple(map(id, arrays)))
+        cached = self.__dict__.get("_kernel_config")
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        config = stepper.stepper_config(
+            theta=integ.theta, kT=self.kT, loads=self.loads, drag_band=self.drag_band,
+            noise_band=self.noise_band, element_factors=self.element_factors,
+            anisotropy=self.anisotropy, free=self.free, element_lengths=fil.element_lengths,
+            params=fil.params, measure=fil.measure_code, fdt=self.use_fdt,
+            fdt_channels=self.fdt_channels,
+            position_tolerance=integ.position_tolerance * self.mean_element_length,
+            rotation_tolerance=integ.rotation_tolerance, position_limit=self.mean_element_length,
+            max_newton=integ.max_newton, max_safeguarded=integ.max_safeguarded,
+            max_splits=integ.max_splits)
+        self._kernel_config = (key, config)
+        return config
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        state["_kernel_config"] = None
+        state.pop("_kernel_config", None)  # keyed by ids, which a copy does not share
         return state
 
     @property
@@ -475,6 +482,7 @@ class BrownianFilament:
         integ = self.integrator
         fil = self.filament
         steps_counter = metropolis.C_STEPS if self.metropolis else stepper.C_STEPS
+        config = self.kernel_config
         done = 0
         rec_pos = 0
         try:
@@ -498,8 +506,8 @@ class BrownianFilament:
                 else:
                     kernel = (stepper.run_block_parallel if (self.threads and b > 1)
                               else stepper.run_block)
-                    kernel(self.kernel_config, q, fq, bridge, counters, noise, dt, record_every,
-                           rec_dofs, recs, status)
+                    kernel(config, fil.law.response, q, fq, bridge, counters, noise, dt,
+                           record_every, rec_dofs, recs, status)
                 if nrec:
                     out[:, rec_pos:rec_pos + nrec] = recs
                 for i, r in enumerate(realizations):

@@ -35,8 +35,9 @@ The thermal impulses and the discrete-FDT stress noise are in
 :mod:`polyfem.kernels.drag` (both re-exported here for the Metropolis kernels).
 
 The constant arrays and settings of a model reach the kernel as one
-:class:`StepperConfig` (a named tuple, built by :func:`stepper_config`); a call
-adds only the state, the noise, dt and what to record.
+:class:`StepperConfig` (a named tuple, built by :func:`stepper_config`) and the
+law's compiled response; a call adds only the state, the noise, dt and what to
+record.
 
 Counters per realization: indexed by the C_* constants, named in
 :data:`COUNTER_NAMES`.
@@ -79,7 +80,9 @@ STATUS_OK = 0
 STATUS_FAILED = 1
 
 #: What the kernel needs of a model, constant over its runs (numba sees a
-#: heterogeneous named tuple; the fields are read into locals once per block).
+#: heterogeneous named tuple; the fields are read into locals once per block). The
+#: law's compiled response travels beside it, not in it: with a first-class function
+#: inside, numba's dispatcher would type the whole tuple in Python on every call.
 #:
 #: theta, kT (pN um); fext (n,) dead loads; cband (6, n) lower band of the
 #: drag; sband (4, n) lower band noise factor and efac (nel, 6, m) element
@@ -88,20 +91,20 @@ STATUS_FAILED = 1
 #: sband hold only the constant, non-translational part and the translational
 #: drag is rebuilt from the state at the start of every step) or shape (0, 2);
 #: free (n,) boolean; l0 (nel,) element lengths; params (nel, p) the law's
-#: table, response its compiled response, measure the mode code
-#: (:data:`polyfem.kernels.element.MODE_FAST` ...); fdt (bool) and fdt_channels (3,)
+#: table, measure the mode code (:data:`polyfem.kernels.element.MODE_FAST` ...);
+#: fdt (bool) and fdt_channels (3,)
 #: the discrete-FDT correction and its strain channels; pos_tol, rot_tol the
 #: Newton tolerances (um, rad); pos_limit (um) the scale of a wild update;
 #: max_full, max_safe the plain and safeguarded Newton iteration limits;
 #: max_depth the deepest bridge split.
 StepperConfig = namedtuple("StepperConfig", [
     "theta", "kT", "fext", "cband", "sband", "efac", "aniso", "free", "l0", "params",
-    "response", "measure", "fdt", "fdt_channels", "pos_tol", "rot_tol", "pos_limit",
+    "measure", "fdt", "fdt_channels", "pos_tol", "rot_tol", "pos_limit",
     "max_full", "max_safe", "max_depth"])
 
 
 def stepper_config(*, theta, kT, loads, drag_band, noise_band, element_factors, anisotropy,
-                   free, element_lengths, params, response, measure, fdt, fdt_channels,
+                   free, element_lengths, params, measure, fdt, fdt_channels,
                    position_tolerance, rotation_tolerance, position_limit, max_newton,
                    max_safeguarded, max_splits) -> StepperConfig:
     """The :class:`StepperConfig` of a model, every field of the type the kernel is
@@ -116,7 +119,7 @@ def stepper_config(*, theta, kT, loads, drag_band, noise_band, element_factors, 
         theta=float(theta), kT=float(kT), fext=f64(loads), cband=f64(drag_band),
         sband=f64(noise_band), efac=f64(element_factors), aniso=f64(anisotropy),
         free=np.ascontiguousarray(free, dtype=np.bool_), l0=f64(element_lengths),
-        params=f64(params), response=response, measure=int(measure), fdt=bool(fdt),
+        params=f64(params), measure=int(measure), fdt=bool(fdt),
         fdt_channels=f64(fdt_channels), pos_tol=float(position_tolerance),
         rot_tol=float(rotation_tolerance), pos_limit=float(position_limit),
         max_full=int(max_newton), max_safe=int(max_safeguarded), max_depth=int(max_splits))
@@ -376,11 +379,12 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
 
 
 @njit(cache=True, nogil=True)
-def _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
-             records, status):
+def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, record_every,
+             record_dofs, records, status):
     """Advance realization b of the block by ``noise.shape[1]`` steps of length dt.
 
-    config: the model's :class:`StepperConfig`. Arrays (B = batch): q, fq (B, n)
+    config: the model's :class:`StepperConfig`; response: its law's compiled response
+    (:func:`polyfem.material.response_function`). Arrays (B = batch): q, fq (B, n)
     in/out; bridge_state (B,) uint64 in/out; counters (B, N_COUNTERS) int64 in/out
     (indices C_*); noise (B, steps, width) standard normals in the layout of
     :mod:`polyfem.dynamics.noise`, per step [n normals for S | nel m for the G_e |
@@ -398,7 +402,6 @@ def _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, 
     free = config.free
     l0 = config.l0
     params = config.params
-    response = config.response
     measure = config.measure
     fdt = config.fdt
     fdt_channels = config.fdt_channels
@@ -530,23 +533,23 @@ def _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, 
 
 
 @njit(cache=True, nogil=True)
-def run_block(config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
-              records, status):
+def run_block(config, response, q, fq, bridge_state, counters, noise, dt, record_every,
+              record_dofs, records, status):
     """Advance B realizations by ``noise.shape[1]`` steps of length dt, one after
     the other (arguments: see :func:`_run_one`)."""
     for b in range(q.shape[0]):
-        _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
-                 records, status)
+        _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, record_every,
+                 record_dofs, records, status)
     return 0
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def run_block_parallel(config, q, fq, bridge_state, counters, noise, dt, record_every,
-                       record_dofs, records, status):
+def run_block_parallel(config, response, q, fq, bridge_state, counters, noise, dt,
+                       record_every, record_dofs, records, status):
     """As :func:`run_block` with the realizations spread over threads. Each
     realization runs exactly the same arithmetic as serially (own work arrays,
     own noise rows), so the numbers are bitwise the same."""
     for b in prange(q.shape[0]):
-        _run_one(b, config, q, fq, bridge_state, counters, noise, dt, record_every, record_dofs,
-                 records, status)
+        _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, record_every,
+                 record_dofs, records, status)
     return 0
