@@ -21,6 +21,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import check_integer, check_real
 
 __all__ = ["ThetaMethod", "MetropolisAdjusted", "EquilibriumSampler"]
@@ -47,6 +49,12 @@ class ThetaMethod:
         Safeguarded (Levenberg + Armijo) iterations before the step is split.
     max_splits : int
         Brownian-bridge halving depth before the run stops with an error.
+    fixman_correction : bool
+        Add the Fixman force -(kBT/2) grad ln det Z of the axial and shear strains, which
+        the implicit step freezes (Z = B C^-1 B^T, :mod:`polyfem.kernels.fixman`,
+        docs/THEORY.md section 10): the step then samples the flexible Boltzmann
+        distribution of the discretised model instead of the rigid-constraint one.
+        Needs a lumped, isotropic drag with a rotational drag (default False).
     """
 
     theta: float = 1.0
@@ -56,9 +64,15 @@ class ThetaMethod:
     max_newton: int = 8
     max_safeguarded: int = 60
     max_splits: int = 12
+    fixman_correction: bool = False
 
     def __post_init__(self):
         check_real("run.theta", self.theta, low=0.5, high=1.0)
+        if not isinstance(self.fixman_correction, (bool, np.bool_)):
+            from ..errors import ParameterError
+            raise ParameterError("run.fixman_correction must be true or false; got "
+                                 f"{self.fixman_correction!r}")
+        object.__setattr__(self, "fixman_correction", bool(self.fixman_correction))
         ec = self.equilibrium_correction
         if isinstance(ec, str):
             ec = (ec,)
@@ -81,7 +95,8 @@ class ThetaMethod:
                 "equilibrium_correction": list(self.equilibrium_correction),
                 "position_tolerance": self.position_tolerance,
                 "rotation_tolerance": self.rotation_tolerance, "max_newton": self.max_newton,
-                "max_safeguarded": self.max_safeguarded, "max_splits": self.max_splits}
+                "max_safeguarded": self.max_safeguarded, "max_splits": self.max_splits,
+                "fixman_correction": self.fixman_correction}
 
 
 @dataclass(frozen=True)

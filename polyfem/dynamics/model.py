@@ -168,10 +168,35 @@ class BrownianFilament:
         # the Metropolis proposal always carries the full stress noise (its own code)
         self.use_fdt = bool(self.fdt_channels.any() and self.integrator.theta > 0.5
                             and not self.metropolis)
+        #: the theta step's Fixman force of the frozen axial and shear strains (on request)
+        self.fixman = bool(getattr(self.integrator, "fixman_correction", False)
+                           and not (self.metropolis or self.sampler))
+        self.fixman_cinv = self._fixman_inverse_drag() if self.fixman else None
         self._warned = set()
         #: which normals of a step's noise row mean what, and their draw
         self.noise_layout = noise_layout(filament, self.element_factors, fdt=self.use_fdt,
                                          metropolis=self.metropolis)
+
+    def _fixman_inverse_drag(self) -> np.ndarray:
+        """1/C_ii per DOF (0 on fixed DOFs) for the Fixman force, which needs a diagonal
+        drag in which the step freezes the axial and shear strains."""
+        drag = self.drag
+        why = None
+        if drag.kind != "lumped" or drag.anisotropic:
+            why = "a lumped, isotropic drag (fluid.drag_matrix = 'lumped', isotropic friction)"
+        elif self.element_factors.shape[2] > 0:
+            why = "no shear-rate damping (fluid.shear_damping_time = 0)"
+        elif drag.rotational in ("none", "thermalized") or not \
+                drag.rotational_coefficient(self.filament.section) > 0:
+            why = ("a physical rotational drag ('rayleigh' or a number > 0): the step must "
+                   "freeze the shear strains")
+        if why is None and np.any(self.drag_band[1:] != 0.0):
+            why = "a diagonal drag matrix"
+        if why is not None:
+            raise ParameterError(f"run.fixman_correction needs {why}; got drag {drag.describe()}")
+        cinv = np.zeros(self.filament.n_dofs)
+        cinv[self.free] = 1.0 / self.drag_band[0, self.free]
+        return cinv
 
     @property
     def kernel_config(self):
@@ -199,7 +224,7 @@ class BrownianFilament:
             position_tolerance=integ.position_tolerance * self.mean_element_length,
             rotation_tolerance=integ.rotation_tolerance, position_limit=self.mean_element_length,
             max_newton=integ.max_newton, max_safeguarded=integ.max_safeguarded,
-            max_splits=integ.max_splits)
+            max_splits=integ.max_splits, fixman=self.fixman, fixman_cinv=self.fixman_cinv)
         self._kernel_config = (key, config)
         return config
 

@@ -163,6 +163,7 @@ def fixman_force(q, l0, cinv, kT, free, out, grad, trig, diag, offd, dinv, winv,
     return logdet
 
 
+@njit(cache=True, nogil=True)
 def fixman_work(elements):
     """The work arrays of :func:`fixman_force` for ``elements`` elements."""
     return (np.zeros((elements, 2, 6)), np.zeros((elements, 4)), np.zeros((elements, 2, 2)),

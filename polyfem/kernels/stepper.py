@@ -60,6 +60,7 @@ from .element import (
     beam_force_tangent_cs,
     mean_rotation_trig,
 )
+from .fixman import fixman_force, fixman_work
 from .noise import _anisotropic_impulse, _fdt_impulse, _impulse, _unit_impulse
 from .rng import fill_normals
 
@@ -96,17 +97,20 @@ STATUS_FAILED = 1
 #: the discrete-FDT correction and its strain channels; pos_tol, rot_tol the
 #: Newton tolerances (um, rad); pos_limit (um) the scale of a wild update;
 #: max_full, max_safe the plain and safeguarded Newton iteration limits;
-#: max_depth the deepest bridge split.
+#: max_depth the deepest bridge split; fixman (bool) and fixman_cinv (n,) the Fixman
+#: force of the frozen axial and shear strains (:mod:`polyfem.kernels.fixman`) and the
+#: inverse lumped drag per DOF it is built with (0 on fixed DOFs).
 StepperConfig = namedtuple("StepperConfig", [
     "theta", "kT", "fext", "cband", "sband", "efac", "aniso", "free", "l0", "params",
     "measure", "fdt", "fdt_channels", "pos_tol", "rot_tol", "pos_limit",
-    "max_full", "max_safe", "max_depth"])
+    "max_full", "max_safe", "max_depth", "fixman", "fixman_cinv"])
 
 
 def stepper_config(*, theta, kT, loads, drag_band, noise_band, element_factors, anisotropy,
                    free, element_lengths, params, measure, fdt, fdt_channels,
                    position_tolerance, rotation_tolerance, position_limit, max_newton,
-                   max_safeguarded, max_splits) -> StepperConfig:
+                   max_safeguarded, max_splits, fixman=False,
+                   fixman_cinv=None) -> StepperConfig:
     """The :class:`StepperConfig` of a model, every field of the type the kernel is
     compiled for (contiguous float64 arrays, a boolean mask, Python scalars), so that
     every model shares one compiled (and cached) kernel. Arguments in the order and
@@ -122,7 +126,9 @@ def stepper_config(*, theta, kT, loads, drag_band, noise_band, element_factors, 
         params=f64(params), measure=int(measure), fdt=bool(fdt),
         fdt_channels=f64(fdt_channels), pos_tol=float(position_tolerance),
         rot_tol=float(rotation_tolerance), pos_limit=float(position_limit),
-        max_full=int(max_newton), max_safe=int(max_safeguarded), max_depth=int(max_splits))
+        max_full=int(max_newton), max_safe=int(max_safeguarded), max_depth=int(max_splits),
+        fixman=bool(fixman),
+        fixman_cinv=f64(np.zeros(len(free)) if fixman_cinv is None else fixman_cinv))
 
 
 @njit(cache=True, nogil=True)
@@ -411,6 +417,8 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
     max_full = config.max_full
     max_safe = config.max_safe
     max_depth = config.max_depth
+    fixman = config.fixman
+    fixman_cinv = config.fixman_cinv
     n = q.shape[1]
     nsteps = noise.shape[1]
     nel = l0.shape[0]
@@ -442,6 +450,10 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
     sn = np.zeros(nel)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
+    # the Fixman force, explicit in each (sub)step: fstep = fext - (kT/2) grad ln det Z
+    fstep = fext.copy()
+    ffix = np.zeros(n)
+    fwork = fixman_work(nel if fixman else 1)
     status[b] = STATUS_OK
     st[0] = bridge_state[b]
     qb = q[b]
@@ -482,7 +494,12 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
                 for i in range(n):
                     tmp[i] += xi[i]
             first = False
-            ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fext, cstep, free, l0, params,
+            if fixman:
+                fixman_force(qb, l0, fixman_cinv, kT, free, ffix, fwork[0], fwork[1], fwork[2],
+                             fwork[3], fwork[4], fwork[5], fwork[6])
+                for i in range(n):
+                    fstep[i] = fext[i] + ffix[i]
+            ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fstep, cstep, free, l0, params,
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, need_force, qn, fn, ws, kband,
                                         hband, work, cpb, spb, cn, sn, ctmp, stmp)

@@ -47,7 +47,9 @@ def build_drag(point: ScenePoint, filament):
     largest = _largest_dt(point)
     extra = dict(kind=fluid["drag_matrix"], anisotropic=fluid["friction"] == "anisotropic",
                  parallel_ratio=fluid["parallel_drag_ratio"])
-    if rot == "auto" and point.values["run"].get("integrator", "theta") != "theta":
+    run = point.values["run"]
+    if rot == "auto" and (run.get("integrator", "theta") != "theta"
+                          or run.get("fixman_correction", False)):
         # the exact-equilibrium steps need no friction tuned to dt: the physical one
         rot = "rayleigh"
     if rot == "thermalized":
@@ -122,7 +124,8 @@ def build_simulation(point: ScenePoint):
         integrator = EquilibriumSampler()
     else:
         integrator = ThetaMethod(theta=point.values["run"]["theta"],
-                                 equilibrium_correction=channels)
+                                 equilibrium_correction=channels,
+                                 fixman_correction=point.values["run"]["fixman_correction"])
     model = BrownianFilament(filament, drag, point.values["fluid"]["kT"], integrator,
                              loads=_load_vector(point, filament))
     schedule = build_schedule(point)

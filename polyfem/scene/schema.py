@@ -246,6 +246,13 @@ KEYS: Tuple[Key, ...] = (
        "paper's 'rotations damped, not thermalized'), 'bending+shear', or 'all' (exact for the "
        "linear regime only).", choices=("bending", "none", "bending+shear", "all"),
        dimensions=(2,)),
+    _K("run.fixman_correction", "boolean", False,
+       "'theta' only: add the Fixman force -(kBT/2) grad ln det Z of the axial and shear "
+       "strains that the implicit step freezes, so that it samples the flexible Boltzmann "
+       "distribution of the discretised model, not the rigid-constraint one (docs/THEORY.md "
+       "section 10, docs/model.md section 10.4). Needs fluid.drag_matrix = 'lumped', "
+       "isotropic friction and a physical rotational drag ('auto' then means 'rayleigh').",
+       dimensions=(2,)),
     _K("run.initial", "choice", "equilibrium",
        "Initial state: 'equilibrium' (a draw from the discrete model's equilibrium; exact for "
        "free and grafted ends, linearised for hinged; in 3-D the exact chain) or 'straight' "

@@ -463,6 +463,18 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
     fluid = data["fluid"]
     frictions = _each(fluid.get("friction", "isotropic"))
     matrices = _each(fluid.get("drag_matrix", "lumped"))
+    if run.get("fixman_correction"):
+        if run.get("integrator") != "theta":
+            errors.append("run.fixman_correction: only for run.integrator = 'theta' (the other "
+                          f"steps are exact without it); got {run.get('integrator')!r}")
+        if "consistent" in matrices or "anisotropic" in frictions:
+            errors.append("run.fixman_correction: needs fluid.drag_matrix = 'lumped' and "
+                          "fluid.friction = 'isotropic' (a diagonal drag)")
+        for rot in _each(fluid.get("rotational_drag", "auto")):
+            if rot in ("none", "thermalized") or rot == 0:
+                errors.append("run.fixman_correction: needs a physical rotational drag "
+                              "('auto', 'rayleigh' or a number > 0 pN s): the shear strains "
+                              f"must be frozen by the step; got {rot!r}")
     if "anisotropic" in frictions and "consistent" in matrices:
         errors.append("fluid.drag_matrix: anisotropic friction needs 'lumped'; got 'consistent'")
     ens = data["ensemble"]
