@@ -92,8 +92,8 @@ STATUS_FAILED = 1
 #: drag is rebuilt from the state at the start of every step) or shape (0, 2);
 #: free (n,) boolean; l0 (nel,) element lengths; params (nel, p) the law's
 #: table, measure the mode code (:data:`polyfem.kernels.element.MODE_FAST` ...);
-#: fdt (bool) and fdt_channels (3,)
-#: the discrete-FDT correction and its strain channels; pos_tol, rot_tol the
+#: fdt (bool) and fdt_channels (3,) the discrete-FDT correction and its strain
+#: channels (axial, shear, bending: 1 or 0); pos_tol, rot_tol the
 #: Newton tolerances (um, rad); pos_limit (um) the scale of a wild update;
 #: max_full, max_safe the plain and safeguarded Newton iteration limits;
 #: max_depth the deepest bridge split.
