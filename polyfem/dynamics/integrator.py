@@ -15,7 +15,7 @@ exactly kT K^-1 whatever lambda h (docs/model.md section 5); without it
 backward Euler cools a mode of rate lambda by 1/(1 + lambda h/2)
 (THEORY.md section 6). Only bending is corrected by default: a resampled axial
 or shear force would act on the slow modes as a random geometric stiffness
-(measured: +2.6 +- 0.8 % on <y_tip^2> at chi = 6 with the shear channel on).
+(the measured effect is in docs/model.md section 5).
 """
 from __future__ import annotations
 
