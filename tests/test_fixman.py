@@ -68,3 +68,83 @@ def test_rigid_constraint_weight_is_det_z_for_bent_chains():
         g = jac.T @ (c[:, None] * jac)
         diffs.append(np.linalg.slogdet(g)[1] - fr.log_det_metric(q, l0, 1.0 / c))
     assert np.ptp(diffs) < 1e-6
+
+
+# -- the theta step with the Fixman force ------------------------------------------------
+def _free_chain(elements=5, length_over_lp=2.0):
+    from conftest import microtubule_material
+
+    from polyfem.beam import Filament
+    fil = Filament(10.0, elements, microtubule_material(None), boundary="free")
+    fil.params[:, 2] = KT * fil.length / length_over_lp  # EI = kT lp
+    return fil
+
+
+def test_theta_step_adds_the_kernel_force_to_the_dead_loads():
+    """One step with fixman_correction is bitwise the step whose dead loads are
+    F + F_F(q0) (the force is explicit, from the state at the step's start)."""
+    from polyfem.dynamics.drag import Drag
+    from polyfem.dynamics.integrator import ThetaMethod
+    from polyfem.dynamics.model import BrownianFilament
+
+    fil = _free_chain()
+    drag = Drag(2e-3, rotational="rayleigh")
+    with_f = BrownianFilament(fil, drag, KT, ThetaMethod(fixman_correction=True))
+    r1 = with_f.new_realization(4, initial="equilibrium")
+    q0 = r1.q.copy()
+    force = np.zeros(fil.n_dofs)
+    fx.fixman_force(q0, fil.element_lengths, with_f.fixman_cinv, KT, with_f.free, force,
+                    *fx.fixman_work(fil.elements))
+    assert np.abs(force).max() > 0
+    plain = BrownianFilament(fil, drag, KT, ThetaMethod(), loads=force)
+    r2 = plain.new_realization(4, initial="equilibrium")
+    with_f.advance([r1], 1, 0.05)
+    plain.advance([r2], 1, 0.05)
+    assert np.array_equal(r1.q, r2.q)
+    assert with_f.integrator.describe()["fixman_correction"] is True
+
+
+@pytest.mark.parametrize("drag_kw,needs", [({"kind": "consistent"}, "lumped"),
+                                           ({"rotational": "none"}, "rotational drag"),
+                                           ({"shear_damping_time": 1e-3}, "shear-rate")])
+def test_fixman_correction_is_refused_where_the_drag_is_not_diagonal_or_frees_the_shear(
+        drag_kw, needs):
+    from polyfem.dynamics.drag import Drag
+    from polyfem.dynamics.integrator import ThetaMethod
+    from polyfem.dynamics.model import BrownianFilament
+    from polyfem.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=needs):
+        BrownianFilament(_free_chain(), Drag(2e-3, **drag_kw), KT,
+                         ThetaMethod(fixman_correction=True))
+
+
+@pytest.mark.slow
+def test_theta_step_with_fixman_force_samples_the_flexible_chain():
+    """Free chain, L = 2 lp, N = 5, theta = 1, Rayleigh rotations, dt = tau_1/300: <R^2>
+    within 4 SE of the exact discrete chain at SE <= 0.25 %. Without the force the same
+    step samples the rigid-constraint measure, <R^2> 1.5-2 % low (docs/THEORY.md 10)."""
+    from polyfem.dynamics.drag import Drag
+    from polyfem.dynamics.integrator import ThetaMethod
+    from polyfem.dynamics.model import BrownianFilament
+    from polyfem.statistics import mean
+    from polyfem.theory.chain import chain_mean_square_end_to_end
+
+    fil = _free_chain()
+    tau1 = 2e-3 * fil.length ** 4 / (fil.bending_stiffness * 4.730041 ** 4)
+    model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT,
+                             ThetaMethod(fixman_correction=True))
+    rs = [model.new_realization(s, initial="equilibrium")
+          for s in np.random.SeedSequence(21).spawn(4)]
+    n = fil.elements
+    rec = model.advance(rs, STEPS_FIXMAN, tau1 / 300, record_every=6,
+                        record_dofs=[0, 1, 3 * n, 3 * n + 1])
+    r2 = (rec[:, :, 2] - rec[:, :, 0]) ** 2 + (rec[:, :, 3] - rec[:, :, 1]) ** 2
+    est = mean(list(r2))
+    exact = chain_mean_square_end_to_end(fil.length, n, fil.axial_stiffness,
+                                         fil.shear_stiffness, fil.bending_stiffness, KT)
+    assert est.standard_error <= 0.0025 * exact, est
+    assert abs(est.value - exact) <= 4 * est.standard_error, (est, exact)
+
+
+STEPS_FIXMAN = 1080000
