@@ -148,3 +148,19 @@ def test_theta_step_with_fixman_force_samples_the_flexible_chain():
 
 
 STEPS_FIXMAN = 1080000
+
+
+def test_fixman_correction_is_refused_for_shear_soft_filaments():
+    """chi = 6: the thermal shear angle is 0.18 rad, the shear is not frozen, and the
+    rigid-constraint factor would move <y_tip^2> by +2 % (reweighted exact draws)."""
+    from conftest import microtubule_material
+
+    from polyfem.beam import Filament
+    from polyfem.dynamics.drag import Drag
+    from polyfem.dynamics.integrator import ThetaMethod
+    from polyfem.dynamics.model import BrownianFilament
+    from polyfem.errors import ParameterError
+
+    fil = Filament(10.0, 20, microtubule_material(6), boundary="grafted")
+    with pytest.raises(ParameterError, match="metropolis"):
+        BrownianFilament(fil, Drag(2e-3), KT, ThetaMethod(fixman_correction=True))

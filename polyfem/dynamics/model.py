@@ -24,7 +24,7 @@ from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
 from ..kernels import metropolis, stepper
 from ..seeding import child_seed
-from .drag import Drag, default_drag
+from .drag import THERMALIZE_ABOVE_SHEAR_ANGLE, Drag, default_drag, thermal_shear_angle
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
 from .noise import equilibrium_correction_channels, noise_layout
 
@@ -36,6 +36,10 @@ log = logging.getLogger(__name__)
 #: (:meth:`BrownianFilament.axial_force_noise_ratio`); the ratios at which the
 #: sampler was found unbiased and biased are in docs/model.md section 5.
 SHEAR_SOFT_WARNING = 3.0
+
+#: the Fixman force models frozen, small shear strains: refused above this rms thermal
+#: shear angle per element (rad; the same bound as the 'auto' rotational drag's)
+FIXMAN_SHEAR_LIMIT = THERMALIZE_ABOVE_SHEAR_ANGLE
 
 
 @dataclass
@@ -192,6 +196,12 @@ class BrownianFilament:
                    "freeze the shear strains")
         if why is None and np.any(self.drag_band[1:] != 0.0):
             why = "a diagonal drag matrix"
+        shear = thermal_shear_angle(self.filament, self.kT)
+        if why is None and shear > FIXMAN_SHEAR_LIMIT:
+            raise ParameterError(
+                f"run.fixman_correction assumes frozen, small shear strains; the rms thermal "
+                f"shear angle per element is {shear:.3g} rad > {FIXMAN_SHEAR_LIMIT} (shear-soft "
+                "filament): use run.integrator = 'metropolis', exact at any dt")
         if why is not None:
             raise ParameterError(f"run.fixman_correction needs {why}; got drag {drag.describe()}")
         cinv = np.zeros(self.filament.n_dofs)
