@@ -1,7 +1,8 @@
 """Regime map: bias +- SE of the equilibrium of a free filament against the exact chain.
 
-For L/lp, N and dt = tau_1 / k, both integrators (the default theta method with its
-default drag, and the Metropolis-adjusted step with the Rayleigh rotational drag) are run
+For L/lp, N and dt = tau_1 / k, three steps (the default theta method with its default
+drag; the theta method with the Fixman force and the Rayleigh rotational drag,
+run.fixman_correction; the Metropolis-adjusted step with the Rayleigh drag) are run
 from exact equilibrium draws, and <R^2> and <kappa^2> are held against the exact discrete
 chain (polyfem.theory.chain). Prints a table and writes JSON
 (benchmarks/results/regime_map.json). Wall time per point is one core's.
@@ -44,6 +45,9 @@ def run_point(ratio, elements, per_tau, integrator, budget, seed):
     dt = tau1 / per_tau
     if integrator == "metropolis":
         model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT, MetropolisAdjusted())
+    elif integrator == "fixman":
+        model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT,
+                                 ThetaMethod(fixman_correction=True))
     else:
         model = BrownianFilament(fil, default_drag(fil, KT, dt, coefficient=ZETA), KT,
                                  ThetaMethod())
@@ -83,6 +87,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--budget", type=float, default=15.0, help="wall seconds per point")
     ap.add_argument("--quick", action="store_true", help="a 4-point smoke grid")
+    ap.add_argument("--steps", default="theta,fixman,metropolis",
+                    help="comma-separated steps to run (theta, fixman, metropolis)")
     a = ap.parse_args(argv)
     ratios = (0.6, 4.0) if a.quick else (0.1, 0.6, 2.0, 4.0)
     ns = (10,) if a.quick else (10, 20)
@@ -93,7 +99,7 @@ def main(argv=None):
     for ratio in ratios:
         for n in ns:
             for k in dts:
-                for integ in ("theta", "metropolis"):
+                for integ in a.steps.split(","):
                     r = run_point(ratio, n, k, integ, a.budget, seed=17)
                     rows.append(r)
                     print(f"{ratio:5.3g} {n:3d} {1 / k:8.0e} {integ:>10} {r['acceptance']:6.3f} "
@@ -102,7 +108,8 @@ def main(argv=None):
                           f"{r['wall_s']:7.1f}", flush=True)
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
-    (out / "regime_map.json").write_text(json.dumps(rows, indent=1))
+    tag = "" if a.steps == "theta,fixman,metropolis" else "_" + a.steps.replace(",", "_")
+    (out / f"regime_map{tag}.json").write_text(json.dumps(rows, indent=1))
     print(json.dumps({"points": len(rows)}))
 
 
