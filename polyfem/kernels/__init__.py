@@ -13,7 +13,7 @@ from ._cache import fingerprinted_cache
 
 # every kernel module is compiled into a cache keyed by all kernel sources (see _cache)
 with fingerprinted_cache():
-    from . import metropolis, rng, stepper  # noqa: F401  (imported here so they are cached alike)
+    from . import metropolis, metropolis_batched, rng, stepper  # noqa: F401  (imported here so they are cached alike)
     from .banded import (
         cholesky,
         cholesky_block3,
