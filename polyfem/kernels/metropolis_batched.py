@@ -42,53 +42,71 @@ from . import metropolis
 from .element import MODE_FAST
 from .metropolis import C_INDEF, C_NEWTON, C_REJECT, C_STEPS, N_COUNTERS, STATUS_OK
 
-#: realizations per SIMD batch (the lane axis of every array)
+#: realizations per SIMD batch: the stride of the lane axis (a compile-time constant, so
+#: that every offset within a lane loop is a constant and LLVM can prove the lanes
+#: independent); a batch may use fewer lanes
 LANES = 8
+W = LANES
+U = np.uint64  # lane loops index with unsigned integers: no negative-index wraparound,
+#                which would hide the affine addresses from the vectoriser
+
+# Layouts (flat float64 arrays, lane innermost):
+#   DOF vector v (n, W):             v[d W + ln]
+#   lower band ab[r, c] (6, n, W):   node-major, column c, row r at (6 c + r) W + ln
+#   element record (nel, NF, W):     field f of element e at (NF e + f) W + ln
+NF = 14
+E_CC, E_SC, E_CI, E_SI, E_HB, E_HA, E_C, E_S, E_FZ0, E_FZ1, E_FZ2, E_M, E_EN, E_ANG = (
+    np.uint64(f * W) for f in range(NF))
+# E_CC, E_SC: cos, sin of the mean section rotation as kept by the chain update;
+# E_C, E_S: as recomputed from the state (the two differ in the last bit);
+# E_CI, E_SI, E_HB, E_HA: c/l0, s/l0, b/2, a/2, the strain-gradient data of B_e;
+# E_FZ*, E_M, E_EN: the element force in reduced coordinates and its energy (scratch)
 
 _opts = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(**_opts)
-def _block3_cholesky(ab, ok):
-    """:func:`polyfem.kernels.banded.cholesky_block3` lane by lane: ab (6, n, L) in place,
-    ok (L,) cleared where a pivot is not positive (the lane's factor is then garbage)."""
-    n = ab.shape[1]
-    nl = ab.shape[2]
+def _block3_cholesky(ab, ok, n, nl):
+    """:func:`polyfem.kernels.banded.cholesky_block3` lane by lane, in place; ok (W,)
+    cleared where a pivot is not positive (the lane's factor is then garbage)."""
     for i in range(n // 3):
-        j = 3 * i
-        k = j - 3
-        for ln in range(nl):
-            s00 = ab[0, j, ln]
-            s10 = ab[1, j, ln]
-            s20 = ab[2, j, ln]
-            s11 = ab[0, j + 1, ln]
-            s21 = ab[1, j + 1, ln]
-            s22 = ab[0, j + 2, ln]
+        o = U(18 * W * i)
+        # the previous node (used only for i > 0; unconditional, so that every offset
+        # in the lane loop is o plus a constant and the lanes provably independent)
+        p = o - U(18 * W)
+        for ln in range(U(nl)):
+            s00 = ab[o + ln]
+            s10 = ab[o + U(W) + ln]
+            s20 = ab[o + U(2 * W) + ln]
+            s11 = ab[o + U(6 * W) + ln]
+            s21 = ab[o + U(7 * W) + ln]
+            s22 = ab[o + U(12 * W) + ln]
             if i > 0:
-                i00 = ab[0, k, ln]
-                p10 = ab[1, k, ln]
-                p20 = ab[2, k, ln]
-                i11 = ab[0, k + 1, ln]
-                p21 = ab[1, k + 1, ln]
-                i22 = ab[0, k + 2, ln]
-                m00 = ab[3, k, ln] * i00
-                m01 = (ab[2, k + 1, ln] - m00 * p10) * i11
-                m02 = (ab[1, k + 2, ln] - m00 * p20 - m01 * p21) * i22
-                m10 = ab[4, k, ln] * i00
-                m11 = (ab[3, k + 1, ln] - m10 * p10) * i11
-                m12 = (ab[2, k + 2, ln] - m10 * p20 - m11 * p21) * i22
-                m20 = ab[5, k, ln] * i00
-                m21 = (ab[4, k + 1, ln] - m20 * p10) * i11
-                m22 = (ab[3, k + 2, ln] - m20 * p20 - m21 * p21) * i22
-                ab[3, k, ln] = m00
-                ab[2, k + 1, ln] = m01
-                ab[1, k + 2, ln] = m02
-                ab[4, k, ln] = m10
-                ab[3, k + 1, ln] = m11
-                ab[2, k + 2, ln] = m12
-                ab[5, k, ln] = m20
-                ab[4, k + 1, ln] = m21
-                ab[3, k + 2, ln] = m22
+                # previous diagonal factor (reciprocal diagonal) and the coupling block
+                i00 = ab[p + ln]
+                p10 = ab[p + U(W) + ln]
+                p20 = ab[p + U(2 * W) + ln]
+                i11 = ab[p + U(6 * W) + ln]
+                p21 = ab[p + U(7 * W) + ln]
+                i22 = ab[p + U(12 * W) + ln]
+                m00 = ab[p + U(3 * W) + ln] * i00
+                m01 = (ab[p + U(8 * W) + ln] - m00 * p10) * i11
+                m02 = (ab[p + U(13 * W) + ln] - m00 * p20 - m01 * p21) * i22
+                m10 = ab[p + U(4 * W) + ln] * i00
+                m11 = (ab[p + U(9 * W) + ln] - m10 * p10) * i11
+                m12 = (ab[p + U(14 * W) + ln] - m10 * p20 - m11 * p21) * i22
+                m20 = ab[p + U(5 * W) + ln] * i00
+                m21 = (ab[p + U(10 * W) + ln] - m20 * p10) * i11
+                m22 = (ab[p + U(15 * W) + ln] - m20 * p20 - m21 * p21) * i22
+                ab[p + U(3 * W) + ln] = m00
+                ab[p + U(8 * W) + ln] = m01
+                ab[p + U(13 * W) + ln] = m02
+                ab[p + U(4 * W) + ln] = m10
+                ab[p + U(9 * W) + ln] = m11
+                ab[p + U(14 * W) + ln] = m12
+                ab[p + U(5 * W) + ln] = m20
+                ab[p + U(10 * W) + ln] = m21
+                ab[p + U(15 * W) + ln] = m22
                 s00 -= m00 * m00 + m01 * m01 + m02 * m02
                 s10 -= m10 * m00 + m11 * m01 + m12 * m02
                 s20 -= m20 * m00 + m21 * m01 + m22 * m02
@@ -103,225 +121,277 @@ def _block3_cholesky(ab, ok):
             l21 = (s21 - l20 * l10) * r11
             t2 = s22 - l20 * l20 - l21 * l21
             r22 = 1.0 / math.sqrt(t2)
-            ab[0, j, ln] = r00
-            ab[1, j, ln] = l10
-            ab[2, j, ln] = l20
-            ab[0, j + 1, ln] = r11
-            ab[1, j + 1, ln] = l21
-            ab[0, j + 2, ln] = r22
+            ab[o + ln] = r00
+            ab[o + U(W) + ln] = l10
+            ab[o + U(2 * W) + ln] = l20
+            ab[o + U(6 * W) + ln] = r11
+            ab[o + U(7 * W) + ln] = l21
+            ab[o + U(12 * W) + ln] = r22
             ok[ln] = ok[ln] & (s00 > 0.0) & (t1 > 0.0) & (t2 > 0.0) & (t2 < np.inf)
 
 
 @njit(**_opts)
-def _block3_solve(ab, x):
-    """:func:`polyfem.kernels.banded.cholesky_solve_block3` lane by lane, x (n, L) in place."""
-    n = ab.shape[1]
-    nl = ab.shape[2]
+def _block3_solve(ab, x, n, nl):
+    """:func:`polyfem.kernels.banded.cholesky_solve_block3` lane by lane, x in place."""
     m = n // 3
     for i in range(m):
-        j = 3 * i
-        k = j - 3
-        for ln in range(nl):
-            b0 = x[j, ln]
-            b1 = x[j + 1, ln]
-            b2 = x[j + 2, ln]
+        o = U(18 * W * i)
+        p = o - U(18 * W)  # used only for i > 0 (see _block3_cholesky)
+        xo = U(3 * W * i)
+        xp = xo - U(3 * W)
+        for ln in range(U(nl)):
+            b0 = x[xo + ln]
+            b1 = x[xo + U(W) + ln]
+            b2 = x[xo + U(2 * W) + ln]
             if i > 0:
-                y0p = x[k, ln]
-                y1p = x[k + 1, ln]
-                y2p = x[k + 2, ln]
-                b0 -= ab[3, k, ln] * y0p + ab[2, k + 1, ln] * y1p + ab[1, k + 2, ln] * y2p
-                b1 -= ab[4, k, ln] * y0p + ab[3, k + 1, ln] * y1p + ab[2, k + 2, ln] * y2p
-                b2 -= ab[5, k, ln] * y0p + ab[4, k + 1, ln] * y1p + ab[3, k + 2, ln] * y2p
-            y0 = b0 * ab[0, j, ln]
-            y1 = (b1 - ab[1, j, ln] * y0) * ab[0, j + 1, ln]
-            y2 = (b2 - ab[2, j, ln] * y0 - ab[1, j + 1, ln] * y1) * ab[0, j + 2, ln]
-            x[j, ln] = y0
-            x[j + 1, ln] = y1
-            x[j + 2, ln] = y2
+                y0p = x[xp + ln]
+                y1p = x[xp + U(W) + ln]
+                y2p = x[xp + U(2 * W) + ln]
+                b0 -= (ab[p + U(3 * W) + ln] * y0p + ab[p + U(8 * W) + ln] * y1p
+                       + ab[p + U(13 * W) + ln] * y2p)
+                b1 -= (ab[p + U(4 * W) + ln] * y0p + ab[p + U(9 * W) + ln] * y1p
+                       + ab[p + U(14 * W) + ln] * y2p)
+                b2 -= (ab[p + U(5 * W) + ln] * y0p + ab[p + U(10 * W) + ln] * y1p
+                       + ab[p + U(15 * W) + ln] * y2p)
+            y0 = b0 * ab[o + ln]
+            y1 = (b1 - ab[o + U(W) + ln] * y0) * ab[o + U(6 * W) + ln]
+            y2 = ((b2 - ab[o + U(2 * W) + ln] * y0 - ab[o + U(7 * W) + ln] * y1)
+                  * ab[o + U(12 * W) + ln])
+            x[xo + ln] = y0
+            x[xo + U(W) + ln] = y1
+            x[xo + U(2 * W) + ln] = y2
     for i in range(m - 1, -1, -1):
-        j = 3 * i
-        for ln in range(nl):
-            c0 = x[j, ln]
-            c1 = x[j + 1, ln]
-            c2 = x[j + 2, ln]
+        o = U(18 * W * i)
+        xo = U(3 * W * i)
+        xn = xo + U(3 * W)
+        for ln in range(U(nl)):
+            c0 = x[xo + ln]
+            c1 = x[xo + U(W) + ln]
+            c2 = x[xo + U(2 * W) + ln]
             if i < m - 1:
-                x0n = x[j + 3, ln]
-                x1n = x[j + 4, ln]
-                x2n = x[j + 5, ln]
-                c0 -= ab[3, j, ln] * x0n + ab[4, j, ln] * x1n + ab[5, j, ln] * x2n
-                c1 -= ab[2, j + 1, ln] * x0n + ab[3, j + 1, ln] * x1n + ab[4, j + 1, ln] * x2n
-                c2 -= ab[1, j + 2, ln] * x0n + ab[2, j + 2, ln] * x1n + ab[3, j + 2, ln] * x2n
-            x2 = c2 * ab[0, j + 2, ln]
-            x1 = (c1 - ab[1, j + 1, ln] * x2) * ab[0, j + 1, ln]
-            x0 = (c0 - ab[1, j, ln] * x1 - ab[2, j, ln] * x2) * ab[0, j, ln]
-            x[j, ln] = x0
-            x[j + 1, ln] = x1
-            x[j + 2, ln] = x2
+                x0n = x[xn + ln]
+                x1n = x[xn + U(W) + ln]
+                x2n = x[xn + U(2 * W) + ln]
+                c0 -= (ab[o + U(3 * W) + ln] * x0n + ab[o + U(4 * W) + ln] * x1n
+                       + ab[o + U(5 * W) + ln] * x2n)
+                c1 -= (ab[o + U(8 * W) + ln] * x0n + ab[o + U(9 * W) + ln] * x1n
+                       + ab[o + U(10 * W) + ln] * x2n)
+                c2 -= (ab[o + U(13 * W) + ln] * x0n + ab[o + U(14 * W) + ln] * x1n
+                       + ab[o + U(15 * W) + ln] * x2n)
+            x2 = c2 * ab[o + U(12 * W) + ln]
+            x1 = (c1 - ab[o + U(7 * W) + ln] * x2) * ab[o + U(6 * W) + ln]
+            x0 = (c0 - ab[o + U(W) + ln] * x1 - ab[o + U(2 * W) + ln] * x2) * ab[o + ln]
+            x[xo + ln] = x0
+            x[xo + U(W) + ln] = x1
+            x[xo + U(2 * W) + ln] = x2
 
 
 @njit(**_opts)
-def _log_det(ab, out):
+def _log_det(ab, n, nl, out):
     """log det A per lane from the block-Cholesky factor (diagonal holds 1/L_ii)."""
-    nl = ab.shape[2]
     for ln in range(nl):
         out[ln] = 0.0
-    for j in range(ab.shape[1]):
-        for ln in range(nl):
-            out[ln] -= 2.0 * math.log(ab[0, j, ln])
+    for j in range(n):
+        o = U(6 * W * j)
+        for ln in range(U(nl)):
+            out[ln] -= 2.0 * math.log(ab[o + ln])
 
 
 @njit(**_opts)
-def _quadratic(factor, v, tmp, out):
-    """out[ln] = v_l^T A_l^-1 v_l with the factor of A (as metropolis._quadratic)."""
-    n = v.shape[0]
-    nl = v.shape[1]
-    for i in range(n):
-        for ln in range(nl):
-            tmp[i, ln] = v[i, ln]
-    _block3_solve(factor, tmp)
+def _quadratic(factor, v, tmp, n, nl, out):
+    """out[ln] = v^T A^-1 v per lane with the factor of A (as metropolis._quadratic)."""
+    for i in range(U(n * W)):
+        tmp[i] = v[i]
+    _block3_solve(factor, tmp, n, nl)
     for ln in range(nl):
         out[ln] = 0.0
     for i in range(n):
-        for ln in range(nl):
-            out[ln] += v[i, ln] * tmp[i, ln]
+        o = U(W * i)
+        for ln in range(U(nl)):
+            out[ln] += v[o + ln] * tmp[o + ln]
 
 
 @njit(**_opts)
-def _symmetric_matvec_shared(ab, x, y):
-    """y = A x for one symmetric lower band A (6, n) shared by all lanes (banded.symmetric_matvec)."""
-    w = ab.shape[0] - 1
+def _symmetric_matvec_shared(ab, x, y, nl):
+    """y = A x for one symmetric lower band A (6, n) shared by all lanes
+    (banded.symmetric_matvec, same order of operations)."""
     n = ab.shape[1]
-    nl = x.shape[1]
     for i in range(n):
         d = ab[0, i]
-        for ln in range(nl):
-            y[i, ln] = d * x[i, ln]
-    for k in range(1, w + 1):
+        o = U(W * i)
+        for ln in range(U(nl)):
+            y[o + ln] = d * x[o + ln]
+    for k in range(1, 6):
         for j in range(n - k):
             v = ab[k, j]
-            for ln in range(nl):
-                y[j + k, ln] += v * x[j, ln]
-                y[j, ln] += v * x[j + k, ln]
+            if v == 0.0:
+                continue  # y + 0 x == y for finite x: the drag band is mostly empty
+            o = U(W * j)
+            ok = U(W * (j + k))
+            for ln in range(U(nl)):
+                y[ok + ln] += v * x[o + ln]
+                y[o + ln] += v * x[ok + ln]
 
 
 @njit(**_opts)
-def _symmetric_matvec(ab, x, y):
-    """y = A_l x_l for per-lane symmetric lower bands ab (6, n, L)."""
-    w = ab.shape[0] - 1
-    n = ab.shape[1]
-    nl = x.shape[1]
+def _symmetric_matvec(ab, x, y, n, nl):
+    """y = A x per lane for per-lane symmetric bands (banded.symmetric_matvec)."""
     for i in range(n):
-        for ln in range(nl):
-            y[i, ln] = ab[0, i, ln] * x[i, ln]
-    for k in range(1, w + 1):
+        o = U(W * i)
+        b = U(6 * W * i)
+        for ln in range(U(nl)):
+            y[o + ln] = ab[b + ln] * x[o + ln]
+    for k in range(1, 6):
         for j in range(n - k):
-            for ln in range(nl):
-                v = ab[k, j, ln]
-                y[j + k, ln] += v * x[j, ln]
-                y[j, ln] += v * x[j + k, ln]
+            b = U(W * (6 * j + k))
+            o = U(W * j)
+            ok = U(W * (j + k))
+            for ln in range(U(nl)):
+                v = ab[b + ln]
+                y[ok + ln] += v * x[o + ln]
+                y[o + ln] += v * x[ok + ln]
 
 
 @njit(**_opts)
-def _identity_rows(band, free):
+def _identity_rows(band, free, n, nl):
     """banded.identity_rows on every lane."""
-    n = band.shape[1]
-    w1 = band.shape[0]
-    nl = band.shape[2]
     for d in range(n):
         if not free[d]:
-            for k in range(w1):
-                for ln in range(nl):
-                    band[k, d, ln] = 0.0
+            for k in range(6):
+                o = U(W * (6 * d + k))
+                for ln in range(U(nl)):
+                    band[o + ln] = 0.0
                 if k > 0 and d - k >= 0:
-                    for ln in range(nl):
-                        band[k, d - k, ln] = 0.0
-            for ln in range(nl):
-                band[0, d, ln] = 1.0
+                    o = U(W * (6 * (d - k) + k))
+                    for ln in range(U(nl)):
+                        band[o + ln] = 0.0
+            o = U(W * 6 * d)
+            for ln in range(U(nl)):
+                band[o + ln] = 1.0
 
 
 @njit(**_opts)
-def _factor_bands(cb, c2, km, h, kth, free, sig, jac, ok_s, ok_j, lds, ldj):
+def _factor_bands(cb, c2, km, h, kth, free, n, nl, sig, jac, ok_s, ok_j, lds, ldj):
     """Sigma = kT h (2 C + h K_m) and J = C + h K_m per lane (h K_m formed once for both),
     fixed DOFs identity, factored; log dets into lds, ldj and the success flags into
     ok_s, ok_j (metropolis._noise_covariance and metropolis._jacobian)."""
-    nl = km.shape[2]
-    for k in range(6):
-        for j in range(cb.shape[1]):
+    for j in range(n):
+        for k in range(6):
             c = cb[k, j]
             cc = c2[k, j]
-            for ln in range(nl):
-                v = h * km[k, j, ln]
-                sig[k, j, ln] = kth * (cc + v)
-                jac[k, j, ln] = c + v
-    _identity_rows(sig, free)
-    _identity_rows(jac, free)
+            o = U(W * (6 * j + k))
+            for ln in range(U(nl)):
+                v = h * km[o + ln]
+                sig[o + ln] = kth * (cc + v)
+                jac[o + ln] = c + v
+    _identity_rows(sig, free, n, nl)
+    _identity_rows(jac, free, n, nl)
     for ln in range(nl):
         ok_s[ln] = True
         ok_j[ln] = True
-    _block3_cholesky(sig, ok_s)
-    _block3_cholesky(jac, ok_j)
-    _log_det(sig, lds)
-    _log_det(jac, ldj)
+    _block3_cholesky(sig, ok_s, n, nl)
+    _block3_cholesky(jac, ok_j, n, nl)
+    _log_det(sig, n, nl, lds)
+    _log_det(jac, n, nl, ldj)
 
 
 @njit(**_opts)
-def _elements(y, cs, ss, l0, inv_l0, params, f, km, grad, energy):
-    """Force f (n, L), elastic energy (L,), the material band K_m (6, n, L) and the strain
-    gradient data grad (4, nel, L) = (c/l0, s/l0, b/2, a/2) of the Reissner chain with the
-    linear law, in one element loop (cs, ss (nel, L): cos, sin of the mean section rotation).
+def _trig(er, src, dst_c, dst_s, nel, nl):
+    """cos, sin of the element field src into the fields dst_c, dst_s (libm, as the single
+    kernel: a vector polynomial would not be bitwise equal)."""
+    for e in range(nel):
+        o = U(NF * W * e)
+        for ln in range(U(nl)):
+            a = er[o + src + ln]
+            er[o + dst_c + ln] = math.cos(a)
+            er[o + dst_s + ln] = math.sin(a)
 
-    Per lane these are the operations of element.beam_force (MODE_FAST) and
-    metropolis.material_band: with B_e's rows
-    da = (-c/l0, -s/l0, b/2, c/l0, s/l0, b/2), db = (s/l0, -c/l0, -a/2, -s/l0, c/l0, -a/2),
-    dkappa = (0, 0, -1/l0, 0, 0, 1/l0), K_m += l0 [EA da da^T + kGA db db^T + EI dk dk^T]."""
-    n = y.shape[0]
-    nl = y.shape[1]
-    for i in range(n):
-        for ln in range(nl):
-            f[i, ln] = 0.0
-    for k in range(6):
-        for i in range(n):
-            for ln in range(nl):
-                km[k, i, ln] = 0.0
-    for ln in range(nl):
-        energy[ln] = 0.0
-    for e in range(l0.shape[0]):
-        i0 = 3 * e
+
+@njit(**_opts)
+def _mean_rotation(x, er, nel, nl):
+    """The mean section rotation of every element into E_ANG (element.mean_rotation_trig)."""
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        for ln in range(U(nl)):
+            er[o + E_ANG + ln] = 0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
+
+
+@njit(**_opts)
+def _elements(y, er, l0, inv_l0, params, n, nl, f, km, energy):
+    """Force f, elastic energy (per lane), the material band K_m and the strain-gradient
+    data (E_CI, E_SI, E_HB, E_HA) of the Reissner chain with the linear law, from y and
+    the cos, sin in E_C, E_S (element.beam_force, MODE_FAST, and metropolis.material_band:
+    with B_e's rows da = (-c/l0, -s/l0, b/2, c/l0, s/l0, b/2),
+    db = (s/l0, -c/l0, -a/2, -s/l0, c/l0, -a/2), dkappa = (0, 0, -1/l0, 0, 0, 1/l0),
+    K_m += l0 [EA da da^T + kGA db db^T + EI dk dk^T]). Split into loops that each touch
+    few arrays, so that the vectoriser's alias checks stay few."""
+    nel = l0.shape[0]
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
         le = l0[e]
         inv = inv_l0[e]
         ea = params[e, 0]
         ga = params[e, 1]
         ei = params[e, 2]
-        for ln in range(nl):
-            c = cs[e, ln]
-            s = ss[e, ln]
-            dx = y[i0 + 3, ln] - y[i0, ln]
-            dy = y[i0 + 4, ln] - y[i0 + 1, ln]
+        for ln in range(U(nl)):
+            c = er[o + E_C + ln]
+            s = er[o + E_S + ln]
+            dx = y[xo + U(3 * W) + ln] - y[xo + ln]
+            dy = y[xo + U(4 * W) + ln] - y[xo + U(W) + ln]
             a = (dx * c + dy * s) * inv
             b = (-dx * s + dy * c) * inv
-            kap = (y[i0 + 5, ln] - y[i0 + 2, ln]) * inv
+            kap = (y[xo + U(5 * W) + ln] - y[xo + U(2 * W) + ln]) * inv
             pa = ea * (a - 1.0)
             pb = ga * b
-            m = ei * kap
-            fz0 = pa * c - pb * s
-            fz1 = pa * s + pb * c
-            fz2 = le * (pa * b - pb * a)
-            energy[ln] += 0.5 * le * (ea * (a - 1.0) ** 2 + ga * b * b + ei * kap * kap)
-            f[i0, ln] -= fz0
-            f[i0 + 1, ln] -= fz1
-            f[i0 + 2, ln] += 0.5 * fz2 - m
-            f[i0 + 3, ln] += fz0
-            f[i0 + 4, ln] += fz1
-            f[i0 + 5, ln] += 0.5 * fz2 + m
-            ci = c * inv
-            si = s * inv
-            hb = 0.5 * b
-            ha = 0.5 * a
-            grad[0, e, ln] = ci
-            grad[1, e, ln] = si
-            grad[2, e, ln] = hb
-            grad[3, e, ln] = ha
-            # rows of B_e: da = (-ci, -si, hb, ci, si, hb), db = (si, -ci, -ha, -si, ci, -ha)
+            er[o + E_FZ0 + ln] = pa * c - pb * s
+            er[o + E_FZ1 + ln] = pa * s + pb * c
+            er[o + E_FZ2 + ln] = le * (pa * b - pb * a)
+            er[o + E_M + ln] = ei * kap
+            er[o + E_EN + ln] = 0.5 * le * (ea * (a - 1.0) ** 2 + ga * b * b + ei * kap * kap)
+            er[o + E_CI + ln] = c * inv
+            er[o + E_SI + ln] = s * inv
+            er[o + E_HB + ln] = 0.5 * b
+            er[o + E_HA + ln] = 0.5 * a
+    for i in range(U(n * W)):
+        f[i] = 0.0
+    for i in range(U(6 * n * W)):
+        km[i] = 0.0
+    for ln in range(nl):
+        energy[ln] = 0.0
+    for e in range(nel):
+        o = U(NF * W * e)
+        for ln in range(U(nl)):
+            energy[ln] += er[o + E_EN + ln]
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        for ln in range(U(nl)):
+            fz0 = er[o + E_FZ0 + ln]
+            fz1 = er[o + E_FZ1 + ln]
+            fz2 = er[o + E_FZ2 + ln]
+            m = er[o + E_M + ln]
+            f[xo + ln] -= fz0
+            f[xo + U(W) + ln] -= fz1
+            f[xo + U(2 * W) + ln] += 0.5 * fz2 - m
+            f[xo + U(3 * W) + ln] += fz0
+            f[xo + U(4 * W) + ln] += fz1
+            f[xo + U(5 * W) + ln] += 0.5 * fz2 + m
+    for e in range(nel):
+        o = U(NF * W * e)
+        bo = U(18 * W * e)  # column 3 e of the band
+        le = l0[e]
+        inv = inv_l0[e]
+        ea = params[e, 0]
+        ga = params[e, 1]
+        ei = params[e, 2]
+        for ln in range(U(nl)):
+            ci = er[o + E_CI + ln]
+            si = er[o + E_SI + ln]
+            hb = er[o + E_HB + ln]
+            ha = er[o + E_HA + ln]
+            # (grad_i[a] D_ii) for the rows da (a*), db (b*) and dkappa (k*)
             a0 = -ci * ea
             a1 = -si * ea
             a2 = hb * ea
@@ -334,218 +404,206 @@ def _elements(y, cs, ss, l0, inv_l0, params, f, km, grad, energy):
             b4 = ci * ga
             k2 = -inv * ei
             k5 = inv * ei
-            # column 0 (local DOF 0) ... column 5: band[a - b, i0 + b] += l0 v_ab, a >= b
-            km[0, i0, ln] += le * (a0 * -ci + b0 * si)
-            km[1, i0, ln] += le * (a1 * -ci + b1 * si)
-            km[2, i0, ln] += le * (a2 * -ci + b2 * si)
-            km[3, i0, ln] += le * (a3 * -ci + b3 * si)
-            km[4, i0, ln] += le * (a4 * -ci + b4 * si)
-            km[5, i0, ln] += le * (a2 * -ci + b2 * si)
-            km[0, i0 + 1, ln] += le * (a1 * -si + b1 * -ci)
-            km[1, i0 + 1, ln] += le * (a2 * -si + b2 * -ci)
-            km[2, i0 + 1, ln] += le * (a3 * -si + b3 * -ci)
-            km[3, i0 + 1, ln] += le * (a4 * -si + b4 * -ci)
-            km[4, i0 + 1, ln] += le * (a2 * -si + b2 * -ci)
-            km[0, i0 + 2, ln] += le * (a2 * hb + b2 * -ha + k2 * -inv)
-            km[1, i0 + 2, ln] += le * (a3 * hb + b3 * -ha)
-            km[2, i0 + 2, ln] += le * (a4 * hb + b4 * -ha)
-            km[3, i0 + 2, ln] += le * (a2 * hb + b2 * -ha + k5 * -inv)
-            km[0, i0 + 3, ln] += le * (a3 * ci + b3 * -si)
-            km[1, i0 + 3, ln] += le * (a4 * ci + b4 * -si)
-            km[2, i0 + 3, ln] += le * (a2 * ci + b2 * -si)
-            km[0, i0 + 4, ln] += le * (a4 * si + b4 * ci)
-            km[1, i0 + 4, ln] += le * (a2 * si + b2 * ci)
-            km[0, i0 + 5, ln] += le * (a2 * hb + b2 * -ha + k5 * inv)
+            # band[a - b, i0 + b] += l0 v_ab (a >= b) at ((i0 + b) 6 + a - b) W
+            km[bo + ln] += le * (a0 * -ci + b0 * si)
+            km[bo + U(W) + ln] += le * (a1 * -ci + b1 * si)
+            km[bo + U(2 * W) + ln] += le * (a2 * -ci + b2 * si)
+            km[bo + U(3 * W) + ln] += le * (a3 * -ci + b3 * si)
+            km[bo + U(4 * W) + ln] += le * (a4 * -ci + b4 * si)
+            km[bo + U(5 * W) + ln] += le * (a2 * -ci + b2 * si)
+            km[bo + U(6 * W) + ln] += le * (a1 * -si + b1 * -ci)
+            km[bo + U(7 * W) + ln] += le * (a2 * -si + b2 * -ci)
+            km[bo + U(8 * W) + ln] += le * (a3 * -si + b3 * -ci)
+            km[bo + U(9 * W) + ln] += le * (a4 * -si + b4 * -ci)
+            km[bo + U(10 * W) + ln] += le * (a2 * -si + b2 * -ci)
+            km[bo + U(12 * W) + ln] += le * (a2 * hb + b2 * -ha + k2 * -inv)
+            km[bo + U(13 * W) + ln] += le * (a3 * hb + b3 * -ha)
+            km[bo + U(14 * W) + ln] += le * (a4 * hb + b4 * -ha)
+            km[bo + U(15 * W) + ln] += le * (a2 * hb + b2 * -ha + k5 * -inv)
+            km[bo + U(18 * W) + ln] += le * (a3 * ci + b3 * -si)
+            km[bo + U(19 * W) + ln] += le * (a4 * ci + b4 * -si)
+            km[bo + U(20 * W) + ln] += le * (a2 * ci + b2 * -si)
+            km[bo + U(24 * W) + ln] += le * (a4 * si + b4 * ci)
+            km[bo + U(25 * W) + ln] += le * (a2 * si + b2 * ci)
+            km[bo + U(30 * W) + ln] += le * (a2 * hb + b2 * -ha + k5 * inv)
 
 
 @njit(**_opts)
-def _mean_rotation_trig(x, cs, ss, pbar):
-    """cos, sin of every element's mean section rotation (element.mean_rotation_trig)."""
-    nl = x.shape[1]
-    for e in range(cs.shape[0]):
-        for ln in range(nl):
-            pbar[e, ln] = 0.5 * (x[3 * e + 2, ln] + x[3 * e + 5, ln])
-    _trig(pbar, cs, ss)
-
-
-@njit(**_opts)
-def _trig(angle, cs, ss):
-    # libm cos/sin, as the single kernel (a vector polynomial would not be bitwise equal)
-    nl = angle.shape[1]
-    for e in range(angle.shape[0]):
-        for ln in range(nl):
-            cs[e, ln] = math.cos(angle[e, ln])
-            ss[e, ln] = math.sin(angle[e, ln])
-
-
-@njit(**_opts)
-def _impulse(z, sband, efac, amp, scale, chol, grad, inv_l0, free, eta, xi):
+def _impulse(z, sband, efac, amp, scale, chol, er, inv_l0, free, n, nl, eta, xi):
     """eta ~ N(0, Sigma(x)) (metropolis._proposal_impulse, isotropic friction): amp (S z +
     sum_e G_e z_e) plus the stress noise sqrt(kT) h sqrt(l0) B_e^T L_e z_e, with B_e(x)
-    from grad (see :func:`_elements`), scale[e] = sqrt(kT) h sqrt(l0_e) and chol (nel, 3) the
-    diagonal Cholesky factor sqrt(EA, kGA, EI) of the section tangent; 0 on fixed DOFs."""
-    n = eta.shape[0]
-    nl = eta.shape[1]
-    w = sband.shape[0] - 1
+    from the element record er (see :func:`_elements`), scale[e] = sqrt(kT) h sqrt(l0_e)
+    and chol (nel, 3) = sqrt(EA, kGA, EI), the Cholesky factor of the section tangent;
+    0 on fixed DOFs. z: the lanes' noise rows (width, W)."""
     for i in range(n):
+        o = U(W * i)
         d = sband[0, i]
-        for ln in range(nl):
-            eta[i, ln] = d * z[i, ln]
-        kmax = w if i >= w else i
+        for ln in range(U(nl)):
+            eta[o + ln] = d * z[o + ln]
+        kmax = 3 if i >= 3 else i
         for k in range(1, kmax + 1):
             v = sband[k, i - k]
-            for ln in range(nl):
-                eta[i, ln] += v * z[i - k, ln]
+            ok = U(W * (i - k))
+            for ln in range(U(nl)):
+                eta[o + ln] += v * z[ok + ln]
     nel = efac.shape[0]
     m = efac.shape[2]
     for e in range(nel):
-        i0 = 3 * e
         for c in range(m):
-            r = n + m * e + c
+            r = U(W * (n + m * e + c))
             for i in range(6):
                 g = efac[e, i, c]
-                for ln in range(nl):
-                    eta[i0 + i, ln] += g * z[r, ln]
-    for i in range(n):
-        for ln in range(nl):
-            eta[i, ln] *= amp
-            xi[i, ln] = 0.0
+                o = U(W * (3 * e + i))
+                for ln in range(U(nl)):
+                    eta[o + ln] += g * z[r + ln]
+    for i in range(U(n * W)):
+        eta[i] *= amp
+        xi[i] = 0.0
     nth = n + nel * m
     for e in range(nel):
-        i0 = 3 * e
-        r = nth + 3 * e
+        xo = U(3 * W * e)
+        o = U(NF * W * e)
+        r = U(W * (nth + 3 * e))
         sc = scale[e]
         l00 = chol[e, 0]
         l11 = chol[e, 1]
         l22 = chol[e, 2]
         inv = inv_l0[e]
-        for ln in range(nl):
-            s0 = l00 * z[r, ln]
-            s1 = l11 * z[r + 1, ln]
-            s2 = l22 * z[r + 2, ln]
-            ci = grad[0, e, ln]
-            si = grad[1, e, ln]
-            hb = grad[2, e, ln]
-            ha = grad[3, e, ln]
-            xi[i0, ln] += sc * (-ci * s0 + si * s1)
-            xi[i0 + 1, ln] += sc * (-si * s0 + -ci * s1)
-            xi[i0 + 2, ln] += sc * (hb * s0 + -ha * s1 + -inv * s2)
-            xi[i0 + 3, ln] += sc * (ci * s0 + -si * s1)
-            xi[i0 + 4, ln] += sc * (si * s0 + ci * s1)
-            xi[i0 + 5, ln] += sc * (hb * s0 + -ha * s1 + inv * s2)
+        for ln in range(U(nl)):
+            s0 = l00 * z[r + ln]
+            s1 = l11 * z[r + U(W) + ln]
+            s2 = l22 * z[r + U(2 * W) + ln]
+            ci = er[o + E_CI + ln]
+            si = er[o + E_SI + ln]
+            hb = er[o + E_HB + ln]
+            ha = er[o + E_HA + ln]
+            xi[xo + ln] += sc * (-ci * s0 + si * s1)
+            xi[xo + U(W) + ln] += sc * (-si * s0 + -ci * s1)
+            xi[xo + U(2 * W) + ln] += sc * (hb * s0 + -ha * s1 + -inv * s2)
+            xi[xo + U(3 * W) + ln] += sc * (ci * s0 + -si * s1)
+            xi[xo + U(4 * W) + ln] += sc * (si * s0 + ci * s1)
+            xi[xo + U(5 * W) + ln] += sc * (hb * s0 + -ha * s1 + inv * s2)
     for i in range(n):
+        o = U(W * i)
         if free[i]:
-            for ln in range(nl):
-                eta[i, ln] = eta[i, ln] + xi[i, ln]
+            for ln in range(U(nl)):
+                eta[o + ln] = eta[o + ln] + xi[o + ln]
         else:
-            for ln in range(nl):
-                eta[i, ln] = 0.0
+            for ln in range(U(nl)):
+                eta[o + ln] = 0.0
 
 
 @njit(**_opts)
-def _chain_update(x, dq, l0, inv_l0, free, y, cx, sx, cy, sy, pn):
-    """y = x + dq along the chain coordinates (stepper._curvilinear_update, alpha = 1);
-    cx, sx: cos/sin kept at x (in); cy, sy: at y (out)."""
-    n = x.shape[0]
-    nl = x.shape[1]
+def _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey):
+    """y = x + dq along the chain coordinates (stepper._curvilinear_update, alpha = 1),
+    with the kept cos, sin at x in ex (E_CC, E_SC); writes those of y into ey."""
     nel = l0.shape[0]
     for i in range(0, n, 3):
-        for ln in range(nl):
-            y[i + 2, ln] = x[i + 2, ln] + dq[i + 2, ln]
-    for ln in range(nl):
-        y[0, ln] = x[0, ln] + dq[0, ln]
-        y[1, ln] = x[1, ln] + dq[1, ln]
+        o = U(W * (i + 2))
+        for ln in range(U(nl)):
+            y[o + ln] = x[o + ln] + dq[o + ln]
+    for ln in range(U(nl)):
+        y[ln] = x[ln] + dq[ln]
+        y[U(W) + ln] = x[U(W) + ln] + dq[U(W) + ln]
     for e in range(nel):
-        i0 = 3 * e
-        for ln in range(nl):
-            pn[e, ln] = 0.5 * (x[i0 + 2, ln] + x[i0 + 5, ln]) + 0.5 * (dq[i0 + 2, ln] + dq[i0 + 5, ln])
-    _trig(pn, cy, sy)
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        for ln in range(U(nl)):
+            ey[o + E_ANG + ln] = (0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
+                                  + 0.5 * (dq[xo + U(2 * W) + ln] + dq[xo + U(5 * W) + ln]))
+    _trig(ey, E_ANG, E_CC, E_SC, nel, nl)
     for e in range(nel):
-        i0 = 3 * e
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
         inv = inv_l0[e]
         le = l0[e]
-        for ln in range(nl):
-            dx = x[i0 + 3, ln] - x[i0, ln]
-            dy = x[i0 + 4, ln] - x[i0 + 1, ln]
-            ddx = dq[i0 + 3, ln] - dq[i0, ln]
-            ddy = dq[i0 + 4, ln] - dq[i0 + 1, ln]
-            dpb = 0.5 * (dq[i0 + 2, ln] + dq[i0 + 5, ln])
-            c = cx[e, ln]
-            s = sx[e, ln]
+        for ln in range(U(nl)):
+            dx = x[xo + U(3 * W) + ln] - x[xo + ln]
+            dy = x[xo + U(4 * W) + ln] - x[xo + U(W) + ln]
+            ddx = dq[xo + U(3 * W) + ln] - dq[xo + ln]
+            ddy = dq[xo + U(4 * W) + ln] - dq[xo + U(W) + ln]
+            dpb = 0.5 * (dq[xo + U(2 * W) + ln] + dq[xo + U(5 * W) + ln])
+            c = ex[o + E_CC + ln]
+            s = ex[o + E_SC + ln]
             a = (dx * c + dy * s) * inv
             b = (-dx * s + dy * c) * inv
             an = a + ((ddx * c + ddy * s) * inv + b * dpb)
             bn = b + ((-ddx * s + ddy * c) * inv - a * dpb)
-            cn = cy[e, ln]
-            sn = sy[e, ln]
-            y[i0 + 3, ln] = y[i0, ln] + le * (an * cn - bn * sn)
-            y[i0 + 4, ln] = y[i0 + 1, ln] + le * (an * sn + bn * cn)
+            cn = ey[o + E_CC + ln]
+            sn = ey[o + E_SC + ln]
+            y[xo + U(3 * W) + ln] = y[xo + ln] + le * (an * cn - bn * sn)
+            y[xo + U(4 * W) + ln] = y[xo + U(W) + ln] + le * (an * sn + bn * cn)
     for i in range(n):
         if not free[i]:
-            for ln in range(nl):
-                y[i, ln] = x[i, ln] + dq[i, ln]
+            o = U(W * i)
+            for ln in range(U(nl)):
+                y[o + ln] = x[o + ln] + dq[o + ln]
 
 
 @njit(**_opts)
-def _chain_increment(y, x, l0, inv_l0, cy, sy, cx, sx, out):
-    """metropolis.strain_increment lane by lane: the dq with chain_update(y, dq) == x."""
-    n = y.shape[0]
-    nl = y.shape[1]
+def _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, out):
+    """metropolis.strain_increment lane by lane: the dq with chain_update(y, dq) == x
+    (ey, ex: the kept cos, sin at y and x)."""
     for i in range(0, n, 3):
-        for ln in range(nl):
-            out[i + 2, ln] = x[i + 2, ln] - y[i + 2, ln]
-    for ln in range(nl):
-        out[0, ln] = x[0, ln] - y[0, ln]
-        out[1, ln] = x[1, ln] - y[1, ln]
+        o = U(W * (i + 2))
+        for ln in range(U(nl)):
+            out[o + ln] = x[o + ln] - y[o + ln]
+    for ln in range(U(nl)):
+        out[ln] = x[ln] - y[ln]
+        out[U(W) + ln] = x[U(W) + ln] - y[U(W) + ln]
     for e in range(l0.shape[0]):
-        i0 = 3 * e
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
         inv = inv_l0[e]
         le = l0[e]
-        for ln in range(nl):
-            dxy = y[i0 + 3, ln] - y[i0, ln]
-            dyy = y[i0 + 4, ln] - y[i0 + 1, ln]
-            dxx = x[i0 + 3, ln] - x[i0, ln]
-            dyx = x[i0 + 4, ln] - x[i0 + 1, ln]
-            c = cy[e, ln]
-            s = sy[e, ln]
+        for ln in range(U(nl)):
+            dxy = y[xo + U(3 * W) + ln] - y[xo + ln]
+            dyy = y[xo + U(4 * W) + ln] - y[xo + U(W) + ln]
+            dxx = x[xo + U(3 * W) + ln] - x[xo + ln]
+            dyx = x[xo + U(4 * W) + ln] - x[xo + U(W) + ln]
+            c = ey[o + E_CC + ln]
+            s = ey[o + E_SC + ln]
+            cx = ex[o + E_CC + ln]
+            sx = ex[o + E_SC + ln]
             ay = (dxy * c + dyy * s) * inv
             by = (-dxy * s + dyy * c) * inv
-            ax = (dxx * cx[e, ln] + dyx * sx[e, ln]) * inv
-            bx = (-dxx * sx[e, ln] + dyx * cx[e, ln]) * inv
-            dpb = 0.5 * (out[i0 + 2, ln] + out[i0 + 5, ln])
+            ax = (dxx * cx + dyx * sx) * inv
+            bx = (-dxx * sx + dyx * cx) * inv
+            dpb = 0.5 * (out[xo + U(2 * W) + ln] + out[xo + U(5 * W) + ln])
             u = (ax - ay - by * dpb) * le
             v = (bx - by + ay * dpb) * le
-            out[i0 + 3, ln] = out[i0, ln] + u * c - v * s
-            out[i0 + 4, ln] = out[i0 + 1, ln] + u * s + v * c
+            out[xo + U(3 * W) + ln] = out[xo + ln] + u * c - v * s
+            out[xo + U(4 * W) + ln] = out[xo + U(W) + ln] + u * s + v * c
 
 
 @njit(**_opts)
-def _potential(energy, q, load_dofs, fext, out):
+def _potential(energy, q, load_dofs, fext, nl, out):
     """U = E - F.q per lane (metropolis._potential; only the free DOFs with a load)."""
-    nl = q.shape[1]
     for ln in range(nl):
         out[ln] = energy[ln]
     for j in range(load_dofs.shape[0]):
         d = load_dofs[j]
         f = fext[d]
-        for ln in range(nl):
-            out[ln] -= f * q[d, ln]
+        o = U(W * d)
+        for ln in range(U(nl)):
+            out[ln] -= f * q[o + ln]
 
 
 @njit(**_opts)
 def _blend(dst, src, mask):
-    """dst[..., ln] = src[..., ln] where mask[ln] (a 2-D view)."""
-    nl = dst.shape[1]
-    for i in range(dst.shape[0]):
-        for ln in range(nl):
+    """dst[..., ln] = src[..., ln] where mask[ln] (flat arrays with the lane stride W)."""
+    for i in range(dst.shape[0] // W):
+        o = U(W * i)
+        for ln in range(U(W)):
             if mask[ln]:
-                dst[i, ln] = src[i, ln]
+                dst[o + ln] = src[o + ln]
 
 
 @njit(**_opts)
 def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free, l0, params,
                record_every, record_dofs, records, status):
-    """Advance realizations b0 .. b0 + nl - 1 together (arguments: metropolis._run_one_strain)."""
+    """Advance realizations b0 .. b0 + nl - 1 (nl <= W) together (arguments:
+    metropolis._run_one_strain)."""
     n = q.shape[1]
     nel = l0.shape[0]
     nsteps = noise.shape[1]
@@ -578,100 +636,97 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             load_dofs[nload] = i
             nload += 1
     # state at x (kept) and proposal y; swapped as a whole when every lane accepts
-    x = np.empty((n, nl))
-    fx = np.empty((n, nl))
-    cxs = np.empty((nel, nl))
-    sxs = np.empty((nel, nl))
-    gx = np.empty((4, nel, nl))
-    sig_x = np.empty((6, n, nl))
-    jac_x = np.empty((6, n, nl))
-    y = np.empty((n, nl))
-    fy = np.empty((n, nl))
-    cys = np.empty((nel, nl))
-    sys_ = np.empty((nel, nl))
-    gy = np.empty((4, nel, nl))
-    sig_y = np.empty((6, n, nl))
-    jac_y = np.empty((6, n, nl))
-    # scratch
-    km = np.empty((6, n, nl))
-    cst = np.empty((nel, nl))
-    sst = np.empty((nel, nl))
-    ang = np.empty((nel, nl))
-    z = np.empty((width, nl))
-    eta = np.empty((n, nl))
-    xi = np.empty((n, nl))
-    dq = np.empty((n, nl))
-    back = np.empty((n, nl))
-    phi = np.empty((n, nl))
-    tmp = np.empty((n, nl))
-    ex = np.empty(nl)
-    ey = np.empty(nl)
-    ux = np.empty(nl)
-    uy = np.empty(nl)
-    ldsx = np.empty(nl)
-    ldjx = np.empty(nl)
-    ldsy = np.empty(nl)
-    ldjy = np.empty(nl)
-    qr = np.empty(nl)
-    qf = np.empty(nl)
-    ok_s = np.empty(nl, np.bool_)
-    ok_j = np.empty(nl, np.bool_)
-    accept = np.empty(nl, np.bool_)
-    reject = np.empty(nl, np.bool_)
-    cnt = np.zeros((nl, N_COUNTERS), np.int64)
+    x = np.zeros(n * W)
+    fx = np.zeros(n * W)
+    ex = np.zeros(nel * NF * W)
+    sig_x = np.zeros(6 * n * W)
+    jac_x = np.zeros(6 * n * W)
+    y = np.zeros(n * W)
+    fy = np.zeros(n * W)
+    ey = np.zeros(nel * NF * W)
+    sig_y = np.zeros(6 * n * W)
+    jac_y = np.zeros(6 * n * W)
+    km = np.zeros(6 * n * W)
+    z = np.zeros(width * W)
+    eta = np.zeros(n * W)
+    xi = np.zeros(n * W)
+    dq = np.zeros(n * W)
+    back = np.zeros(n * W)
+    phi = np.zeros(n * W)
+    tmp = np.zeros(n * W)
+    en = np.zeros(W)
+    ux = np.zeros(W)
+    uy = np.zeros(W)
+    ldsx = np.zeros(W)
+    ldjx = np.zeros(W)
+    ldsy = np.zeros(W)
+    ldjy = np.zeros(W)
+    qr = np.zeros(W)
+    qf = np.zeros(W)
+    ok_s = np.zeros(W, np.bool_)
+    ok_j = np.zeros(W, np.bool_)
+    accept = np.zeros(W, np.bool_)
+    cnt = np.zeros((W, N_COUNTERS), np.int64)
     for ln in range(nl):
         status[b0 + ln] = STATUS_OK
         for i in range(n):
-            x[i, ln] = q[b0 + ln, i]
-    # the current state: trig (curvilinear = from the state at the start), f, U, B, factors
-    _mean_rotation_trig(x, cxs, sxs, ang)
-    _elements(x, cxs, sxs, l0, inv_l0, params, fx, km, gx, ex)
-    _potential(ex, x, load_dofs, fext, ux)
-    _factor_bands(cband, c2, km, h, kth, free, sig_x, jac_x, ok_s, ok_j, ldsx, ldjx)
+            x[W * i + ln] = q[b0 + ln, i]
+    # the current state: trig (the kept one is the state's own at the start), f, U, B, factors
+    _mean_rotation(x, ex, nel, nl)
+    _trig(ex, E_ANG, E_C, E_S, nel, nl)
+    _trig(ex, E_ANG, E_CC, E_SC, nel, nl)
+    _elements(x, ex, l0, inv_l0, params, n, nl, fx, km, en)
+    _potential(en, x, load_dofs, fext, nl, ux)
+    _factor_bands(cband, c2, km, h, kth, free, n, nl, sig_x, jac_x, ok_s, ok_j, ldsx, ldjx)
     rec = 0
     sqrt2 = math.sqrt(2.0)
     for step in range(nsteps):
         for ln in range(nl):
             for j in range(width):
-                z[j, ln] = noise[b0 + ln, step, j]
-        _impulse(z, sband, efac, amp, scale, chol, gx, inv_l0, free, eta, xi)
+                z[W * j + ln] = noise[b0 + ln, step, j]
+        _impulse(z, sband, efac, amp, scale, chol, ex, inv_l0, free, n, nl, eta, xi)
         for i in range(n):
+            o = U(W * i)
             if free[i]:
                 fe = fext[i]
-                for ln in range(nl):
-                    dq[i, ln] = h * (fe - fx[i, ln]) + eta[i, ln]
+                for ln in range(U(nl)):
+                    dq[o + ln] = h * (fe - fx[o + ln]) + eta[o + ln]
             else:
-                for ln in range(nl):
-                    dq[i, ln] = 0.0
-        _block3_solve(jac_x, dq)
+                for ln in range(U(nl)):
+                    dq[o + ln] = 0.0
+        _block3_solve(jac_x, dq, n, nl)
         for i in range(n):
             if not free[i]:
-                for ln in range(nl):
-                    dq[i, ln] = 0.0
-        _chain_update(x, dq, l0, inv_l0, free, y, cxs, sxs, cys, sys_, ang)
+                o = U(W * i)
+                for ln in range(U(nl)):
+                    dq[o + ln] = 0.0
+        _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey)
         # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
-        _mean_rotation_trig(y, cst, sst, ang)
-        _elements(y, cst, sst, l0, inv_l0, params, fy, km, gy, ey)
-        _potential(ey, y, load_dofs, fext, uy)
-        _factor_bands(cband, c2, km, h, kth, free, sig_y, jac_y, ok_s, ok_j, ldsy, ldjy)
+        _mean_rotation(y, ey, nel, nl)
+        _trig(ey, E_ANG, E_C, E_S, nel, nl)
+        _elements(y, ey, l0, inv_l0, params, n, nl, fy, km, en)
+        _potential(en, y, load_dofs, fext, nl, uy)
+        _factor_bands(cband, c2, km, h, kth, free, n, nl, sig_y, jac_y, ok_s, ok_j, ldsy, ldjy)
         # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
-        _chain_increment(y, x, l0, inv_l0, cys, sys_, cxs, sxs, back)
+        _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, back)
         for i in range(n):
             if not free[i]:
-                for ln in range(nl):
-                    back[i, ln] = 0.0
-        _symmetric_matvec_shared(cband, back, phi)
-        _symmetric_matvec(km, back, tmp)
+                o = U(W * i)
+                for ln in range(U(nl)):
+                    back[o + ln] = 0.0
+        _symmetric_matvec_shared(cband, back, phi, nl)
+        _symmetric_matvec(km, back, tmp, n, nl)
         for i in range(n):
+            o = U(W * i)
             if free[i]:
                 fe = fext[i]
-                for ln in range(nl):
-                    phi[i, ln] = phi[i, ln] + h * tmp[i, ln] + h * (fy[i, ln] - fe)
+                for ln in range(U(nl)):
+                    phi[o + ln] = phi[o + ln] + h * tmp[o + ln] + h * (fy[o + ln] - fe)
             else:
-                for ln in range(nl):
-                    phi[i, ln] = 0.0
-        _quadratic(sig_y, phi, tmp, qr)
-        _quadratic(sig_x, eta, tmp, qf)
+                for ln in range(U(nl)):
+                    phi[o + ln] = 0.0
+        _quadratic(sig_y, phi, tmp, n, nl, qr)
+        _quadratic(sig_x, eta, tmp, n, nl, qf)
         n_acc = 0
         for ln in range(nl):
             acc = False
@@ -684,7 +739,6 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             else:
                 cnt[ln, C_INDEF] += 1
             accept[ln] = acc
-            reject[ln] = not acc
             cnt[ln, C_NEWTON] += 1
             cnt[ln, C_STEPS] += 1
             if acc:
@@ -697,30 +751,24 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         if n_acc == nl:
             x, y = y, x
             fx, fy = fy, fx
-            cxs, cys = cys, cxs
-            sxs, sys_ = sys_, sxs
-            gx, gy = gy, gx
+            ex, ey = ey, ex
             sig_x, sig_y = sig_y, sig_x
             jac_x, jac_y = jac_y, jac_x
         elif n_acc > 0:
             _blend(x, y, accept)
             _blend(fx, fy, accept)
-            _blend(cxs, cys, accept)
-            _blend(sxs, sys_, accept)
-            for k in range(4):
-                _blend(gx[k], gy[k], accept)
-            for k in range(6):
-                _blend(sig_x[k], sig_y[k], accept)
-                _blend(jac_x[k], jac_y[k], accept)
+            _blend(ex, ey, accept)
+            _blend(sig_x, sig_y, accept)
+            _blend(jac_x, jac_y, accept)
         if record_every > 0 and (step + 1) % record_every == 0:
             for ln in range(nl):
                 for j in range(record_dofs.shape[0]):
-                    records[b0 + ln, rec, j] = x[record_dofs[j], ln]
+                    records[b0 + ln, rec, j] = x[W * record_dofs[j] + ln]
             rec += 1
     for ln in range(nl):
         for i in range(n):
-            q[b0 + ln, i] = x[i, ln]
-            fq[b0 + ln, i] = fx[i, ln]
+            q[b0 + ln, i] = x[W * i + ln]
+            fq[b0 + ln, i] = fx[W * i + ln]
         for c in range(N_COUNTERS):
             counters[b0 + ln, c] += cnt[ln, c]
 
@@ -752,21 +800,28 @@ def batchable(aniso, measure, strain_proposal) -> bool:
     return bool(strain_proposal) and aniso.shape[0] == 0 and int(measure) == MODE_FAST
 
 
+def _lanes(lanes):
+    lanes = int(lanes)
+    if not 1 <= lanes <= LANES:
+        raise ValueError(f"lanes must be an integer in [1, {LANES}]; got {lanes}")
+    return lanes
+
+
 def run_block_batched(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
                       params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
                       residual_tol, reversibility_check, strain_proposal, record_every,
                       record_dofs, records, status, lanes=LANES):
     """:func:`polyfem.kernels.metropolis.run_block` (same arguments, same numbers) with the
-    chain-coordinate step run ``lanes`` realizations at a time in SIMD lanes; falls back to
-    ``run_block`` where :func:`batchable` is false."""
+    chain-coordinate step run ``lanes`` (<= LANES) realizations at a time in SIMD lanes;
+    falls back to ``run_block`` where :func:`batchable` is false."""
     if not batchable(aniso, measure, strain_proposal):
         return metropolis.run_block(q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                                     aniso, free, l0, params, response, measure, pos_tol, rot_tol,
                                     pos_limit, max_full, max_safe, residual_tol,
                                     reversibility_check, strain_proposal, record_every,
                                     record_dofs, records, status)
-    return _run_serial(int(lanes), q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free,
-                       l0, params, record_every, record_dofs, records, status)
+    return _run_serial(_lanes(lanes), q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
+                       free, l0, params, record_every, record_dofs, records, status)
 
 
 def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
@@ -783,6 +838,6 @@ def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sban
                                              residual_tol, reversibility_check, strain_proposal,
                                              record_every, record_dofs, records, status)
     # as many SIMD batches as threads when the batch is small, at most `lanes` lanes each
-    per = min(int(lanes), max(1, -(-q.shape[0] // get_num_threads())))
-    return _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
-                         free, l0, params, record_every, record_dofs, records, status)
+    per = min(_lanes(lanes), max(1, -(-q.shape[0] // get_num_threads())))
+    return _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free,
+                         l0, params, record_every, record_dofs, records, status)
