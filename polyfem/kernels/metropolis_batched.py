@@ -66,68 +66,68 @@ _opts = dict(cache=True, nogil=True, error_model="numpy")
 
 
 @njit(**_opts)
-def _block3_cholesky(ab, ok, n, nl):
-    """:func:`polyfem.kernels.banded.cholesky_block3` lane by lane, in place; ok (W,)
-    cleared where a pivot is not positive (the lane's factor is then garbage)."""
-    for i in range(n // 3):
-        o = U(18 * W * i)
-        # the previous node (used only for i > 0; unconditional, so that every offset
-        # in the lane loop is o plus a constant and the lanes provably independent)
-        p = o - U(18 * W)
-        for ln in range(U(nl)):
-            s00 = ab[o + ln]
-            s10 = ab[o + U(W) + ln]
-            s20 = ab[o + U(2 * W) + ln]
-            s11 = ab[o + U(6 * W) + ln]
-            s21 = ab[o + U(7 * W) + ln]
-            s22 = ab[o + U(12 * W) + ln]
-            if i > 0:
-                # previous diagonal factor (reciprocal diagonal) and the coupling block
-                i00 = ab[p + ln]
-                p10 = ab[p + U(W) + ln]
-                p20 = ab[p + U(2 * W) + ln]
-                i11 = ab[p + U(6 * W) + ln]
-                p21 = ab[p + U(7 * W) + ln]
-                i22 = ab[p + U(12 * W) + ln]
-                m00 = ab[p + U(3 * W) + ln] * i00
-                m01 = (ab[p + U(8 * W) + ln] - m00 * p10) * i11
-                m02 = (ab[p + U(13 * W) + ln] - m00 * p20 - m01 * p21) * i22
-                m10 = ab[p + U(4 * W) + ln] * i00
-                m11 = (ab[p + U(9 * W) + ln] - m10 * p10) * i11
-                m12 = (ab[p + U(14 * W) + ln] - m10 * p20 - m11 * p21) * i22
-                m20 = ab[p + U(5 * W) + ln] * i00
-                m21 = (ab[p + U(10 * W) + ln] - m20 * p10) * i11
-                m22 = (ab[p + U(15 * W) + ln] - m20 * p20 - m21 * p21) * i22
-                ab[p + U(3 * W) + ln] = m00
-                ab[p + U(8 * W) + ln] = m01
-                ab[p + U(13 * W) + ln] = m02
-                ab[p + U(4 * W) + ln] = m10
-                ab[p + U(9 * W) + ln] = m11
-                ab[p + U(14 * W) + ln] = m12
-                ab[p + U(5 * W) + ln] = m20
-                ab[p + U(10 * W) + ln] = m21
-                ab[p + U(15 * W) + ln] = m22
-                s00 -= m00 * m00 + m01 * m01 + m02 * m02
-                s10 -= m10 * m00 + m11 * m01 + m12 * m02
-                s20 -= m20 * m00 + m21 * m01 + m22 * m02
-                s11 -= m10 * m10 + m11 * m11 + m12 * m12
-                s21 -= m20 * m10 + m21 * m11 + m22 * m12
-                s22 -= m20 * m20 + m21 * m21 + m22 * m22
-            r00 = 1.0 / math.sqrt(s00)
-            l10 = s10 * r00
-            l20 = s20 * r00
-            t1 = s11 - l10 * l10
-            r11 = 1.0 / math.sqrt(t1)
-            l21 = (s21 - l20 * l10) * r11
-            t2 = s22 - l20 * l20 - l21 * l21
-            r22 = 1.0 / math.sqrt(t2)
-            ab[o + ln] = r00
-            ab[o + U(W) + ln] = l10
-            ab[o + U(2 * W) + ln] = l20
-            ab[o + U(6 * W) + ln] = r11
-            ab[o + U(7 * W) + ln] = l21
-            ab[o + U(12 * W) + ln] = r22
-            ok[ln] = ok[ln] & (s00 > 0.0) & (t1 > 0.0) & (t2 > 0.0) & (t2 < np.inf)
+def _cholesky_node(ab, i, ok, nl):
+    """Node i's step of :func:`polyfem.kernels.banded.cholesky_block3` (nodes 0 .. i - 1
+    factored already), lane by lane, in place; ok (W,) cleared where a pivot is not
+    positive (the lane's factor is then garbage)."""
+    o = U(18 * W * i)
+    # the previous node (used only for i > 0; unconditional, so that every offset in the
+    # lane loop is o plus a constant and the lanes provably independent)
+    p = o - U(18 * W)
+    for ln in range(U(nl)):
+        s00 = ab[o + ln]
+        s10 = ab[o + U(W) + ln]
+        s20 = ab[o + U(2 * W) + ln]
+        s11 = ab[o + U(6 * W) + ln]
+        s21 = ab[o + U(7 * W) + ln]
+        s22 = ab[o + U(12 * W) + ln]
+        if i > 0:
+            # previous diagonal factor (reciprocal diagonal) and the coupling block
+            i00 = ab[p + ln]
+            p10 = ab[p + U(W) + ln]
+            p20 = ab[p + U(2 * W) + ln]
+            i11 = ab[p + U(6 * W) + ln]
+            p21 = ab[p + U(7 * W) + ln]
+            i22 = ab[p + U(12 * W) + ln]
+            m00 = ab[p + U(3 * W) + ln] * i00
+            m01 = (ab[p + U(8 * W) + ln] - m00 * p10) * i11
+            m02 = (ab[p + U(13 * W) + ln] - m00 * p20 - m01 * p21) * i22
+            m10 = ab[p + U(4 * W) + ln] * i00
+            m11 = (ab[p + U(9 * W) + ln] - m10 * p10) * i11
+            m12 = (ab[p + U(14 * W) + ln] - m10 * p20 - m11 * p21) * i22
+            m20 = ab[p + U(5 * W) + ln] * i00
+            m21 = (ab[p + U(10 * W) + ln] - m20 * p10) * i11
+            m22 = (ab[p + U(15 * W) + ln] - m20 * p20 - m21 * p21) * i22
+            ab[p + U(3 * W) + ln] = m00
+            ab[p + U(8 * W) + ln] = m01
+            ab[p + U(13 * W) + ln] = m02
+            ab[p + U(4 * W) + ln] = m10
+            ab[p + U(9 * W) + ln] = m11
+            ab[p + U(14 * W) + ln] = m12
+            ab[p + U(5 * W) + ln] = m20
+            ab[p + U(10 * W) + ln] = m21
+            ab[p + U(15 * W) + ln] = m22
+            s00 -= m00 * m00 + m01 * m01 + m02 * m02
+            s10 -= m10 * m00 + m11 * m01 + m12 * m02
+            s20 -= m20 * m00 + m21 * m01 + m22 * m02
+            s11 -= m10 * m10 + m11 * m11 + m12 * m12
+            s21 -= m20 * m10 + m21 * m11 + m22 * m12
+            s22 -= m20 * m20 + m21 * m21 + m22 * m22
+        r00 = 1.0 / math.sqrt(s00)
+        l10 = s10 * r00
+        l20 = s20 * r00
+        t1 = s11 - l10 * l10
+        r11 = 1.0 / math.sqrt(t1)
+        l21 = (s21 - l20 * l10) * r11
+        t2 = s22 - l20 * l20 - l21 * l21
+        r22 = 1.0 / math.sqrt(t2)
+        ab[o + ln] = r00
+        ab[o + U(W) + ln] = l10
+        ab[o + U(2 * W) + ln] = l20
+        ab[o + U(6 * W) + ln] = r11
+        ab[o + U(7 * W) + ln] = l21
+        ab[o + U(12 * W) + ln] = r22
+        ok[ln] = ok[ln] & (s00 > 0.0) & (t1 > 0.0) & (t2 > 0.0) & (t2 < np.inf)
 
 
 @njit(**_opts)
@@ -187,17 +187,6 @@ def _block3_solve(ab, x, n, nl):
 
 
 @njit(**_opts)
-def _log_det(ab, n, nl, out):
-    """log det A per lane from the block-Cholesky factor (diagonal holds 1/L_ii)."""
-    for ln in range(nl):
-        out[ln] = 0.0
-    for j in range(n):
-        o = U(6 * W * j)
-        for ln in range(U(nl)):
-            out[ln] -= 2.0 * math.log(ab[o + ln])
-
-
-@njit(**_opts)
 def _quadratic(factor, v, tmp, n, nl, out):
     """out[ln] = v^T A^-1 v per lane with the factor of A (as metropolis._quadratic)."""
     for i in range(U(n * W)):
@@ -253,46 +242,35 @@ def _symmetric_matvec(ab, x, y, n, nl):
 
 
 @njit(**_opts)
-def _identity_rows(band, free, n, nl):
-    """banded.identity_rows on every lane."""
-    for d in range(n):
-        if not free[d]:
-            for k in range(6):
-                o = U(W * (6 * d + k))
-                for ln in range(U(nl)):
-                    band[o + ln] = 0.0
-                if k > 0 and d - k >= 0:
-                    o = U(W * (6 * (d - k) + k))
-                    for ln in range(U(nl)):
-                        band[o + ln] = 0.0
-            o = U(W * 6 * d)
-            for ln in range(U(nl)):
-                band[o + ln] = 1.0
-
-
-@njit(**_opts)
-def _factor_bands(cb, c2, km, h, kth, free, n, nl, sig, jac, ok_s, ok_j, lds, ldj):
-    """Sigma = kT h (2 C + h K_m) and J = C + h K_m per lane (h K_m formed once for both),
-    fixed DOFs identity, factored; log dets into lds, ldj and the success flags into
-    ok_s, ok_j (metropolis._noise_covariance and metropolis._jacobian)."""
-    for j in range(n):
+def _factor_node(cb, c2, km, h, kth, free, i, n, nl, sig, jac, ok_s, ok_j, lds, ldj):
+    """Node i's columns of Sigma = kT h (2 C + h K_m) and J = C + h K_m (h K_m formed once
+    for both; rows and columns of fixed DOFs those of the identity, as
+    banded.identity_rows), their block-Cholesky step and log-det terms
+    (metropolis._noise_covariance, metropolis._jacobian), once K_m's node-i columns are
+    complete: the factorisations stream behind the element loop."""
+    for c in range(3 * i, 3 * i + 3):
         for k in range(6):
-            c = cb[k, j]
-            cc = c2[k, j]
-            o = U(W * (6 * j + k))
-            for ln in range(U(nl)):
-                v = h * km[o + ln]
-                sig[o + ln] = kth * (cc + v)
-                jac[o + ln] = c + v
-    _identity_rows(sig, free, n, nl)
-    _identity_rows(jac, free, n, nl)
-    for ln in range(nl):
-        ok_s[ln] = True
-        ok_j[ln] = True
-    _block3_cholesky(sig, ok_s, n, nl)
-    _block3_cholesky(jac, ok_j, n, nl)
-    _log_det(sig, n, nl, lds)
-    _log_det(jac, n, nl, ldj)
+            o = U(W * (6 * c + k))
+            if free[c] and (c + k >= n or free[c + k]):
+                cbv = cb[k, c]
+                cc = c2[k, c]
+                for ln in range(U(nl)):
+                    v = h * km[o + ln]
+                    sig[o + ln] = kth * (cc + v)
+                    jac[o + ln] = cbv + v
+            else:
+                d = 1.0 if k == 0 else 0.0
+                for ln in range(U(nl)):
+                    sig[o + ln] = d
+                    jac[o + ln] = d
+    _cholesky_node(sig, i, ok_s, nl)
+    _cholesky_node(jac, i, ok_j, nl)
+    for c in range(3 * i, 3 * i + 3):
+        o = U(6 * W * c)
+        for ln in range(U(nl)):
+            lds[ln] -= 2.0 * math.log(sig[o + ln])
+        for ln in range(U(nl)):
+            ldj[ln] -= 2.0 * math.log(jac[o + ln])
 
 
 @njit(**_opts)
@@ -318,14 +296,17 @@ def _mean_rotation(x, er, nel, nl):
 
 
 @njit(**_opts)
-def _elements(y, er, l0, inv_l0, params, n, nl, f, km, energy):
+def _elements(y, er, l0, inv_l0, params, cb, c2, h, kth, free, n, nl, f, km, energy, sig,
+              jac, ok_s, ok_j, lds, ldj):
     """Force f, elastic energy (per lane), the material band K_m and the strain-gradient
     data (E_CI, E_SI, E_HB, E_HA) of the Reissner chain with the linear law, from y and
     the cos, sin in E_C, E_S (element.beam_force, MODE_FAST, and metropolis.material_band:
     with B_e's rows da = (-c/l0, -s/l0, b/2, c/l0, s/l0, b/2),
     db = (s/l0, -c/l0, -a/2, -s/l0, c/l0, -a/2), dkappa = (0, 0, -1/l0, 0, 0, 1/l0),
-    K_m += l0 [EA da da^T + kGA db db^T + EI dk dk^T]). Split into loops that each touch
-    few arrays, so that the vectoriser's alias checks stay few."""
+    K_m += l0 [EA da da^T + kGA db db^T + EI dk dk^T]); node by node behind the assembly,
+    Sigma and J factored, their log dets into lds, ldj and success flags into ok_s, ok_j
+    (:func:`_factor_node`). Split into lane loops that each touch few arrays, so that the
+    vectoriser's alias checks stay few."""
     nel = l0.shape[0]
     for e in range(nel):
         o = U(NF * W * e)
@@ -354,17 +335,28 @@ def _elements(y, er, l0, inv_l0, params, n, nl, f, km, energy):
             er[o + E_SI + ln] = s * inv
             er[o + E_HB + ln] = 0.5 * b
             er[o + E_HA + ln] = 0.5 * a
-    for i in range(U(n * W)):
-        f[i] = 0.0
-    for i in range(U(6 * n * W)):
-        km[i] = 0.0
     for ln in range(nl):
         energy[ln] = 0.0
+        ok_s[ln] = True
+        ok_j[ln] = True
+        lds[ln] = 0.0
+        ldj[ln] = 0.0
     for e in range(nel):
         o = U(NF * W * e)
         for ln in range(U(nl)):
             energy[ln] += er[o + E_EN + ln]
+    for i in range(U(3 * W)):
+        f[i] = 0.0
+    for i in range(U(18 * W)):
+        km[i] = 0.0
     for e in range(nel):
+        # node e + 1 gets its first contributions now, from element e
+        xn = U(3 * W * (e + 1))
+        for i in range(U(3 * W)):
+            f[xn + i] = 0.0
+        bn = U(18 * W * (e + 1))
+        for i in range(U(18 * W)):
+            km[bn + i] = 0.0
         o = U(NF * W * e)
         xo = U(3 * W * e)
         for ln in range(U(nl)):
@@ -378,8 +370,6 @@ def _elements(y, er, l0, inv_l0, params, n, nl, f, km, energy):
             f[xo + U(3 * W) + ln] += fz0
             f[xo + U(4 * W) + ln] += fz1
             f[xo + U(5 * W) + ln] += 0.5 * fz2 + m
-    for e in range(nel):
-        o = U(NF * W * e)
         bo = U(18 * W * e)  # column 3 e of the band
         le = l0[e]
         inv = inv_l0[e]
@@ -426,6 +416,9 @@ def _elements(y, er, l0, inv_l0, params, n, nl, f, km, energy):
             km[bo + U(24 * W) + ln] += le * (a4 * si + b4 * ci)
             km[bo + U(25 * W) + ln] += le * (a2 * si + b2 * ci)
             km[bo + U(30 * W) + ln] += le * (a2 * hb + b2 * -ha + k5 * inv)
+        # node e is complete (elements e - 1 and e): its step of both factorisations
+        _factor_node(cb, c2, km, h, kth, free, e, n, nl, sig, jac, ok_s, ok_j, lds, ldj)
+    _factor_node(cb, c2, km, h, kth, free, nel, n, nl, sig, jac, ok_s, ok_j, lds, ldj)
 
 
 @njit(**_opts)
@@ -675,9 +668,9 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     _mean_rotation(x, ex, nel, nl)
     _trig(ex, E_ANG, E_C, E_S, nel, nl)
     _trig(ex, E_ANG, E_CC, E_SC, nel, nl)
-    _elements(x, ex, l0, inv_l0, params, n, nl, fx, km, en)
+    _elements(x, ex, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fx, km, en, sig_x,
+              jac_x, ok_s, ok_j, ldsx, ldjx)
     _potential(en, x, load_dofs, fext, nl, ux)
-    _factor_bands(cband, c2, km, h, kth, free, n, nl, sig_x, jac_x, ok_s, ok_j, ldsx, ldjx)
     rec = 0
     sqrt2 = math.sqrt(2.0)
     for step in range(nsteps):
@@ -704,9 +697,9 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
         _mean_rotation(y, ey, nel, nl)
         _trig(ey, E_ANG, E_C, E_S, nel, nl)
-        _elements(y, ey, l0, inv_l0, params, n, nl, fy, km, en)
+        _elements(y, ey, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fy, km, en, sig_y,
+                  jac_y, ok_s, ok_j, ldsy, ldjy)
         _potential(en, y, load_dofs, fext, nl, uy)
-        _factor_bands(cband, c2, km, h, kth, free, n, nl, sig_y, jac_y, ok_s, ok_j, ldsy, ldjy)
         # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
         _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, back)
         for i in range(n):
@@ -837,7 +830,8 @@ def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sban
                                              pos_tol, rot_tol, pos_limit, max_full, max_safe,
                                              residual_tol, reversibility_check, strain_proposal,
                                              record_every, record_dofs, records, status)
-    # as many SIMD batches as threads when the batch is small, at most `lanes` lanes each
-    per = min(_lanes(lanes), max(1, -(-q.shape[0] // get_num_threads())))
+    # as many SIMD batches as threads when the batch is small, at most `lanes` lanes each,
+    # but not fewer than 4 (a vector of doubles) unless `lanes` says so
+    per = min(_lanes(lanes), max(4, -(-q.shape[0] // get_num_threads())))
     return _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free,
                          l0, params, record_every, record_dofs, records, status)
