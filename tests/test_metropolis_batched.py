@@ -63,8 +63,11 @@ def test_threaded_batches_give_the_serial_numbers():
         np.testing.assert_array_equal(a, b)
 
 
-def test_anisotropic_friction_falls_back_to_the_single_kernel():
+def test_anisotropic_friction_and_other_laws_fall_back_to_the_single_kernel():
     model = _model("free", 2.0)
     assert not metropolis_batched.batchable(np.ones((3, 2)), model.filament.measure_code, True)
     assert not metropolis_batched.batchable(model.anisotropy, 1, True)
     assert not metropolis_batched.batchable(model.anisotropy, 0, False)
+    # one long chain alone: the single kernel (the lane stride would waste memory traffic)
+    assert not metropolis_batched.batchable(model.anisotropy, 0, True, batch=1, elements=2000)
+    assert metropolis_batched.batchable(model.anisotropy, 0, True, batch=2, elements=2000)

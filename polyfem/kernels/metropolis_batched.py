@@ -54,13 +54,14 @@ U = np.uint64  # lane loops index with unsigned integers: no negative-index wrap
 #   DOF vector v (n, W):             v[d W + ln]
 #   lower band ab[r, c] (6, n, W):   node-major, column c, row r at (6 c + r) W + ln
 #   element record (nel, NF, W):     field f of element e at (NF e + f) W + ln
-NF = 14
-E_CC, E_SC, E_CI, E_SI, E_HB, E_HA, E_C, E_S, E_FZ0, E_FZ1, E_FZ2, E_M, E_EN, E_ANG = (
+NF = 15
+E_CC, E_SC, E_CI, E_SI, E_HB, E_HA, E_C, E_S, E_FZ0, E_FZ1, E_FZ2, E_M, E_EN, E_ANG, E_PN = (
     np.uint64(f * W) for f in range(NF))
 # E_CC, E_SC: cos, sin of the mean section rotation as kept by the chain update;
 # E_C, E_S: as recomputed from the state (the two differ in the last bit);
 # E_CI, E_SI, E_HB, E_HA: c/l0, s/l0, b/2, a/2, the strain-gradient data of B_e;
-# E_FZ*, E_M, E_EN: the element force in reduced coordinates and its energy (scratch)
+# E_FZ*, E_M, E_EN: the element force in reduced coordinates and its energy (scratch);
+# E_ANG, E_PN: the mean rotation from the state and as updated by the chain update
 
 _opts = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -286,6 +287,22 @@ def _trig(er, src, dst_c, dst_s, nel, nl):
 
 
 @njit(**_opts)
+def _state_trig(er, nel, nl):
+    """cos, sin of the state's own mean rotations (E_ANG) into E_C, E_S; where the angle
+    is bitwise the chain update's (E_PN, often), its cos and sin are taken over."""
+    for e in range(nel):
+        o = U(NF * W * e)
+        for ln in range(U(nl)):
+            a = er[o + E_ANG + ln]
+            if a == er[o + E_PN + ln]:
+                er[o + E_C + ln] = er[o + E_CC + ln]
+                er[o + E_S + ln] = er[o + E_SC + ln]
+            else:
+                er[o + E_C + ln] = math.cos(a)
+                er[o + E_S + ln] = math.sin(a)
+
+
+@njit(**_opts)
 def _mean_rotation(x, er, nel, nl):
     """The mean section rotation of every element into E_ANG (element.mean_rotation_trig)."""
     for e in range(nel):
@@ -436,6 +453,8 @@ def _impulse(z, sband, efac, amp, scale, chol, er, inv_l0, free, n, nl, eta, xi)
         kmax = 3 if i >= 3 else i
         for k in range(1, kmax + 1):
             v = sband[k, i - k]
+            if v == 0.0:
+                continue  # eta + 0 z == eta (z finite): the factor has two empty diagonals
             ok = U(W * (i - k))
             for ln in range(U(nl)):
                 eta[o + ln] += v * z[ok + ln]
@@ -502,9 +521,9 @@ def _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey):
         o = U(NF * W * e)
         xo = U(3 * W * e)
         for ln in range(U(nl)):
-            ey[o + E_ANG + ln] = (0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
-                                  + 0.5 * (dq[xo + U(2 * W) + ln] + dq[xo + U(5 * W) + ln]))
-    _trig(ey, E_ANG, E_CC, E_SC, nel, nl)
+            ey[o + E_PN + ln] = (0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
+                                 + 0.5 * (dq[xo + U(2 * W) + ln] + dq[xo + U(5 * W) + ln]))
+    _trig(ey, E_PN, E_CC, E_SC, nel, nl)
     for e in range(nel):
         o = U(NF * W * e)
         xo = U(3 * W * e)
@@ -696,7 +715,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey)
         # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
         _mean_rotation(y, ey, nel, nl)
-        _trig(ey, E_ANG, E_C, E_S, nel, nl)
+        _state_trig(ey, nel, nl)
         _elements(y, ey, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fy, km, en, sig_y,
                   jac_y, ok_s, ok_j, ldsy, ldjy)
         _potential(en, y, load_dofs, fext, nl, uy)
@@ -788,8 +807,16 @@ def _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     return 0
 
 
-def batchable(aniso, measure, strain_proposal) -> bool:
+#: a single realization of a chain longer than this runs the single kernel: with one lane
+#: in use, the lane stride would multiply the memory traffic by LANES (measured: 0.9x the
+#: single kernel at N = 2000, 1.4-1.7x faster at N <= 200; benchmarks/bench_batched.py)
+SINGLE_LANE_MAX_ELEMENTS = 1000
+
+
+def batchable(aniso, measure, strain_proposal, batch=LANES, elements=0) -> bool:
     """Whether :func:`run_block_batched` runs the batched kernel (else it falls back)."""
+    if batch == 1 and elements > SINGLE_LANE_MAX_ELEMENTS:
+        return False
     return bool(strain_proposal) and aniso.shape[0] == 0 and int(measure) == MODE_FAST
 
 
@@ -807,7 +834,7 @@ def run_block_batched(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, 
     """:func:`polyfem.kernels.metropolis.run_block` (same arguments, same numbers) with the
     chain-coordinate step run ``lanes`` (<= LANES) realizations at a time in SIMD lanes;
     falls back to ``run_block`` where :func:`batchable` is false."""
-    if not batchable(aniso, measure, strain_proposal):
+    if not batchable(aniso, measure, strain_proposal, q.shape[0], l0.shape[0]):
         return metropolis.run_block(q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                                     aniso, free, l0, params, response, measure, pos_tol, rot_tol,
                                     pos_limit, max_full, max_safe, residual_tol,
@@ -824,7 +851,7 @@ def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sban
                                lanes=LANES):
     """As :func:`run_block_batched`, the SIMD batches spread over numba threads
     (:func:`polyfem.kernels.metropolis.run_block_parallel` where it falls back)."""
-    if not batchable(aniso, measure, strain_proposal):
+    if not batchable(aniso, measure, strain_proposal, q.shape[0], l0.shape[0]):
         return metropolis.run_block_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband,
                                              efac, aniso, free, l0, params, response, measure,
                                              pos_tol, rot_tol, pos_limit, max_full, max_safe,
