@@ -2,34 +2,43 @@
 
 The same step as :func:`polyfem.kernels.metropolis._run_one_strain` (the
 Metropolis-adjusted backward-Euler proposal along the chain coordinates, no Newton
-solve; docs/model.md section 10.1), for a batch of ``lanes`` realizations at once:
-every state array carries the lane as its last, contiguous axis (x (n, L), the bands
-(6, n, L), the element data (nel, L)), and every loop -- the impulse, the banded
-block-Cholesky factorisations and solves, the chain update, the element loop with the
-force, energy and material band K_m, the reverse increment -- runs over the lanes
-innermost, so LLVM can vectorise across realizations.
+solve; docs/model.md section 10.1), for a batch of up to ``LANES`` realizations at
+once. Every state array is flat with the lane innermost and a compile-time lane stride
+(DOF vectors (n, W), bands node-major (n, 6, W), element records (nel, NF, W); see the
+layout note below), and every loop -- the impulse, the block-Cholesky factorisations
+and solves, the chain update, the element loop with the force, energy and material band
+K_m, the reverse increment -- runs over the lanes innermost, so LLVM vectorises across
+realizations (checked with the loop-vectorize remarks: width 4 on AVX-512 hardware,
+LLVM's preferred 256-bit width; docs/benchmarks.md).
 
 Each lane performs the IEEE operations of the single-realization kernel in the same
 order (fastmath off, no contraction into FMAs), so a lane gives *bitwise* the numbers
 of ``_run_one_strain`` for the same noise rows (tests/test_metropolis_batched.py).
 Terms that the single kernel multiplies by an exact zero (the off-diagonal entries of
-the linear law's section tangent, the zero entries of the curvature gradient) are left
-out; they could only change the sign of an exact zero.
+the linear law's section tangent, the zero entries of the curvature gradient, the empty
+diagonals of the drag and noise bands) are left out; they could only change the sign
+of an exact zero.
 
 Work done once per step instead of twice (exactly):
 
-* the strain gradients B_e(y) and the trigonometry of the proposal's mean section
-  rotations are computed in one element loop with its force and energy, and kept: if
-  y is accepted they are the next step's B_e(x) for the stress noise (the single
-  kernel recomputes them in ``beam_force``, ``material_band`` and ``_fdt_impulse``);
-* h K_m(y) is formed once for both Sigma(y) and J(y); the factors of Sigma and J at y
-  become those at x on acceptance (as in the single kernel);
-* an accepted batch swaps the proposal and state buffers instead of copying them.
+* the strain gradients B_e(y), the force, the energy and K_m(y) come from one element
+  loop, and B_e(y) is kept: if y is accepted it is the next step's B_e(x) for the stress
+  noise (the single kernel recomputes it in ``beam_force``, ``material_band`` and
+  ``_fdt_impulse``, with two more sets of cos/sin);
+* h K_m(y) is formed once for both Sigma(y) and J(y), and both are built, factored and
+  their log dets summed node by node right behind the element loop (one pass over the
+  bands instead of four); the factors at y become those at x on acceptance (as in the
+  single kernel);
+* the chain update's cos/sin are taken over where the state's own mean rotation is
+  bitwise the same angle;
+* when every lane accepts, the proposal and state buffers are swapped, not copied.
 
 Scope: isotropic friction, Reissner strains with the built-in linear law (MODE_FAST),
 fixed DOFs on node 0 (free and grafted ends; the caller's ``strain_proposal``).
 Anything else (anisotropic friction, the chord measure, a custom law, the Cartesian
 Newton proposal) is passed on unchanged to :func:`polyfem.kernels.metropolis.run_block`.
+The transcendentals (cos, sin, the 2 n logs of the log dets, erfc) stay libm calls per
+lane: a vector version would not be bitwise libm.
 """
 from __future__ import annotations
 
