@@ -71,3 +71,29 @@ def test_anisotropic_friction_and_other_laws_fall_back_to_the_single_kernel():
     # one long chain alone: the single kernel (the lane stride would waste memory traffic)
     assert not metropolis_batched.batchable(model.anisotropy, 0, True, batch=1, elements=2000)
     assert metropolis_batched.batchable(model.anisotropy, 0, True, batch=2, elements=2000)
+
+
+def test_advance_gives_the_same_numbers_with_the_batched_kernel_switched_in(monkeypatch):
+    """The drop-in switch in BrownianFilament.advance (same argument list): an ensemble of
+    5 realizations advanced through the model is bitwise the same either way."""
+    import types
+
+    import polyfem.dynamics.model as model_module
+
+    model = _model("grafted", 0.5, True)
+    fil = model.filament
+    dt = 2e-3 * fil.length ** 4 / fil.bending_stiffness / 5000
+
+    def advance():
+        rs = [model.new_realization(20 + i, initial="equilibrium") for i in range(5)]
+        out = model.advance(rs, 60, dt, record_every=1, record_dofs=np.arange(fil.n_dofs))
+        return out, np.stack([r.q for r in rs]), np.stack([r.counters for r in rs])
+
+    ref = advance()
+    switched = types.SimpleNamespace(**vars(metropolis))
+    switched.run_block = metropolis_batched.run_block_batched
+    switched.run_block_parallel = metropolis_batched.run_block_batched_parallel
+    monkeypatch.setattr(model_module, "metropolis", switched)
+    new = advance()
+    for a, b in zip(ref, new):
+        np.testing.assert_array_equal(a, b)
