@@ -1,0 +1,873 @@
+"""Batched Metropolis chain step: realizations as the innermost (SIMD) array axis.
+
+The same step as :func:`polyfem.kernels.metropolis._run_one_strain` (the
+Metropolis-adjusted backward-Euler proposal along the chain coordinates, no Newton
+solve; docs/model.md section 10.1), for a batch of up to ``LANES`` realizations at
+once. Every state array is flat with the lane innermost and a compile-time lane stride
+(DOF vectors (n, W), bands node-major (n, 6, W), element records (nel, NF, W); see the
+layout note below), and every loop -- the impulse, the block-Cholesky factorisations
+and solves, the chain update, the element loop with the force, energy and material band
+K_m, the reverse increment -- runs over the lanes innermost, so LLVM vectorises across
+realizations (checked with the loop-vectorize remarks: width 4 on AVX-512 hardware,
+LLVM's preferred 256-bit width; docs/benchmarks.md).
+
+Each lane performs the IEEE operations of the single-realization kernel in the same
+order (fastmath off, no contraction into FMAs), so a lane gives *bitwise* the numbers
+of ``_run_one_strain`` for the same noise rows (tests/test_metropolis_batched.py).
+Terms that the single kernel multiplies by an exact zero (the off-diagonal entries of
+the linear law's section tangent, the zero entries of the curvature gradient, the empty
+diagonals of the drag and noise bands) are left out; they could only change the sign
+of an exact zero.
+
+Work done once per step instead of twice (exactly):
+
+* the strain gradients B_e(y), the force, the energy and K_m(y) come from one element
+  loop, and B_e(y) is kept: if y is accepted it is the next step's B_e(x) for the stress
+  noise (the single kernel recomputes it in ``beam_force``, ``material_band`` and
+  ``_fdt_impulse``, with two more sets of cos/sin);
+* h K_m(y) is formed once for both Sigma(y) and J(y), and both are built, factored and
+  their log dets summed node by node right behind the element loop (one pass over the
+  bands instead of four); the factors at y become those at x on acceptance (as in the
+  single kernel);
+* the chain update's cos/sin are taken over where the state's own mean rotation is
+  bitwise the same angle;
+* when every lane accepts, the proposal and state buffers are swapped, not copied.
+
+Scope: isotropic friction, Reissner strains with the built-in linear law (MODE_FAST),
+fixed DOFs on node 0 (free and grafted ends; the caller's ``strain_proposal``).
+Anything else (anisotropic friction, the chord measure, a custom law, the Cartesian
+Newton proposal) is passed on unchanged to :func:`polyfem.kernels.metropolis.run_block`.
+The transcendentals (cos, sin, the 2 n logs of the log dets, erfc) stay libm calls per
+lane: a vector version would not be bitwise libm.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import get_num_threads, njit, prange
+
+from . import metropolis
+from .element import MODE_FAST
+from .metropolis import C_INDEF, C_NEWTON, C_REJECT, C_STEPS, N_COUNTERS, STATUS_OK
+
+#: realizations per SIMD batch: the stride of the lane axis (a compile-time constant, so
+#: that every offset within a lane loop is a constant and LLVM can prove the lanes
+#: independent); a batch may use fewer lanes
+LANES = 8
+W = LANES
+U = np.uint64  # lane loops index with unsigned integers: no negative-index wraparound,
+#                which would hide the affine addresses from the vectoriser
+
+# Layouts (flat float64 arrays, lane innermost):
+#   DOF vector v (n, W):             v[d W + ln]
+#   lower band ab[r, c] (6, n, W):   node-major, column c, row r at (6 c + r) W + ln
+#   element record (nel, NF, W):     field f of element e at (NF e + f) W + ln
+NF = 15
+E_CC, E_SC, E_CI, E_SI, E_HB, E_HA, E_C, E_S, E_FZ0, E_FZ1, E_FZ2, E_M, E_EN, E_ANG, E_PN = (
+    np.uint64(f * W) for f in range(NF))
+# E_CC, E_SC: cos, sin of the mean section rotation as kept by the chain update;
+# E_C, E_S: as recomputed from the state (the two differ in the last bit);
+# E_CI, E_SI, E_HB, E_HA: c/l0, s/l0, b/2, a/2, the strain-gradient data of B_e;
+# E_FZ*, E_M, E_EN: the element force in reduced coordinates and its energy (scratch);
+# E_ANG, E_PN: the mean rotation from the state and as updated by the chain update
+
+_opts = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_opts)
+def _cholesky_node(ab, i, ok, nl):
+    """Node i's step of :func:`polyfem.kernels.banded.cholesky_block3` (nodes 0 .. i - 1
+    factored already), lane by lane, in place; ok (W,) cleared where a pivot is not
+    positive (the lane's factor is then garbage)."""
+    o = U(18 * W * i)
+    # the previous node (used only for i > 0; unconditional, so that every offset in the
+    # lane loop is o plus a constant and the lanes provably independent)
+    p = o - U(18 * W)
+    for ln in range(U(nl)):
+        s00 = ab[o + ln]
+        s10 = ab[o + U(W) + ln]
+        s20 = ab[o + U(2 * W) + ln]
+        s11 = ab[o + U(6 * W) + ln]
+        s21 = ab[o + U(7 * W) + ln]
+        s22 = ab[o + U(12 * W) + ln]
+        if i > 0:
+            # previous diagonal factor (reciprocal diagonal) and the coupling block
+            i00 = ab[p + ln]
+            p10 = ab[p + U(W) + ln]
+            p20 = ab[p + U(2 * W) + ln]
+            i11 = ab[p + U(6 * W) + ln]
+            p21 = ab[p + U(7 * W) + ln]
+            i22 = ab[p + U(12 * W) + ln]
+            m00 = ab[p + U(3 * W) + ln] * i00
+            m01 = (ab[p + U(8 * W) + ln] - m00 * p10) * i11
+            m02 = (ab[p + U(13 * W) + ln] - m00 * p20 - m01 * p21) * i22
+            m10 = ab[p + U(4 * W) + ln] * i00
+            m11 = (ab[p + U(9 * W) + ln] - m10 * p10) * i11
+            m12 = (ab[p + U(14 * W) + ln] - m10 * p20 - m11 * p21) * i22
+            m20 = ab[p + U(5 * W) + ln] * i00
+            m21 = (ab[p + U(10 * W) + ln] - m20 * p10) * i11
+            m22 = (ab[p + U(15 * W) + ln] - m20 * p20 - m21 * p21) * i22
+            ab[p + U(3 * W) + ln] = m00
+            ab[p + U(8 * W) + ln] = m01
+            ab[p + U(13 * W) + ln] = m02
+            ab[p + U(4 * W) + ln] = m10
+            ab[p + U(9 * W) + ln] = m11
+            ab[p + U(14 * W) + ln] = m12
+            ab[p + U(5 * W) + ln] = m20
+            ab[p + U(10 * W) + ln] = m21
+            ab[p + U(15 * W) + ln] = m22
+            s00 -= m00 * m00 + m01 * m01 + m02 * m02
+            s10 -= m10 * m00 + m11 * m01 + m12 * m02
+            s20 -= m20 * m00 + m21 * m01 + m22 * m02
+            s11 -= m10 * m10 + m11 * m11 + m12 * m12
+            s21 -= m20 * m10 + m21 * m11 + m22 * m12
+            s22 -= m20 * m20 + m21 * m21 + m22 * m22
+        r00 = 1.0 / math.sqrt(s00)
+        l10 = s10 * r00
+        l20 = s20 * r00
+        t1 = s11 - l10 * l10
+        r11 = 1.0 / math.sqrt(t1)
+        l21 = (s21 - l20 * l10) * r11
+        t2 = s22 - l20 * l20 - l21 * l21
+        r22 = 1.0 / math.sqrt(t2)
+        ab[o + ln] = r00
+        ab[o + U(W) + ln] = l10
+        ab[o + U(2 * W) + ln] = l20
+        ab[o + U(6 * W) + ln] = r11
+        ab[o + U(7 * W) + ln] = l21
+        ab[o + U(12 * W) + ln] = r22
+        ok[ln] = ok[ln] & (s00 > 0.0) & (t1 > 0.0) & (t2 > 0.0) & (t2 < np.inf)
+
+
+@njit(**_opts)
+def _block3_solve(ab, x, n, nl):
+    """:func:`polyfem.kernels.banded.cholesky_solve_block3` lane by lane, x in place."""
+    m = n // 3
+    for i in range(m):
+        o = U(18 * W * i)
+        p = o - U(18 * W)  # used only for i > 0 (see _block3_cholesky)
+        xo = U(3 * W * i)
+        xp = xo - U(3 * W)
+        for ln in range(U(nl)):
+            b0 = x[xo + ln]
+            b1 = x[xo + U(W) + ln]
+            b2 = x[xo + U(2 * W) + ln]
+            if i > 0:
+                y0p = x[xp + ln]
+                y1p = x[xp + U(W) + ln]
+                y2p = x[xp + U(2 * W) + ln]
+                b0 -= (ab[p + U(3 * W) + ln] * y0p + ab[p + U(8 * W) + ln] * y1p
+                       + ab[p + U(13 * W) + ln] * y2p)
+                b1 -= (ab[p + U(4 * W) + ln] * y0p + ab[p + U(9 * W) + ln] * y1p
+                       + ab[p + U(14 * W) + ln] * y2p)
+                b2 -= (ab[p + U(5 * W) + ln] * y0p + ab[p + U(10 * W) + ln] * y1p
+                       + ab[p + U(15 * W) + ln] * y2p)
+            y0 = b0 * ab[o + ln]
+            y1 = (b1 - ab[o + U(W) + ln] * y0) * ab[o + U(6 * W) + ln]
+            y2 = ((b2 - ab[o + U(2 * W) + ln] * y0 - ab[o + U(7 * W) + ln] * y1)
+                  * ab[o + U(12 * W) + ln])
+            x[xo + ln] = y0
+            x[xo + U(W) + ln] = y1
+            x[xo + U(2 * W) + ln] = y2
+    for i in range(m - 1, -1, -1):
+        o = U(18 * W * i)
+        xo = U(3 * W * i)
+        xn = xo + U(3 * W)
+        for ln in range(U(nl)):
+            c0 = x[xo + ln]
+            c1 = x[xo + U(W) + ln]
+            c2 = x[xo + U(2 * W) + ln]
+            if i < m - 1:
+                x0n = x[xn + ln]
+                x1n = x[xn + U(W) + ln]
+                x2n = x[xn + U(2 * W) + ln]
+                c0 -= (ab[o + U(3 * W) + ln] * x0n + ab[o + U(4 * W) + ln] * x1n
+                       + ab[o + U(5 * W) + ln] * x2n)
+                c1 -= (ab[o + U(8 * W) + ln] * x0n + ab[o + U(9 * W) + ln] * x1n
+                       + ab[o + U(10 * W) + ln] * x2n)
+                c2 -= (ab[o + U(13 * W) + ln] * x0n + ab[o + U(14 * W) + ln] * x1n
+                       + ab[o + U(15 * W) + ln] * x2n)
+            x2 = c2 * ab[o + U(12 * W) + ln]
+            x1 = (c1 - ab[o + U(7 * W) + ln] * x2) * ab[o + U(6 * W) + ln]
+            x0 = (c0 - ab[o + U(W) + ln] * x1 - ab[o + U(2 * W) + ln] * x2) * ab[o + ln]
+            x[xo + ln] = x0
+            x[xo + U(W) + ln] = x1
+            x[xo + U(2 * W) + ln] = x2
+
+
+@njit(**_opts)
+def _quadratic(factor, v, tmp, n, nl, out):
+    """out[ln] = v^T A^-1 v per lane with the factor of A (as metropolis._quadratic)."""
+    for i in range(U(n * W)):
+        tmp[i] = v[i]
+    _block3_solve(factor, tmp, n, nl)
+    for ln in range(nl):
+        out[ln] = 0.0
+    for i in range(n):
+        o = U(W * i)
+        for ln in range(U(nl)):
+            out[ln] += v[o + ln] * tmp[o + ln]
+
+
+@njit(**_opts)
+def _symmetric_matvec_shared(ab, x, y, nl):
+    """y = A x for one symmetric lower band A (6, n) shared by all lanes
+    (banded.symmetric_matvec, same order of operations)."""
+    n = ab.shape[1]
+    for i in range(n):
+        d = ab[0, i]
+        o = U(W * i)
+        for ln in range(U(nl)):
+            y[o + ln] = d * x[o + ln]
+    for k in range(1, 6):
+        for j in range(n - k):
+            v = ab[k, j]
+            if v == 0.0:
+                continue  # y + 0 x == y for finite x: the drag band is mostly empty
+            o = U(W * j)
+            ok = U(W * (j + k))
+            for ln in range(U(nl)):
+                y[ok + ln] += v * x[o + ln]
+                y[o + ln] += v * x[ok + ln]
+
+
+@njit(**_opts)
+def _symmetric_matvec(ab, x, y, n, nl):
+    """y = A x per lane for per-lane symmetric bands (banded.symmetric_matvec)."""
+    for i in range(n):
+        o = U(W * i)
+        b = U(6 * W * i)
+        for ln in range(U(nl)):
+            y[o + ln] = ab[b + ln] * x[o + ln]
+    for k in range(1, 6):
+        for j in range(n - k):
+            b = U(W * (6 * j + k))
+            o = U(W * j)
+            ok = U(W * (j + k))
+            for ln in range(U(nl)):
+                v = ab[b + ln]
+                y[ok + ln] += v * x[o + ln]
+                y[o + ln] += v * x[ok + ln]
+
+
+@njit(**_opts)
+def _factor_node(cb, c2, km, h, kth, free, i, n, nl, sig, jac, ok_s, ok_j, lds, ldj):
+    """Node i's columns of Sigma = kT h (2 C + h K_m) and J = C + h K_m (h K_m formed once
+    for both; rows and columns of fixed DOFs those of the identity, as
+    banded.identity_rows), their block-Cholesky step and log-det terms
+    (metropolis._noise_covariance, metropolis._jacobian), once K_m's node-i columns are
+    complete: the factorisations stream behind the element loop."""
+    for c in range(3 * i, 3 * i + 3):
+        for k in range(6):
+            o = U(W * (6 * c + k))
+            if free[c] and (c + k >= n or free[c + k]):
+                cbv = cb[k, c]
+                cc = c2[k, c]
+                for ln in range(U(nl)):
+                    v = h * km[o + ln]
+                    sig[o + ln] = kth * (cc + v)
+                    jac[o + ln] = cbv + v
+            else:
+                d = 1.0 if k == 0 else 0.0
+                for ln in range(U(nl)):
+                    sig[o + ln] = d
+                    jac[o + ln] = d
+    _cholesky_node(sig, i, ok_s, nl)
+    _cholesky_node(jac, i, ok_j, nl)
+    for c in range(3 * i, 3 * i + 3):
+        o = U(6 * W * c)
+        for ln in range(U(nl)):
+            lds[ln] -= 2.0 * math.log(sig[o + ln])
+        for ln in range(U(nl)):
+            ldj[ln] -= 2.0 * math.log(jac[o + ln])
+
+
+@njit(**_opts)
+def _trig(er, src, dst_c, dst_s, nel, nl):
+    """cos, sin of the element field src into the fields dst_c, dst_s (libm, as the single
+    kernel: a vector polynomial would not be bitwise equal)."""
+    for e in range(nel):
+        o = U(NF * W * e)
+        for ln in range(U(nl)):
+            a = er[o + src + ln]
+            er[o + dst_c + ln] = math.cos(a)
+            er[o + dst_s + ln] = math.sin(a)
+
+
+@njit(**_opts)
+def _state_trig(er, nel, nl):
+    """cos, sin of the state's own mean rotations (E_ANG) into E_C, E_S; where the angle
+    is bitwise the chain update's (E_PN, often), its cos and sin are taken over."""
+    for e in range(nel):
+        o = U(NF * W * e)
+        for ln in range(U(nl)):
+            a = er[o + E_ANG + ln]
+            if a == er[o + E_PN + ln]:
+                er[o + E_C + ln] = er[o + E_CC + ln]
+                er[o + E_S + ln] = er[o + E_SC + ln]
+            else:
+                er[o + E_C + ln] = math.cos(a)
+                er[o + E_S + ln] = math.sin(a)
+
+
+@njit(**_opts)
+def _mean_rotation(x, er, nel, nl):
+    """The mean section rotation of every element into E_ANG (element.mean_rotation_trig)."""
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        for ln in range(U(nl)):
+            er[o + E_ANG + ln] = 0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
+
+
+@njit(**_opts)
+def _elements(y, er, l0, inv_l0, params, cb, c2, h, kth, free, n, nl, f, km, energy, sig,
+              jac, ok_s, ok_j, lds, ldj):
+    """Force f, elastic energy (per lane), the material band K_m and the strain-gradient
+    data (E_CI, E_SI, E_HB, E_HA) of the Reissner chain with the linear law, from y and
+    the cos, sin in E_C, E_S (element.beam_force, MODE_FAST, and metropolis.material_band:
+    with B_e's rows da = (-c/l0, -s/l0, b/2, c/l0, s/l0, b/2),
+    db = (s/l0, -c/l0, -a/2, -s/l0, c/l0, -a/2), dkappa = (0, 0, -1/l0, 0, 0, 1/l0),
+    K_m += l0 [EA da da^T + kGA db db^T + EI dk dk^T]); node by node behind the assembly,
+    Sigma and J factored, their log dets into lds, ldj and success flags into ok_s, ok_j
+    (:func:`_factor_node`). Split into lane loops that each touch few arrays, so that the
+    vectoriser's alias checks stay few."""
+    nel = l0.shape[0]
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        le = l0[e]
+        inv = inv_l0[e]
+        ea = params[e, 0]
+        ga = params[e, 1]
+        ei = params[e, 2]
+        for ln in range(U(nl)):
+            c = er[o + E_C + ln]
+            s = er[o + E_S + ln]
+            dx = y[xo + U(3 * W) + ln] - y[xo + ln]
+            dy = y[xo + U(4 * W) + ln] - y[xo + U(W) + ln]
+            a = (dx * c + dy * s) * inv
+            b = (-dx * s + dy * c) * inv
+            kap = (y[xo + U(5 * W) + ln] - y[xo + U(2 * W) + ln]) * inv
+            pa = ea * (a - 1.0)
+            pb = ga * b
+            er[o + E_FZ0 + ln] = pa * c - pb * s
+            er[o + E_FZ1 + ln] = pa * s + pb * c
+            er[o + E_FZ2 + ln] = le * (pa * b - pb * a)
+            er[o + E_M + ln] = ei * kap
+            er[o + E_EN + ln] = 0.5 * le * (ea * (a - 1.0) ** 2 + ga * b * b + ei * kap * kap)
+            er[o + E_CI + ln] = c * inv
+            er[o + E_SI + ln] = s * inv
+            er[o + E_HB + ln] = 0.5 * b
+            er[o + E_HA + ln] = 0.5 * a
+    for ln in range(nl):
+        energy[ln] = 0.0
+        ok_s[ln] = True
+        ok_j[ln] = True
+        lds[ln] = 0.0
+        ldj[ln] = 0.0
+    for e in range(nel):
+        o = U(NF * W * e)
+        for ln in range(U(nl)):
+            energy[ln] += er[o + E_EN + ln]
+    for i in range(U(3 * W)):
+        f[i] = 0.0
+    for i in range(U(18 * W)):
+        km[i] = 0.0
+    for e in range(nel):
+        # node e + 1 gets its first contributions now, from element e
+        xn = U(3 * W * (e + 1))
+        for i in range(U(3 * W)):
+            f[xn + i] = 0.0
+        bn = U(18 * W * (e + 1))
+        for i in range(U(18 * W)):
+            km[bn + i] = 0.0
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        for ln in range(U(nl)):
+            fz0 = er[o + E_FZ0 + ln]
+            fz1 = er[o + E_FZ1 + ln]
+            fz2 = er[o + E_FZ2 + ln]
+            m = er[o + E_M + ln]
+            f[xo + ln] -= fz0
+            f[xo + U(W) + ln] -= fz1
+            f[xo + U(2 * W) + ln] += 0.5 * fz2 - m
+            f[xo + U(3 * W) + ln] += fz0
+            f[xo + U(4 * W) + ln] += fz1
+            f[xo + U(5 * W) + ln] += 0.5 * fz2 + m
+        bo = U(18 * W * e)  # column 3 e of the band
+        le = l0[e]
+        inv = inv_l0[e]
+        ea = params[e, 0]
+        ga = params[e, 1]
+        ei = params[e, 2]
+        for ln in range(U(nl)):
+            ci = er[o + E_CI + ln]
+            si = er[o + E_SI + ln]
+            hb = er[o + E_HB + ln]
+            ha = er[o + E_HA + ln]
+            # (grad_i[a] D_ii) for the rows da (a*), db (b*) and dkappa (k*)
+            a0 = -ci * ea
+            a1 = -si * ea
+            a2 = hb * ea
+            a3 = ci * ea
+            a4 = si * ea
+            b0 = si * ga
+            b1 = -ci * ga
+            b2 = -ha * ga
+            b3 = -si * ga
+            b4 = ci * ga
+            k2 = -inv * ei
+            k5 = inv * ei
+            # band[a - b, i0 + b] += l0 v_ab (a >= b) at ((i0 + b) 6 + a - b) W
+            km[bo + ln] += le * (a0 * -ci + b0 * si)
+            km[bo + U(W) + ln] += le * (a1 * -ci + b1 * si)
+            km[bo + U(2 * W) + ln] += le * (a2 * -ci + b2 * si)
+            km[bo + U(3 * W) + ln] += le * (a3 * -ci + b3 * si)
+            km[bo + U(4 * W) + ln] += le * (a4 * -ci + b4 * si)
+            km[bo + U(5 * W) + ln] += le * (a2 * -ci + b2 * si)
+            km[bo + U(6 * W) + ln] += le * (a1 * -si + b1 * -ci)
+            km[bo + U(7 * W) + ln] += le * (a2 * -si + b2 * -ci)
+            km[bo + U(8 * W) + ln] += le * (a3 * -si + b3 * -ci)
+            km[bo + U(9 * W) + ln] += le * (a4 * -si + b4 * -ci)
+            km[bo + U(10 * W) + ln] += le * (a2 * -si + b2 * -ci)
+            km[bo + U(12 * W) + ln] += le * (a2 * hb + b2 * -ha + k2 * -inv)
+            km[bo + U(13 * W) + ln] += le * (a3 * hb + b3 * -ha)
+            km[bo + U(14 * W) + ln] += le * (a4 * hb + b4 * -ha)
+            km[bo + U(15 * W) + ln] += le * (a2 * hb + b2 * -ha + k5 * -inv)
+            km[bo + U(18 * W) + ln] += le * (a3 * ci + b3 * -si)
+            km[bo + U(19 * W) + ln] += le * (a4 * ci + b4 * -si)
+            km[bo + U(20 * W) + ln] += le * (a2 * ci + b2 * -si)
+            km[bo + U(24 * W) + ln] += le * (a4 * si + b4 * ci)
+            km[bo + U(25 * W) + ln] += le * (a2 * si + b2 * ci)
+            km[bo + U(30 * W) + ln] += le * (a2 * hb + b2 * -ha + k5 * inv)
+        # node e is complete (elements e - 1 and e): its step of both factorisations
+        _factor_node(cb, c2, km, h, kth, free, e, n, nl, sig, jac, ok_s, ok_j, lds, ldj)
+    _factor_node(cb, c2, km, h, kth, free, nel, n, nl, sig, jac, ok_s, ok_j, lds, ldj)
+
+
+@njit(**_opts)
+def _impulse(z, sband, efac, amp, scale, chol, er, inv_l0, free, n, nl, eta, xi):
+    """eta ~ N(0, Sigma(x)) (metropolis._proposal_impulse, isotropic friction): amp (S z +
+    sum_e G_e z_e) plus the stress noise sqrt(kT) h sqrt(l0) B_e^T L_e z_e, with B_e(x)
+    from the element record er (see :func:`_elements`), scale[e] = sqrt(kT) h sqrt(l0_e)
+    and chol (nel, 3) = sqrt(EA, kGA, EI), the Cholesky factor of the section tangent;
+    0 on fixed DOFs. z: the lanes' noise rows (width, W)."""
+    for i in range(n):
+        o = U(W * i)
+        d = sband[0, i]
+        for ln in range(U(nl)):
+            eta[o + ln] = d * z[o + ln]
+        kmax = 3 if i >= 3 else i
+        for k in range(1, kmax + 1):
+            v = sband[k, i - k]
+            if v == 0.0:
+                continue  # eta + 0 z == eta (z finite): the factor has two empty diagonals
+            ok = U(W * (i - k))
+            for ln in range(U(nl)):
+                eta[o + ln] += v * z[ok + ln]
+    nel = efac.shape[0]
+    m = efac.shape[2]
+    for e in range(nel):
+        for c in range(m):
+            r = U(W * (n + m * e + c))
+            for i in range(6):
+                g = efac[e, i, c]
+                o = U(W * (3 * e + i))
+                for ln in range(U(nl)):
+                    eta[o + ln] += g * z[r + ln]
+    for i in range(U(n * W)):
+        eta[i] *= amp
+        xi[i] = 0.0
+    nth = n + nel * m
+    for e in range(nel):
+        xo = U(3 * W * e)
+        o = U(NF * W * e)
+        r = U(W * (nth + 3 * e))
+        sc = scale[e]
+        l00 = chol[e, 0]
+        l11 = chol[e, 1]
+        l22 = chol[e, 2]
+        inv = inv_l0[e]
+        for ln in range(U(nl)):
+            s0 = l00 * z[r + ln]
+            s1 = l11 * z[r + U(W) + ln]
+            s2 = l22 * z[r + U(2 * W) + ln]
+            ci = er[o + E_CI + ln]
+            si = er[o + E_SI + ln]
+            hb = er[o + E_HB + ln]
+            ha = er[o + E_HA + ln]
+            xi[xo + ln] += sc * (-ci * s0 + si * s1)
+            xi[xo + U(W) + ln] += sc * (-si * s0 + -ci * s1)
+            xi[xo + U(2 * W) + ln] += sc * (hb * s0 + -ha * s1 + -inv * s2)
+            xi[xo + U(3 * W) + ln] += sc * (ci * s0 + -si * s1)
+            xi[xo + U(4 * W) + ln] += sc * (si * s0 + ci * s1)
+            xi[xo + U(5 * W) + ln] += sc * (hb * s0 + -ha * s1 + inv * s2)
+    for i in range(n):
+        o = U(W * i)
+        if free[i]:
+            for ln in range(U(nl)):
+                eta[o + ln] = eta[o + ln] + xi[o + ln]
+        else:
+            for ln in range(U(nl)):
+                eta[o + ln] = 0.0
+
+
+@njit(**_opts)
+def _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey):
+    """y = x + dq along the chain coordinates (stepper._curvilinear_update, alpha = 1),
+    with the kept cos, sin at x in ex (E_CC, E_SC); writes those of y into ey."""
+    nel = l0.shape[0]
+    for i in range(0, n, 3):
+        o = U(W * (i + 2))
+        for ln in range(U(nl)):
+            y[o + ln] = x[o + ln] + dq[o + ln]
+    for ln in range(U(nl)):
+        y[ln] = x[ln] + dq[ln]
+        y[U(W) + ln] = x[U(W) + ln] + dq[U(W) + ln]
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        for ln in range(U(nl)):
+            ey[o + E_PN + ln] = (0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
+                                 + 0.5 * (dq[xo + U(2 * W) + ln] + dq[xo + U(5 * W) + ln]))
+    _trig(ey, E_PN, E_CC, E_SC, nel, nl)
+    for e in range(nel):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        inv = inv_l0[e]
+        le = l0[e]
+        for ln in range(U(nl)):
+            dx = x[xo + U(3 * W) + ln] - x[xo + ln]
+            dy = x[xo + U(4 * W) + ln] - x[xo + U(W) + ln]
+            ddx = dq[xo + U(3 * W) + ln] - dq[xo + ln]
+            ddy = dq[xo + U(4 * W) + ln] - dq[xo + U(W) + ln]
+            dpb = 0.5 * (dq[xo + U(2 * W) + ln] + dq[xo + U(5 * W) + ln])
+            c = ex[o + E_CC + ln]
+            s = ex[o + E_SC + ln]
+            a = (dx * c + dy * s) * inv
+            b = (-dx * s + dy * c) * inv
+            an = a + ((ddx * c + ddy * s) * inv + b * dpb)
+            bn = b + ((-ddx * s + ddy * c) * inv - a * dpb)
+            cn = ey[o + E_CC + ln]
+            sn = ey[o + E_SC + ln]
+            y[xo + U(3 * W) + ln] = y[xo + ln] + le * (an * cn - bn * sn)
+            y[xo + U(4 * W) + ln] = y[xo + U(W) + ln] + le * (an * sn + bn * cn)
+    for i in range(n):
+        if not free[i]:
+            o = U(W * i)
+            for ln in range(U(nl)):
+                y[o + ln] = x[o + ln] + dq[o + ln]
+
+
+@njit(**_opts)
+def _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, out):
+    """metropolis.strain_increment lane by lane: the dq with chain_update(y, dq) == x
+    (ey, ex: the kept cos, sin at y and x)."""
+    for i in range(0, n, 3):
+        o = U(W * (i + 2))
+        for ln in range(U(nl)):
+            out[o + ln] = x[o + ln] - y[o + ln]
+    for ln in range(U(nl)):
+        out[ln] = x[ln] - y[ln]
+        out[U(W) + ln] = x[U(W) + ln] - y[U(W) + ln]
+    for e in range(l0.shape[0]):
+        o = U(NF * W * e)
+        xo = U(3 * W * e)
+        inv = inv_l0[e]
+        le = l0[e]
+        for ln in range(U(nl)):
+            dxy = y[xo + U(3 * W) + ln] - y[xo + ln]
+            dyy = y[xo + U(4 * W) + ln] - y[xo + U(W) + ln]
+            dxx = x[xo + U(3 * W) + ln] - x[xo + ln]
+            dyx = x[xo + U(4 * W) + ln] - x[xo + U(W) + ln]
+            c = ey[o + E_CC + ln]
+            s = ey[o + E_SC + ln]
+            cx = ex[o + E_CC + ln]
+            sx = ex[o + E_SC + ln]
+            ay = (dxy * c + dyy * s) * inv
+            by = (-dxy * s + dyy * c) * inv
+            ax = (dxx * cx + dyx * sx) * inv
+            bx = (-dxx * sx + dyx * cx) * inv
+            dpb = 0.5 * (out[xo + U(2 * W) + ln] + out[xo + U(5 * W) + ln])
+            u = (ax - ay - by * dpb) * le
+            v = (bx - by + ay * dpb) * le
+            out[xo + U(3 * W) + ln] = out[xo + ln] + u * c - v * s
+            out[xo + U(4 * W) + ln] = out[xo + U(W) + ln] + u * s + v * c
+
+
+@njit(**_opts)
+def _potential(energy, q, load_dofs, fext, nl, out):
+    """U = E - F.q per lane (metropolis._potential; only the free DOFs with a load)."""
+    for ln in range(nl):
+        out[ln] = energy[ln]
+    for j in range(load_dofs.shape[0]):
+        d = load_dofs[j]
+        f = fext[d]
+        o = U(W * d)
+        for ln in range(U(nl)):
+            out[ln] -= f * q[o + ln]
+
+
+@njit(**_opts)
+def _blend(dst, src, mask):
+    """dst[..., ln] = src[..., ln] where mask[ln] (flat arrays with the lane stride W)."""
+    for i in range(dst.shape[0] // W):
+        o = U(W * i)
+        for ln in range(U(W)):
+            if mask[ln]:
+                dst[o + ln] = src[o + ln]
+
+
+@njit(**_opts)
+def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free, l0, params,
+               record_every, record_dofs, records, status):
+    """Advance realizations b0 .. b0 + nl - 1 (nl <= W) together (arguments:
+    metropolis._run_one_strain)."""
+    n = q.shape[1]
+    nel = l0.shape[0]
+    nsteps = noise.shape[1]
+    width = noise.shape[2]
+    m = efac.shape[2]
+    nth = n + nel * m
+    h = dt
+    kth = kT * h
+    amp = math.sqrt(2.0 * kT * h)
+    # per-element constants, computed as the single kernel computes them every step
+    inv_l0 = np.empty(nel)
+    scale = np.empty(nel)
+    chol = np.empty((nel, 3))
+    amp_fdt = math.sqrt(max(2.0 * 1.0 - 1.0, 0.0) * kT) * h
+    for e in range(nel):
+        inv_l0[e] = 1.0 / l0[e]
+        scale[e] = amp_fdt * math.sqrt(l0[e])
+        chol[e, 0] = math.sqrt(max(params[e, 0], 0.0))
+        chol[e, 1] = math.sqrt(max(params[e, 1], 0.0))
+        chol[e, 2] = math.sqrt(max(params[e, 2], 0.0))
+    c2 = 2.0 * cband
+    nload = 0
+    for i in range(n):
+        if free[i] and fext[i] != 0.0:
+            nload += 1
+    load_dofs = np.empty(nload, np.int64)
+    nload = 0
+    for i in range(n):
+        if free[i] and fext[i] != 0.0:
+            load_dofs[nload] = i
+            nload += 1
+    # state at x (kept) and proposal y; swapped as a whole when every lane accepts
+    x = np.zeros(n * W)
+    fx = np.zeros(n * W)
+    ex = np.zeros(nel * NF * W)
+    sig_x = np.zeros(6 * n * W)
+    jac_x = np.zeros(6 * n * W)
+    y = np.zeros(n * W)
+    fy = np.zeros(n * W)
+    ey = np.zeros(nel * NF * W)
+    sig_y = np.zeros(6 * n * W)
+    jac_y = np.zeros(6 * n * W)
+    km = np.zeros(6 * n * W)
+    z = np.zeros(width * W)
+    eta = np.zeros(n * W)
+    xi = np.zeros(n * W)
+    dq = np.zeros(n * W)
+    back = np.zeros(n * W)
+    phi = np.zeros(n * W)
+    tmp = np.zeros(n * W)
+    en = np.zeros(W)
+    ux = np.zeros(W)
+    uy = np.zeros(W)
+    ldsx = np.zeros(W)
+    ldjx = np.zeros(W)
+    ldsy = np.zeros(W)
+    ldjy = np.zeros(W)
+    qr = np.zeros(W)
+    qf = np.zeros(W)
+    ok_s = np.zeros(W, np.bool_)
+    ok_j = np.zeros(W, np.bool_)
+    accept = np.zeros(W, np.bool_)
+    cnt = np.zeros((W, N_COUNTERS), np.int64)
+    for ln in range(nl):
+        status[b0 + ln] = STATUS_OK
+        for i in range(n):
+            x[W * i + ln] = q[b0 + ln, i]
+    # the current state: trig (the kept one is the state's own at the start), f, U, B, factors
+    _mean_rotation(x, ex, nel, nl)
+    _trig(ex, E_ANG, E_C, E_S, nel, nl)
+    _trig(ex, E_ANG, E_CC, E_SC, nel, nl)
+    _elements(x, ex, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fx, km, en, sig_x,
+              jac_x, ok_s, ok_j, ldsx, ldjx)
+    _potential(en, x, load_dofs, fext, nl, ux)
+    rec = 0
+    sqrt2 = math.sqrt(2.0)
+    for step in range(nsteps):
+        for ln in range(nl):
+            for j in range(width):
+                z[W * j + ln] = noise[b0 + ln, step, j]
+        _impulse(z, sband, efac, amp, scale, chol, ex, inv_l0, free, n, nl, eta, xi)
+        for i in range(n):
+            o = U(W * i)
+            if free[i]:
+                fe = fext[i]
+                for ln in range(U(nl)):
+                    dq[o + ln] = h * (fe - fx[o + ln]) + eta[o + ln]
+            else:
+                for ln in range(U(nl)):
+                    dq[o + ln] = 0.0
+        _block3_solve(jac_x, dq, n, nl)
+        for i in range(n):
+            if not free[i]:
+                o = U(W * i)
+                for ln in range(U(nl)):
+                    dq[o + ln] = 0.0
+        _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey)
+        # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
+        _mean_rotation(y, ey, nel, nl)
+        _state_trig(ey, nel, nl)
+        _elements(y, ey, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fy, km, en, sig_y,
+                  jac_y, ok_s, ok_j, ldsy, ldjy)
+        _potential(en, y, load_dofs, fext, nl, uy)
+        # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
+        _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, back)
+        for i in range(n):
+            if not free[i]:
+                o = U(W * i)
+                for ln in range(U(nl)):
+                    back[o + ln] = 0.0
+        _symmetric_matvec_shared(cband, back, phi, nl)
+        _symmetric_matvec(km, back, tmp, n, nl)
+        for i in range(n):
+            o = U(W * i)
+            if free[i]:
+                fe = fext[i]
+                for ln in range(U(nl)):
+                    phi[o + ln] = phi[o + ln] + h * tmp[o + ln] + h * (fy[o + ln] - fe)
+            else:
+                for ln in range(U(nl)):
+                    phi[o + ln] = 0.0
+        _quadratic(sig_y, phi, tmp, n, nl, qr)
+        _quadratic(sig_x, eta, tmp, n, nl, qf)
+        n_acc = 0
+        for ln in range(nl):
+            acc = False
+            if ok_s[ln] and ok_j[ln] and math.isfinite(uy[ln]):
+                log_a = (-(uy[ln] - ux[ln]) / kT - 0.5 * qr[ln] - 0.5 * ldsy[ln] + ldjy[ln]
+                         + 0.5 * qf[ln] + 0.5 * ldsx[ln] - ldjx[ln] + 2.0 * (0.0 - 0.0))
+                if math.isfinite(log_a):
+                    u = 0.5 * math.erfc(-noise[b0 + ln, step, nth + 3 * nel] / sqrt2)
+                    acc = u > 0.0 and math.log(u) < log_a
+            else:
+                cnt[ln, C_INDEF] += 1
+            accept[ln] = acc
+            cnt[ln, C_NEWTON] += 1
+            cnt[ln, C_STEPS] += 1
+            if acc:
+                n_acc += 1
+                ux[ln] = uy[ln]
+                ldsx[ln] = ldsy[ln]
+                ldjx[ln] = ldjy[ln]
+            else:
+                cnt[ln, C_REJECT] += 1
+        if n_acc == nl:
+            x, y = y, x
+            fx, fy = fy, fx
+            ex, ey = ey, ex
+            sig_x, sig_y = sig_y, sig_x
+            jac_x, jac_y = jac_y, jac_x
+        elif n_acc > 0:
+            _blend(x, y, accept)
+            _blend(fx, fy, accept)
+            _blend(ex, ey, accept)
+            _blend(sig_x, sig_y, accept)
+            _blend(jac_x, jac_y, accept)
+        if record_every > 0 and (step + 1) % record_every == 0:
+            for ln in range(nl):
+                for j in range(record_dofs.shape[0]):
+                    records[b0 + ln, rec, j] = x[W * record_dofs[j] + ln]
+            rec += 1
+    for ln in range(nl):
+        for i in range(n):
+            q[b0 + ln, i] = x[W * i + ln]
+            fq[b0 + ln, i] = fx[W * i + ln]
+        for c in range(N_COUNTERS):
+            counters[b0 + ln, c] += cnt[ln, c]
+
+
+@njit(**_opts)
+def _run_serial(lanes, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free, l0, params,
+                record_every, record_dofs, records, status):
+    nb = q.shape[0]
+    for b0 in range(0, nb, lanes):
+        _run_lanes(b0, min(lanes, nb - b0), q, fq, counters, noise, dt, kT, fext, cband, sband,
+                   efac, free, l0, params, record_every, record_dofs, records, status)
+    return 0
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free, l0,
+                  params, record_every, record_dofs, records, status):
+    nb = q.shape[0]
+    nbatch = -(-nb // per)
+    for ib in prange(nbatch):
+        b0 = ib * per
+        _run_lanes(b0, min(per, nb - b0), q, fq, counters, noise, dt, kT, fext, cband, sband,
+                   efac, free, l0, params, record_every, record_dofs, records, status)
+    return 0
+
+
+#: a single realization of a chain longer than this runs the single kernel: with one lane
+#: in use, the lane stride would multiply the memory traffic by LANES (measured: 0.9x the
+#: single kernel at N = 2000, 1.4-1.7x faster at N <= 200; benchmarks/bench_batched.py)
+SINGLE_LANE_MAX_ELEMENTS = 1000
+
+
+def batchable(aniso, measure, strain_proposal, batch=LANES, elements=0) -> bool:
+    """Whether :func:`run_block_batched` runs the batched kernel (else it falls back)."""
+    if batch == 1 and elements > SINGLE_LANE_MAX_ELEMENTS:
+        return False
+    return bool(strain_proposal) and aniso.shape[0] == 0 and int(measure) == MODE_FAST
+
+
+def _lanes(lanes):
+    lanes = int(lanes)
+    if not 1 <= lanes <= LANES:
+        raise ValueError(f"lanes must be an integer in [1, {LANES}]; got {lanes}")
+    return lanes
+
+
+def run_block_batched(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
+                      params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
+                      residual_tol, reversibility_check, strain_proposal, record_every,
+                      record_dofs, records, status, lanes=LANES):
+    """:func:`polyfem.kernels.metropolis.run_block` (same arguments, same numbers) with the
+    chain-coordinate step run ``lanes`` (<= LANES) realizations at a time in SIMD lanes;
+    falls back to ``run_block`` where :func:`batchable` is false."""
+    if not batchable(aniso, measure, strain_proposal, q.shape[0], l0.shape[0]):
+        return metropolis.run_block(q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
+                                    aniso, free, l0, params, response, measure, pos_tol, rot_tol,
+                                    pos_limit, max_full, max_safe, residual_tol,
+                                    reversibility_check, strain_proposal, record_every,
+                                    record_dofs, records, status)
+    return _run_serial(_lanes(lanes), q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
+                       free, l0, params, record_every, record_dofs, records, status)
+
+
+def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
+                               free, l0, params, response, measure, pos_tol, rot_tol, pos_limit,
+                               max_full, max_safe, residual_tol, reversibility_check,
+                               strain_proposal, record_every, record_dofs, records, status,
+                               lanes=LANES):
+    """As :func:`run_block_batched`, the SIMD batches spread over numba threads
+    (:func:`polyfem.kernels.metropolis.run_block_parallel` where it falls back)."""
+    if not batchable(aniso, measure, strain_proposal, q.shape[0], l0.shape[0]):
+        return metropolis.run_block_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband,
+                                             efac, aniso, free, l0, params, response, measure,
+                                             pos_tol, rot_tol, pos_limit, max_full, max_safe,
+                                             residual_tol, reversibility_check, strain_proposal,
+                                             record_every, record_dofs, records, status)
+    # as many SIMD batches as threads when the batch is small, at most `lanes` lanes each,
+    # but not fewer than 4 (a vector of doubles) unless `lanes` says so
+    per = min(_lanes(lanes), max(4, -(-q.shape[0] // get_num_threads())))
+    return _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free,
+                         l0, params, record_every, record_dofs, records, status)
