@@ -185,11 +185,14 @@ def _overrides(items):
 
 def _cmd_run(args) -> int:
     from .ensemble import tqdm_progress
-    from .run import run_scene
+    from .ensemble.executors import require_executor
+    from .run import resolve_executor, run_scene
     from .scene import load_scene
 
     path = _scene_arg(args)
     scene = load_scene(path, overrides=_overrides(args.set))
+    # a missing optional package (dask for the 'dask' executor) is the only line printed
+    require_executor(resolve_executor(scene, args.executor, args.workers)[0])
     out = Path(args.output) if args.output else Path(
         "polyfem-default.h5" if args.default else Path(path).with_suffix(".h5").name)
 
@@ -325,9 +328,11 @@ def _cmd_summary(args) -> int:
 
 
 def _cmd_report(args) -> int:
+    from .plots import require_matplotlib
     from .report import write_report
     from .run import read_results
 
+    require_matplotlib()  # the one-line MissingExtraError before any work
     read_results(args.results)  # verified before anything is written
     directory = _report_directory(Path(args.directory))
     try:

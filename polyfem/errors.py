@@ -4,10 +4,13 @@ Bad input raises :class:`ParameterError` *before* any work starts; the message
 names the parameter, the allowed range and the value given, e.g.
 ``elements must be an integer in [2, 100000]; got 1``.
 Numerical failure of a solve that polyfem cannot recover from raises
-:class:`ConvergenceError`.
+:class:`ConvergenceError`.  A feature whose optional package (an extra of the
+distribution, see the README) is not installed raises :class:`MissingExtraError`
+from :func:`require_extra`, before any work.
 """
 from __future__ import annotations
 
+import importlib
 import math
 from numbers import Integral, Real
 
@@ -15,6 +18,8 @@ __all__ = [
     "ParameterError",
     "ConvergenceError",
     "FileError",
+    "MissingExtraError",
+    "require_extra",
     "check_real",
     "check_integer",
     "check_choice",
@@ -32,6 +37,40 @@ class FileError(ParameterError):
     that raised this was not modified.  A subclass of :class:`ParameterError`,
     so the command line reports it the same way (one line, exit status 2).
     """
+
+
+class MissingExtraError(ParameterError):
+    """A feature needs an optional package that is not installed.
+
+    The message is one line naming the package and the extra that installs it;
+    a subclass of :class:`ParameterError`, so the command line prints it and
+    exits with status 2.
+    """
+
+
+#: importable module -> (what to call it, the extra of polyfem-filament that installs it)
+EXTRAS = {
+    "matplotlib": ("matplotlib", "plots"),
+    "tqdm": ("tqdm", "progress"),
+    "distributed": ("dask.distributed", "cluster"),
+}
+
+
+def require_extra(module: str, needed_for: str):
+    """Import and return the optional ``module`` (a key of :data:`EXTRAS`), or
+    raise :class:`MissingExtraError` saying that ``needed_for`` needs it and
+    which extra installs it.
+
+    >>> EXTRAS["distributed"]
+    ('dask.distributed', 'cluster')
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        package, extra = EXTRAS[module]
+        raise MissingExtraError(
+            f"{needed_for} needs {package}, which is not installed: "
+            f"pip install 'polyfem-filament[{extra}]' (or '.[{extra}]' in a clone)") from None
 
 
 class ConvergenceError(RuntimeError):

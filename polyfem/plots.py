@@ -4,7 +4,9 @@ Each function takes what :func:`polyfem.run.read_results` returns (a point
 summary, or the list of points of a sweep) and, for the tip cloud, the raw tip
 samples read from the results file, writes a PNG and returns its path.
 matplotlib is imported inside the functions and used through its Agg canvas,
-so importing polyfem never needs it and no global backend is switched.
+so importing polyfem never needs it and no global backend is switched; it is
+the ``plots`` extra, and without it :func:`require_matplotlib` raises a
+one-line :class:`~polyfem.errors.MissingExtraError`.
 
 Units: lengths um, times s (plotted as t / tau_c).
 """
@@ -16,13 +18,22 @@ from typing import Mapping, Optional, Sequence
 import numpy as np
 
 from . import compare
+from .errors import require_extra
 
-__all__ = ["msd_figure", "tip_cloud_figure", "persistence_sweep_figure", "static_figure"]
+__all__ = ["msd_figure", "tip_cloud_figure", "persistence_sweep_figure", "static_figure",
+           "require_matplotlib"]
 
 _DPI = 110
 
 
+def require_matplotlib(needed_for: str = "drawing the figures (polyfem report)"):
+    """matplotlib, or a :class:`~polyfem.errors.MissingExtraError` naming the
+    ``plots`` extra; called before anything is written."""
+    return require_extra("matplotlib", needed_for)
+
+
 def _figure(width=6.4, height=4.8):
+    require_matplotlib()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -99,10 +99,13 @@ def _point_section(p, images) -> List[str]:
 def write_report(results_path, directory) -> List[Path]:
     """Write the figures and ``report.md`` for a results file into ``directory``.
 
-    Returns the paths written (``report.md`` last).
+    Returns the paths written (``report.md`` last).  Needs matplotlib (the
+    ``plots`` extra): without it a :class:`~polyfem.errors.MissingExtraError`
+    is raised before anything is written.
     """
     from .run import read_results
 
+    plots.require_matplotlib()
     results_path = Path(results_path)
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)

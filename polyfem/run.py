@@ -37,7 +37,7 @@ from typing import Any, Callable, Mapping, Optional
 import numpy as np
 
 from . import compare
-from .ensemble.executors import available_cores
+from .ensemble.executors import available_cores, require_executor
 from .errors import ConvergenceError, ParameterError
 from .jsontree import plain
 from .scene import Scene, ScenePoint, build_task, load_scene
@@ -169,6 +169,7 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
 
     scene = load_scene(scene, overrides=overrides)
     kind, nworkers = resolve_executor(scene, executor, workers)
+    require_executor(kind)  # a missing optional package (dask), before the file is made
     out = Path(out_path)
     if out.exists() and not resume:
         raise ParameterError(f"{out} already exists; resume it (resume=True) or choose another "

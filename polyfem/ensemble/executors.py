@@ -20,7 +20,7 @@ from concurrent import futures as _cf
 from dataclasses import dataclass
 from typing import Mapping
 
-from polyfem.errors import ParameterError, check_integer
+from polyfem.errors import ParameterError, check_integer, require_extra
 from polyfem.store import check_name, numeric_array
 
 #: Executor names accepted as strings (besides a dask scheduler address).
@@ -355,7 +355,7 @@ def _environment(**values):
 def _dask_client_type():
     try:
         import distributed
-    except ImportError:  # pragma: no cover - distributed is a dependency
+    except ImportError:  # the cluster extra is not installed: no Client can be given
         return None
     return distributed.Client
 
@@ -369,6 +369,14 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
+def require_executor(executor) -> None:
+    """Refuse, before any work, an executor whose optional package is missing: the
+    ``"dask"`` executor and a scheduler address need dask.distributed (the
+    ``cluster`` extra); ``"serial"`` and ``"processes"`` need nothing more."""
+    if isinstance(executor, str) and (executor == "dask" or _ADDRESS.match(executor)):
+        require_extra("distributed", f"the {executor!r} executor")
+
+
 def _resolve_executor(executor, workers):
     """Validate executor/workers; return (kind, workers, client_or_address)."""
     if workers is not None:
@@ -380,8 +388,10 @@ def _resolve_executor(executor, workers):
                     f"workers must be 1 (or None) for the serial executor; got {workers}")
             return "serial", 1, None
         if executor in ("processes", "dask"):
+            require_executor(executor)
             return executor, workers if workers is not None else available_cores(), None
         if _ADDRESS.match(executor):
+            require_executor(executor)
             return "address", workers, executor
         raise ParameterError(
             "executor must be one of 'serial', 'processes', 'dask', a dask scheduler "
