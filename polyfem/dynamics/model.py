@@ -22,7 +22,7 @@ import numpy as np
 
 from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
-from ..kernels import metropolis, stepper
+from ..kernels import metropolis, metropolis_batched, stepper
 from ..seeding import child_seed
 from .drag import THERMALIZE_ABOVE_SHEAR_ANGLE, Drag, default_drag, thermal_shear_angle
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
@@ -528,8 +528,10 @@ class BrownianFilament:
                 recs = np.zeros((b, nrec, rec_dofs.size))
                 before = counters[:, steps_counter].copy()
                 if self.metropolis:
-                    kernel = (metropolis.run_block_parallel if (self.threads and b > 1)
-                              else metropolis.run_block)
+                    # realizations as SIMD lanes (bitwise the one-realization kernel's
+                    # numbers; falls back to it where the batched kernel does not apply)
+                    kernel = (metropolis_batched.run_block_batched_parallel
+                              if (self.threads and b > 1) else metropolis_batched.run_block_batched)
                     kernel(q, fq, counters, noise, dt, self.kT, self.loads, self.drag_band,
                            self.noise_band, self.element_factors, self.anisotropy, self.free,
                            fil.element_lengths, fil.params, fil.law.response, fil.measure_code,
