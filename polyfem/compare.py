@@ -42,6 +42,11 @@ __all__ = [
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
 MSD_REPORT_LAGS = (1e-4, 1e-3, 0.01, 0.1, 1.0, 10.0)
 
+#: The end-to-end MSD's mode sums (T2.3) are linear in the deflection; their first
+#: nonlinear correction is O(L/lp) (e.g. the factor 1 - 3L/(14 lp) of the hinged Var R,
+#: T2.2), 0.6 % here. Above this L/lp the MSD has no theory row (none that holds).
+LINEAR_MSD_LIMIT = 0.03
+
 
 def z_score(measured, standard_error, reference):
     """(measured - reference) / SE, or None when it is undefined.
@@ -342,7 +347,8 @@ def predictions(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
             p["length"], p["elements"], p["bending_stiffness"], p["axial_stiffness"], p["kT"],
             boundary=boundary, shear_stiffness=p.get("shear_stiffness"),
             strain_measure=p.get("strain_measure", "reissner"))
-    if "end_to_end_msd" in obs and boundary in ("free", "hinged"):
+    if ("end_to_end_msd" in obs and boundary in ("free", "hinged")
+            and p["length"] * p["kT"] / p["bending_stiffness"] <= LINEAR_MSD_LIMIT):
         t = None
         if measured is not None:
             t = (measured.get("end_to_end_msd") or {}).get("t")
