@@ -16,6 +16,10 @@ def test_extreme_case_finishes_or_stops_cleanly_inside_equipartition(chi, length
     r = stiff_case(chi, length_over_lp, dt_over_tau, theta, steps=200)
     assert r["finite"]
     if r["outcome"] == "ok":
+        # A stability guard, and one that can fail: an undamped or pumped stiff mode
+        # drives the energy ratio to 10-1e3 (issue 10: 24.5 at theta = 1/2), and 1.5 lies
+        # below the 4-SE bound of even one equilibrium sample, 1 + 4 sqrt(2/n_free) >= 1.8
+        # for these chains (E/(n kT/2) ~ Gamma(n/2)/(n/2)).
         assert 0.0 < r["energy_ratio"] <= 1.5, r
     else:
         assert r["outcome"].startswith("error: ") and "dt" in r["outcome"], r
