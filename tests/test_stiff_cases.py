@@ -18,8 +18,8 @@ def test_extreme_case_finishes_or_stops_cleanly_inside_equipartition(chi, length
     if r["outcome"] == "ok":
         # A stability guard, and one that can fail: an undamped or pumped stiff mode
         # drives the energy ratio to 10-1e3 (issue 10: 24.5 at theta = 1/2), and 1.5 lies
-        # below the 4-SE bound of even one equilibrium sample, 1 + 4 sqrt(2/n_free) >= 1.8
-        # for these chains (E/(n kT/2) ~ Gamma(n/2)/(n/2)).
+        # below the 4-SE bound of even one equilibrium sample, 1 + 4 sqrt(2/n_free) = 1.73
+        # for these chains (N = 20 grafted, n_free = 60; E/(n kT/2) ~ Gamma(n/2)/(n/2)).
         assert 0.0 < r["energy_ratio"] <= 1.5, r
     else:
         assert r["outcome"].startswith("error: ") and "dt" in r["outcome"], r
