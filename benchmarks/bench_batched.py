@@ -8,8 +8,9 @@ which ``BrownianFilament.advance`` does per realization with numpy, is timed apa
 
 * against the batch size (1, 4, 8, 16) at N = 20, dt = tau_1/1000, on one core (the serial
   kernels) and on two numba threads (the parallel kernels);
-* against N (20, 200, 2000) for batches of 1 and 8 on one core (dt giving a thermal kick
-  of 5 % of an element per step, as benchmarks/bench_step.py), also per element-step.
+* against N (20, 200, 2000; --sizes adds e.g. 20000) for batches of 1 and 8 on one core
+  (dt giving a thermal kick of 5 % of an element per step, as benchmarks/bench_step.py),
+  also per element-step.
 
 "before" is ``metropolis.run_block`` (``_run_one_strain`` per realization), "after" is
 ``metropolis_batched.run_block_batched``. Both get the same initial states and noise rows in
@@ -109,12 +110,16 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--work", type=int, default=16000,
                     help="realization-steps per timed call at N = 20 (scaled by 20/N)")
+    ap.add_argument("--sizes", default="200,2000",
+                    help="element counts of the N rows (batches 1 and 8, one core)")
+    ap.add_argument("--only-sizes", action="store_true",
+                    help="skip the N = 20 batch/thread rows")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     if numba.config.NUMBA_NUM_THREADS < 2:
         sys.exit("needs NUMBA_NUM_THREADS >= 2 (the two-thread rows)")
-    cases = [(20, b, t) for t in (False, True) for b in (1, 4, 8, 16)]
-    cases += [(n, b, False) for n in (200, 2000) for b in (1, 8)]
+    cases = [] if args.only_sizes else [(20, b, t) for t in (False, True) for b in (1, 4, 8, 16)]
+    cases += [(int(n), b, False) for n in args.sizes.split(",") for b in (1, 8)]
     head = (f"{'N':>5} {'batch':>5} {'threads':>7} {'before us':>10} {'after us':>9} "
             f"{'speedup':>7} {'after us/el':>11} {'acc':>5} {'draw us':>7} {'bitwise':>7}")
     print("us per realization-step of the Metropolis chain step (kernel only; 'draw' = numpy "
