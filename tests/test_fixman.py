@@ -80,27 +80,39 @@ def _free_chain(elements=5, length_over_lp=2.0):
     return fil
 
 
-def test_theta_step_adds_the_kernel_force_to_the_dead_loads():
-    """One step with fixman_correction is bitwise the step whose dead loads are
-    F + F_F(q0) (the force is explicit, from the state at the step's start)."""
+def test_theta_step_adds_the_trapezoidal_kernel_force_to_the_dead_loads():
+    """One step with fixman_correction is bitwise the plain step whose dead loads are
+    F + (F_F(q0) + F_F(q1))/2, q1 the end of the plain step with loads F + F_F(q0)."""
     from polyfem.dynamics.drag import Drag
     from polyfem.dynamics.integrator import ThetaMethod
     from polyfem.dynamics.model import BrownianFilament
 
     fil = _free_chain()
     drag = Drag(2e-3, rotational="rayleigh")
+    dt = 0.05
     with_f = BrownianFilament(fil, drag, KT, ThetaMethod(fixman_correction=True))
+
+    def force(q):
+        out = np.zeros(fil.n_dofs)
+        fx.fixman_force(q, fil.element_lengths, with_f.fixman_cinv, KT, with_f.free, out,
+                        *fx.fixman_work(fil.elements))
+        return out
+
+    def plain_step(loads):
+        model = BrownianFilament(fil, drag, KT, ThetaMethod(), loads=loads)
+        r = model.new_realization(4, initial="equilibrium")
+        model.advance([r], 1, dt)
+        return r.q
+
     r1 = with_f.new_realization(4, initial="equilibrium")
     q0 = r1.q.copy()
-    force = np.zeros(fil.n_dofs)
-    fx.fixman_force(q0, fil.element_lengths, with_f.fixman_cinv, KT, with_f.free, force,
-                    *fx.fixman_work(fil.elements))
-    assert np.abs(force).max() > 0
-    plain = BrownianFilament(fil, drag, KT, ThetaMethod(), loads=force)
-    r2 = plain.new_realization(4, initial="equilibrium")
-    with_f.advance([r1], 1, 0.05)
-    plain.advance([r2], 1, 0.05)
-    assert np.array_equal(r1.q, r2.q)
+    f0 = force(q0)
+    assert np.abs(f0).max() > 0
+    q1 = plain_step(f0)
+    expected = plain_step(0.5 * (f0 + force(q1)))
+    with_f.advance([r1], 1, dt)
+    assert np.array_equal(r1.q, expected)
+    assert not np.array_equal(r1.q, q1)
     assert with_f.integrator.describe()["fixman_correction"] is True
 
 

@@ -98,8 +98,10 @@ STATUS_FAILED = 1
 #: Newton tolerances (um, rad); pos_limit (um) the scale of a wild update;
 #: max_full, max_safe the plain and safeguarded Newton iteration limits;
 #: max_depth the deepest bridge split; fixman (bool) and fixman_cinv (n,) the Fixman
-#: force of the frozen axial and shear strains (:mod:`polyfem.kernels.fixman`) and the
-#: inverse lumped drag per DOF it is built with (0 on fixed DOFs).
+#: force of the frozen axial and shear strains (:mod:`polyfem.kernels.fixman`; the mean
+#: of its values at the start and at the end of the step, which a first solve with the
+#: start value predicts) and the inverse lumped drag per DOF it is built with (0 on
+#: fixed DOFs).
 StepperConfig = namedtuple("StepperConfig", [
     "theta", "kT", "fext", "cband", "sband", "efac", "aniso", "free", "l0", "params",
     "measure", "fdt", "fdt_channels", "pos_tol", "rot_tol", "pos_limit",
@@ -450,9 +452,11 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
     sn = np.zeros(nel)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
-    # the Fixman force, explicit in each (sub)step: fstep = fext - (kT/2) grad ln det Z
+    # the Fixman force of each (sub)step, trapezoidal: fstep = fext + (F_F(q0) + F_F(q1))/2,
+    # F_F = -(kT/2) grad ln det Z
     fstep = fext.copy()
     ffix = np.zeros(n)
+    ffix2 = np.zeros(n)
     fwork = fixman_work(nel if fixman else 1)
     status[b] = STATUS_OK
     st[0] = bridge_state[b]
@@ -503,6 +507,19 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, need_force, qn, fn, ws, kband,
                                         hband, work, cpb, spb, cn, sn, ctmp, stmp)
+            if ok and fixman:
+                # the Fixman force of the step: the mean of its values at both ends (the
+                # end from a first solve with the force at the start), then re-solved
+                fixman_force(qn, l0, fixman_cinv, kT, free, ffix2, fwork[0], fwork[1],
+                             fwork[2], fwork[3], fwork[4], fwork[5], fwork[6])
+                for i in range(n):
+                    fstep[i] = fext[i] + 0.5 * (ffix[i] + ffix2[i])
+                counters[b, C_NEWTON] += its
+                ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fstep, cstep, free, l0,
+                                            params, response, measure, pos_tol, rot_tol,
+                                            pos_limit, max_full, max_safe, need_force, qn, fn,
+                                            ws, kband, hband, work, cpb, spb, cn, sn, ctmp,
+                                            stmp)
             counters[b, C_NEWTON] += its
             if safe:
                 counters[b, C_SAFE] += 1
