@@ -94,8 +94,9 @@ def _cores() -> int:
 #: cost of a step relative to the theta method, by run.integrator (from
 #: benchmarks/bench_step.py, measured in docs/benchmarks.md, "Cost of the
 #: Metropolis-adjusted step"; the equilibrium sampler draws only the recorded states,
-#: its factor an upper bound)
-INTEGRATOR_FACTOR = {"theta": 1.0, "metropolis": 1.7, "equilibrium": 0.05}
+#: its factor an upper bound; "theta+fixman", the theta step with run.fixman_correction,
+#: solves twice: 1.7-2.0 x measured in docs/model.md section 10.4)
+INTEGRATOR_FACTOR = {"theta": 1.0, "theta+fixman": 2.0, "metropolis": 1.7, "equilibrium": 0.05}
 
 
 #: 3-D (polyfem.rod3d): s per step and per element-step of the compiled chain-proposal
@@ -128,6 +129,8 @@ def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
     steps = int(sum(seg.steps for seg in build_schedule(point).segments()))
     n = max(0, int(point.values["ensemble"]["realizations"]) - int(done))
     integrator = point.values["run"].get("integrator", "theta")
+    if integrator == "theta" and point.values["run"].get("fixman_correction"):
+        integrator = "theta+fixman"  # the trapezoidal force solves each step twice
     one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el, integrator,
                                                          int(point.physics.get("dimension", 2)))
     w = max(1, min(workers, max(n, 1), _cores()))
