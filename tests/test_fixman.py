@@ -176,29 +176,3 @@ def test_fixman_correction_is_refused_for_shear_soft_filaments():
     fil = Filament(10.0, 20, microtubule_material(6), boundary="grafted")
     with pytest.raises(ParameterError, match="metropolis"):
         BrownianFilament(fil, Drag(2e-3), KT, ThetaMethod(fixman_correction=True))
-
-
-def test_a_coarse_fixman_step_is_warned(caplog):
-    """The force is explicit: a step that moves an element by 0.2-0.5 of its length (no
-    Newton warning yet) gets its own warning, naming the limit and a dt that meets it."""
-    import logging
-
-    from polyfem.dynamics.drag import Drag
-    from polyfem.dynamics.integrator import ThetaMethod
-    from polyfem.dynamics.model import FIXMAN_KICK_WARNING, BrownianFilament
-
-    fil = _free_chain()
-    model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT,
-                             ThetaMethod(fixman_correction=True))
-    l0 = fil.element_lengths.min()
-
-    def dt_for(kick):  # BrownianFilament.thermal_kick = sqrt(2 kT dt/(zeta l0))/l0
-        return (kick * l0) ** 2 * 2e-3 * l0 / (2 * KT)
-
-    r = model.new_realization(1, initial="equilibrium")
-    with caplog.at_level(logging.WARNING, logger="polyfem.dynamics.model"):
-        model.advance([r], 1, dt_for(0.1))
-        assert not [m for m in caplog.messages if "Fixman" in m]
-        model.advance([r], 1, dt_for(0.35))
-    msgs = [m for m in caplog.messages if "Fixman" in m]
-    assert len(msgs) == 1 and f"< {FIXMAN_KICK_WARNING:.2g}" in msgs[0], msgs

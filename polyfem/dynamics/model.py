@@ -40,9 +40,6 @@ SHEAR_SOFT_WARNING = 3.0
 #: the Fixman force models frozen, small shear strains: refused above this rms thermal
 #: shear angle per element (rad; the same bound as the 'auto' rotational drag's)
 FIXMAN_SHEAR_LIMIT = THERMALIZE_ABOVE_SHEAR_ANGLE
-#: advance() warns when the Fixman-corrected step moves an element by more than this
-#: fraction of its length (rms thermal displacement per step)
-FIXMAN_KICK_WARNING = 0.2
 
 
 @dataclass
@@ -493,13 +490,6 @@ class BrownianFilament:
             log.warning("run.dt = %.3g s gives a thermal displacement of %.2f element lengths per "
                         "step; Newton will need many iterations or step splits (aim for < 0.2: "
                         "dt < %.3g s)", dt, kick, dt * (0.2 / kick) ** 2)
-        elif self.fixman and kick > FIXMAN_KICK_WARNING and ("fixman", dt) not in self._warned:
-            self._warned.add(("fixman", dt))
-            log.warning("run.dt = %.3g s moves an element by %.2f of its length per step; the "
-                        "Fixman force is explicit and its remainder is first order in dt (<kappa^2> "
-                        "+7-13 %% measured at 0.4-1.1; docs/model.md section 10.4): aim for < %.2g, "
-                        "dt < %.3g s", dt, kick, FIXMAN_KICK_WARNING,
-                        dt * (FIXMAN_KICK_WARNING / kick) ** 2)
         ratio = 0.0 if (self.sampler or self.metropolis) else self.axial_force_noise_ratio(dt)
         if ratio > SHEAR_SOFT_WARNING and ("shear", dt) not in self._warned:
             self._warned.add(("shear", dt))
