@@ -176,3 +176,23 @@ def test_fixman_correction_is_refused_for_shear_soft_filaments():
     fil = Filament(10.0, 20, microtubule_material(6), boundary="grafted")
     with pytest.raises(ParameterError, match="metropolis"):
         BrownianFilament(fil, Drag(2e-3), KT, ThetaMethod(fixman_correction=True))
+
+
+def test_scene_key_reaches_the_step_and_bad_drags_are_refused_at_parse():
+    """run.fixman_correction = true: 'auto' rotations become 'rayleigh' and the model runs
+    the corrected step; a consistent drag or thermalized rotations are refused in one line
+    naming the key, before any work."""
+    from polyfem.errors import ParameterError
+    from polyfem.scene import build_simulation, parse_scene
+
+    base = ("[filament]\nlength = 10.0\nelements = 10\n[material]\nmodel = 'isotropic'\n"
+            "persistence_length = 5.0\nnu = 0.3\n[boundary]\nkind = 'free'\n"
+            "[run]\nfixman_correction = true\n{extra}\n[observe]\nend_to_end = {{}}\n")
+    sim = build_simulation(parse_scene(base.format(extra="")).points[0])
+    assert sim.model.fixman and sim.model.drag.rotational == "rayleigh"
+    assert sim.model.integrator.describe()["fixman_correction"] is True
+    for fluid in ("drag_matrix = 'consistent'", "rotational_drag = 'thermalized'"):
+        with pytest.raises(ParameterError, match="run.fixman_correction"):
+            parse_scene(base.format(extra="") + f"[fluid]\n{fluid}\n")
+    with pytest.raises(ParameterError, match="run.fixman_correction"):
+        parse_scene(base.format(extra="integrator = 'metropolis'"))
