@@ -3,6 +3,8 @@
 numpy twin, its force against finite differences, and the identity that makes
 (kBT/2) ln det Z the right potential for the Reissner chain,
 det(J^T C J) = const det C det(B C^-1 B^T), on strongly bent shapes."""
+import math
+
 import numpy as np
 import pytest
 
@@ -196,3 +198,47 @@ def test_scene_key_reaches_the_step_and_bad_drags_are_refused_at_parse():
             parse_scene(base.format(extra="") + f"[fluid]\n{fluid}\n")
     with pytest.raises(ParameterError, match="run.fixman_correction"):
         parse_scene(base.format(extra="integrator = 'metropolis'"))
+
+
+def _end_to_end_msd(per_tau, duration, lag, seed=31):
+    """MSD of the end-to-end vector (um^2) at ``lag`` tau_1 and its SE (16 blocks per
+    realization): free, L = 0.6 lp, N = 10, theta + Fixman force, Rayleigh rotations."""
+    from polyfem.beam import Filament
+    from polyfem.dynamics.drag import Drag
+    from polyfem.dynamics.integrator import ThetaMethod
+    from polyfem.dynamics.model import BrownianFilament
+    from polyfem.material import make_material
+    from polyfem.section import HollowCircle
+
+    section = HollowCircle()
+    mat = make_material("isotropic", E=(10.0 / 0.6) * KT / section.second_moment, nu=0.3)
+    fil = Filament(10.0, 10, mat, section=section, boundary="free")
+    tau1 = 2e-3 * fil.length ** 4 / (fil.bending_stiffness * 4.730041 ** 4)
+    model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT,
+                             ThetaMethod(fixman_correction=True))
+    rs = [model.new_realization(s, initial="equilibrium")
+          for s in np.random.SeedSequence(seed).spawn(4)]
+    every = per_tau // 50
+    steps = int(duration * per_tau) // every * every
+    n = fil.elements
+    rec = model.advance(rs, steps, tau1 / per_tau, record_every=every,
+                        record_dofs=[0, 1, 3 * n, 3 * n + 1])
+    ex, ey = rec[:, :, 2] - rec[:, :, 0], rec[:, :, 3] - rec[:, :, 1]
+    k = int(round(lag * 50))
+    d = (ex[:, k:] - ex[:, :-k]) ** 2 + (ey[:, k:] - ey[:, :-k]) ** 2
+    m = d.shape[1] // 16 * 16
+    blocks = d[:, :m].reshape(4, 16, -1).mean(axis=2).ravel()
+    return blocks.mean(), blocks.std(ddof=1) / np.sqrt(blocks.size)
+
+
+@pytest.mark.slow
+def test_flexible_msd_does_not_move_when_dt_is_halved():
+    """Actin-like free filament, L = 0.6 lp, N = 10, physical friction, no rejections: the
+    end-to-end MSD at 0.02 tau_1 at dt = tau_1/100 and tau_1/200 agree within 4 SE of
+    their difference, SE 0.23 % (measured: -0.6 %, z = -2.6; the step's error is first
+    order in dt, docs/benchmarks.md)."""
+    coarse, se_c = _end_to_end_msd(100, 3000, 0.02)
+    fine, se_f = _end_to_end_msd(200, 3000, 0.02)
+    se = math.hypot(se_c, se_f)
+    assert se <= 0.0025 * fine, (se, fine)
+    assert abs(coarse - fine) <= 4 * se, (coarse, fine, se)
