@@ -73,25 +73,27 @@ def build_schedule(point: ScenePoint):
                             s["run.equilibration_dt"] or 0.0)
 
 
-def build_observables(point: ScenePoint) -> list:
-    """Only the observables the scene asks for."""
-    from ..observables import EndToEnd, EndToEndMSD, Shape, TipPosition
-
+def build_observables(point: ScenePoint, classes=None) -> list:
+    """Only the observables the scene asks for. ``classes``: the (tip, end-to-end,
+    end-to-end MSD, shape) observable classes (default: the 2-D ones)."""
+    if classes is None:
+        from ..observables import EndToEnd, EndToEndMSD, Shape, TipPosition
+        classes = (TipPosition, EndToEnd, EndToEndMSD, Shape)
+    tip, end_to_end, msd, shape = classes
     obs = point.values["observe"]
     s = point.seconds
     out = []
     if "tip" in obs:
-        out.append(TipPosition(every=s["observe.tip.every"]))
+        out.append(tip(every=s["observe.tip.every"]))
     if "end_to_end" in obs:
-        out.append(EndToEnd(every=s["observe.end_to_end.every"]))
+        out.append(end_to_end(every=s["observe.end_to_end.every"]))
     if "end_to_end_msd" in obs:
         m = obs["end_to_end_msd"]
-        out.append(EndToEndMSD(every=s["observe.end_to_end_msd.every"], estimator=m["estimator"],
-                               points_per_level=m["points_per_level"],
-                               coarsening=m["coarsening"],
-                               max_lag=s["observe.end_to_end_msd.max_lag"]))
+        out.append(msd(every=s["observe.end_to_end_msd.every"], estimator=m["estimator"],
+                       points_per_level=m["points_per_level"], coarsening=m["coarsening"],
+                       max_lag=s["observe.end_to_end_msd.max_lag"]))
     if "shape" in obs:
-        out.append(Shape(every=s["observe.shape.every"]))
+        out.append(shape(every=s["observe.shape.every"]))
     return out
 
 

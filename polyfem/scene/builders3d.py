@@ -37,23 +37,9 @@ def tip_loads(point: ScenePoint, rod):
 def build_observables3d(point: ScenePoint) -> list:
     """Only the observables the scene asks for (3-D versions)."""
     from ..observables3d import EndToEnd3D, EndToEndMSD3D, Shape3D, TipPosition3D
+    from .builders import build_observables
 
-    obs = point.values["observe"]
-    s = point.seconds
-    out = []
-    if "tip" in obs:
-        out.append(TipPosition3D(every=s["observe.tip.every"]))
-    if "end_to_end" in obs:
-        out.append(EndToEnd3D(every=s["observe.end_to_end.every"]))
-    if "end_to_end_msd" in obs:
-        m = obs["end_to_end_msd"]
-        out.append(EndToEndMSD3D(every=s["observe.end_to_end_msd.every"],
-                                 estimator=m["estimator"], points_per_level=m["points_per_level"],
-                                 coarsening=m["coarsening"],
-                                 max_lag=s["observe.end_to_end_msd.max_lag"]))
-    if "shape" in obs:
-        out.append(Shape3D(every=s["observe.shape.every"]))
-    return out
+    return build_observables(point, (TipPosition3D, EndToEnd3D, EndToEndMSD3D, Shape3D))
 
 
 def _drag_description(point: ScenePoint) -> str:
