@@ -74,11 +74,12 @@ def constraint_gradients(q, l0, grad, trig):
 
 
 @njit(cache=True, nogil=True)
-def fixman_force(q, l0, cinv, kT, free, out, grad, trig, diag, offd, dinv, winv, woff):
+def fixman_force(q, l0, cinv, kT, free, out, grad, trig, diag, offd, dinv, winv, woff,
+                 small):
     """out = -(kBT/2) grad ln det Z on the free DOFs (pN, pN um); returns ln det Z.
 
     cinv (n,): the inverse lumped drag per DOF; work arrays grad (nel, 2, 6),
-    trig (nel, 4), diag, offd, dinv, winv, woff (nel, 2, 2)."""
+    trig (nel, 4), diag, offd, dinv, winv, woff (nel, 2, 2), small (4, 6)."""
     nel = l0.shape[0]
     n = q.shape[0]
     constraint_gradients(q, l0, grad, trig)
@@ -97,7 +98,7 @@ def fixman_force(q, l0, cinv, kT, free, out, grad, trig, diag, offd, dinv, winv,
                 offd[e, i, j] = w
     # forward block Cholesky: D_e = Z_ee - O_{e-1}^T D_{e-1}^-1 O_{e-1}
     logdet = 0.0
-    tmp = np.zeros((2, 2))
+    tmp = small[0:2, 0:2]
     for e in range(nel):
         if e > 0:
             for i in range(2):
@@ -111,7 +112,7 @@ def fixman_force(q, l0, cinv, kT, free, out, grad, trig, diag, offd, dinv, winv,
         logdet += math.log(det)
     # backward selected inversion: W_ee (winv) and W_{e,e+1} (woff)
     winv[nel - 1, :, :] = dinv[nel - 1]
-    x = np.zeros((2, 2))
+    x = small[2:4, 0:2]
     for e in range(nel - 2, -1, -1):
         for i in range(2):
             for j in range(2):
@@ -124,8 +125,8 @@ def fixman_force(q, l0, cinv, kT, free, out, grad, trig, diag, offd, dinv, winv,
                 winv[e, i, j] = dinv[e, i, j] - (woff[e, i, 0] * x[j, 0] + woff[e, i, 1] * x[j, 1])
     for i in range(n):
         out[i] = 0.0
-    ya = np.zeros(6)
-    yb = np.zeros(6)
+    ya = small[0]
+    yb = small[1]
     for e in range(nel):
         inv = 1.0 / l0[e]
         c = trig[e, 0]
@@ -168,4 +169,4 @@ def fixman_work(elements):
     """The work arrays of :func:`fixman_force` for ``elements`` elements."""
     return (np.zeros((elements, 2, 6)), np.zeros((elements, 4)), np.zeros((elements, 2, 2)),
             np.zeros((elements, 2, 2)), np.zeros((elements, 2, 2)), np.zeros((elements, 2, 2)),
-            np.zeros((elements, 2, 2)))
+            np.zeros((elements, 2, 2)), np.zeros((4, 6)))

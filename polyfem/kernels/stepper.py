@@ -500,7 +500,7 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
             first = False
             if fixman:
                 fixman_force(qb, l0, fixman_cinv, kT, free, ffix, fwork[0], fwork[1], fwork[2],
-                             fwork[3], fwork[4], fwork[5], fwork[6])
+                             fwork[3], fwork[4], fwork[5], fwork[6], fwork[7])
                 for i in range(n):
                     fstep[i] = fext[i] + ffix[i]
             ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fstep, cstep, free, l0, params,
@@ -511,7 +511,7 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
                 # the Fixman force of the step: the mean of its values at both ends (the
                 # end from a first solve with the force at the start), then re-solved
                 fixman_force(qn, l0, fixman_cinv, kT, free, ffix2, fwork[0], fwork[1],
-                             fwork[2], fwork[3], fwork[4], fwork[5], fwork[6])
+                             fwork[2], fwork[3], fwork[4], fwork[5], fwork[6], fwork[7])
                 for i in range(n):
                     fstep[i] = fext[i] + 0.5 * (ffix[i] + ffix2[i])
                 counters[b, C_NEWTON] += its
