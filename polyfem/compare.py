@@ -162,9 +162,12 @@ def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness,
     deflection (docs/THEORY.md section 10; strains independent): ``mean_square`` in closed
     form (:func:`polyfem.theory.chain_mean_square_end_to_end`), ``mean`` and ``var`` by
     direct sampling of the chain (2e6 samples, fixed seed; ``mean_se``, ``var_se`` their
-    standard errors). Hinged ends have no exact oracle here: the small-deflection series
-    (T§2.2) is given only where it holds (L/lp <= 0.1), otherwise ``mean`` and ``var`` are
-    None. Also ``mean_square_continuum`` (2-D WLC, T§7), ``var_stretch`` kT L/EA.
+    standard errors). Hinged ends with Reissner strains: the exact hinged chain, the free
+    one weighted by 1/R (docs/THEORY.md section 10.6, :func:`polyfem.theory.hinged_chain_statistics`,
+    2e6 weighted draws, fixed seed; ``mean_square_se`` too). The chord strain measure has
+    no exact oracle here: the small-deflection series (T§2.2) is given only where it holds
+    (L/lp <= 0.1), otherwise ``mean`` and ``var`` are None. Also ``mean_square_continuum``
+    (2-D WLC, T§7), ``var_stretch`` kT L/EA.
     """
     L, N = float(length), int(elements)
     lp = bending_stiffness / kT
@@ -182,6 +185,15 @@ def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness,
                     "mean": stats["mean"][0], "mean_se": stats["mean"][1],
                     "var": stats["variance"][0], "var_se": stats["variance"][1],
                     "reference": "exact discrete chain (independent strains)"})
+        return out
+    if boundary == "hinged" and strain_measure == "reissner":
+        stats = theory.hinged_chain_statistics(L, N, axial_stiffness, shear_stiffness,
+                                               bending_stiffness, kT, samples=2_000_000, rng=0)
+        out.update({"mean_square": stats["mean_square"][0],
+                    "mean_square_se": stats["mean_square"][1],
+                    "mean": stats["mean"][0], "mean_se": stats["mean"][1],
+                    "var": stats["variance"][0], "var_se": stats["variance"][1],
+                    "reference": "exact hinged chain (free chain weighted by 1/R)"})
         return out
     r2 = float(theory.discrete_mean_square_end_to_end(L, N, lp))
     valid = L / lp <= 0.1

@@ -20,3 +20,18 @@ def microtubule_material(chi=None):
     if chi is None:
         return make_material("isotropic", E=E_MT, nu=0.3)
     return make_material("transversely-isotropic", E1=E_MT, nu=0.3, chi=chi)
+
+
+def pytest_addoption(parser):
+    parser.addoption("--long", action="store_true", default=False,
+                     help="also run the tests marked long (statistical runs of several minutes "
+                          "each, outside the default suite; run them before a release)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--long"):
+        return
+    skip = pytest.mark.skip(reason="long statistical run: use pytest --long")
+    for item in items:
+        if "long" in item.keywords:
+            item.add_marker(skip)

@@ -22,7 +22,10 @@ from polyfem.theory.chain import (  # noqa: F401
     chain_mean_square_curvature,
     chain_mean_square_end_to_end,
     chain_strain_variances,
+    hinged_chain_statistics,
     sample_chain,
+    sample_hinged_chain,
+    weighted_mean,
 )
 from polyfem.theory.grafted import (
     TipMoments,

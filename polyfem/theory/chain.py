@@ -21,7 +21,8 @@ import numpy as np
 
 __all__ = ["ChainStrainVariances", "chain_strain_variances", "sample_chain",
            "chain_mean_square_end_to_end", "chain_mean_square_curvature",
-           "chain_end_to_end_statistics"]
+           "chain_end_to_end_statistics", "sample_hinged_chain", "weighted_mean",
+           "hinged_chain_statistics"]
 
 
 class ChainStrainVariances(tuple):
@@ -121,3 +122,81 @@ def chain_end_to_end_statistics(length, elements, axial_stiffness, shear_stiffne
     return {"mean": (float(r.mean()), float(r.std(ddof=1) / np.sqrt(m))),
             "variance": (float(var), float(np.sqrt(max(mu4 - var ** 2, 0.0) / m))),
             "mean_square": (float(r2.mean()), float(r2.std(ddof=1) / np.sqrt(m)))}
+
+
+def sample_hinged_chain(length, elements, axial_stiffness, shear_stiffness, bending_stiffness,
+                        kT, size, rng=None):
+    """Exact weighted equilibrium samples of the hinged chain (both end nodes held in y,
+    x and every rotation free; polyfem's ``hinged`` ends), docs/THEORY.md section 10.6.
+
+    The hinged density is the free one times delta(y_0) delta(y_N). Integrating out y_0
+    and the rigid rotation psi_0 of the free chain (its strains stay independent) leaves
+    the free strain distribution weighted by sum over the two roots of
+    1/|dY/dpsi_0| = 2/R, R = |r_N - r_0|: P_hinged(strains) ~ P_free(strains) / R
+    (section 2.2 states the same for the continuum). Each free draw is turned into the
+    hinged frame (node 0 at the origin, node N on the x axis, either root with
+    probability 1/2) and carries the weight 1/R.
+
+    Returns x, y, psi of shape (size, elements + 1) (um, um, rad) and the weights
+    (1/um, not normalised). Expectations are sum(w a)/sum(w) (:func:`weighted_mean`).
+    The weights have a log-divergent second moment (P_free(R) ~ R at small R in 2-D), so
+    use many draws and the batch spread for the SE where the chain can fold (L >~ 4 lp).
+    """
+    rng = np.random.default_rng(rng)
+    x, y, psi = sample_chain(length, elements, axial_stiffness, shear_stiffness,
+                             bending_stiffness, kT, size, rng)
+    r = np.hypot(x[:, -1], y[:, -1])
+    phi = np.arctan2(y[:, -1], x[:, -1]) + np.pi * rng.integers(0, 2, size)
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    xh, yh = c * x + s * y, -s * x + c * y
+    return xh, yh, psi - phi[:, None], 1.0 / r
+
+
+def weighted_mean(values, weights):
+    """Self-normalised weighted mean sum(w a)/sum(w) of the rows of ``values`` and its
+    delta-method standard error sqrt(sum w^2 (a - mean)^2)/sum(w)."""
+    a = np.asarray(values, float)
+    w = np.asarray(weights, float)
+    sw = w.sum()
+    m = float(np.dot(w, a) / sw)
+    return m, float(np.sqrt(np.dot(w ** 2, (a - m) ** 2)) / sw)
+
+
+def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
+                            bending_stiffness, kT, samples=2_000_000, rng=0,
+                            batch=200_000):
+    """Exact equilibrium of the hinged chain by weighted direct sampling
+    (:func:`sample_hinged_chain`): dict of (value, standard error) for
+
+    * ``mean``, ``variance``, ``mean_square``: R = |x_N - x_0| (um, um^2, um^2);
+    * ``mean_square_curvature``: <kappa_e^2> averaged over the elements (1/um^2); the
+      1/R weight couples it to the shape, so it is not kT/(EI l0) exactly;
+    * ``mean_square_midpoint``: <y^2> of the middle node (node N/2, N even; um^2),
+      the deflection from the chord.
+
+    The standard errors are delta-method ones of the self-normalised estimates.
+    """
+    rng = np.random.default_rng(rng)
+    n = int(elements)
+    l0 = float(length) / n
+    cols = {k: [] for k in ("r", "k2", "ym2", "w")}
+    left = int(samples)
+    while left > 0:
+        m = min(batch, left)
+        x, y, psi, w = sample_hinged_chain(length, n, axial_stiffness, shear_stiffness,
+                                           bending_stiffness, kT, m, rng)
+        cols["r"].append(np.abs(x[:, -1] - x[:, 0]))
+        cols["k2"].append(np.mean((np.diff(psi, axis=1) / l0) ** 2, axis=1))
+        cols["ym2"].append(y[:, n // 2] ** 2)
+        cols["w"].append(w)
+        left -= m
+    r, k2, ym2, w = (np.concatenate(cols[k]) for k in ("r", "k2", "ym2", "w"))
+    mean_r = weighted_mean(r, w)
+    ms = weighted_mean(r ** 2, w)
+    var = ms[0] - mean_r[0] ** 2
+    _, var_se = weighted_mean((r - mean_r[0]) ** 2, w)
+    out = {"mean": mean_r, "variance": (float(var), var_se), "mean_square": ms,
+           "mean_square_curvature": weighted_mean(k2, w)}
+    if n % 2 == 0:
+        out["mean_square_midpoint"] = weighted_mean(ym2, w)
+    return out
