@@ -254,3 +254,19 @@ def test_output_into_a_closed_pipe_ends_quietly():
     err = proc.stderr.decode()
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "BrokenPipe" not in err
+
+
+def test_check_says_when_the_plain_theta_step_samples_the_rigid_measure(capsys):
+    """A flexible filament (L = 4 lp) on the plain theta step gets a note naming the keys that
+    sample the model's own equilibrium; with the Fixman force, and for the stiff default
+    scene, there is none (docs/model.md section 10.4)."""
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "examples" / "ex09_free_actin_fixman.toml"
+    assert main(["check", str(scene), "--set", "run.fixman_correction=false"]) == 0
+    out = capsys.readouterr().out
+    assert "note: L/lp = 4: the plain theta step" in out and "run.fixman_correction = true" in out
+    assert main(["check", str(scene)]) == 0
+    assert "note:" not in capsys.readouterr().out
+    assert main(["check", "--default"]) == 0
+    assert "note:" not in capsys.readouterr().out

@@ -2,6 +2,7 @@
 simulation of a scene point; only the observables the scene asks for are built."""
 from __future__ import annotations
 
+import logging
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
@@ -9,6 +10,29 @@ from .static_task import StaticTask
 
 if TYPE_CHECKING:  # pragma: no cover
     from .points import ScenePoint
+
+
+#: From this L/lp on, the plain theta step's rigid-constraint bias is measured at the
+#: per-cent level (docs/model.md section 10.4): `check` and `run` say so.
+RIGID_MEASURE_ADVICE_RATIO = 0.5
+
+
+def flexible_step_advice(point: ScenePoint):
+    """One line if a 2-D Brownian point runs the plain theta step (no Fixman force) on a
+    flexible filament (L/lp >= :data:`RIGID_MEASURE_ADVICE_RATIO`), naming the keys of a
+    setting that samples the model's own equilibrium; else None."""
+    v, ph = point.values, point.physics
+    if (point.dimension != 2 or ph["mode"] != "brownian" or v["run"]["integrator"] != "theta"
+            or v["run"]["fixman_correction"]):
+        return None
+    ratio = v["filament"]["length"] / ph["persistence_length"]
+    if ratio < RIGID_MEASURE_ADVICE_RATIO:
+        return None
+    return (f"L/lp = {ratio:.3g}: the plain theta step freezes the axial and shear strains and "
+            "samples the rigid-constraint measure, not the model's (free ends: <R^2> -0.4 % at "
+            "L/lp = 0.6, -5 % at 4; hinged: midpoint <y^2> -13 % at 0.6; docs/model.md section "
+            "10.4); set run.fixman_correction = true and fluid.rotational_drag = 'rayleigh', or "
+            "run.integrator = 'metropolis'")
 
 
 def build_filament(point: ScenePoint):
@@ -130,6 +154,9 @@ def build_simulation(point: ScenePoint):
                                  fixman_correction=point.values["run"]["fixman_correction"])
     model = BrownianFilament(filament, drag, point.values["fluid"]["kT"], integrator,
                              loads=_load_vector(point, filament))
+    advice = flexible_step_advice(point)
+    if advice:
+        logging.getLogger("polyfem").warning(advice)
     schedule = build_schedule(point)
     for dt in sorted({seg.dt for seg in schedule.segments()}):
         model.check_stability(dt)  # refused here, before any work (one line, exit 2)
