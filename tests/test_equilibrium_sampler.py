@@ -1,5 +1,6 @@
-"""run.integrator = "equilibrium": independent exact draws of the discretised model's
-equilibrium (free and grafted ends), held against closed forms of the exact chain."""
+"""run.integrator = "equilibrium": exact draws of the discretised model's equilibrium
+(free and grafted ends: independent; hinged: an independence-Metropolis chain), held
+against closed forms and the exact chain oracles."""
 import numpy as np
 import pytest
 from conftest import KT
@@ -46,10 +47,32 @@ def test_free_flexible_chain_end_to_end_moments_match_the_exact_chain():
     assert abs(r.var(ddof=1) - v) < 4 * np.sqrt(2) * se_v
 
 
-def test_hinged_ends_are_refused_with_the_alternative_named():
-    fil = microtubule(10.0, 10, boundary="hinged")
-    with pytest.raises(ParameterError, match="metropolis"):
-        BrownianFilament(fil, kT=KT, integrator=EquilibriumSampler(), time_step=1e-3)
+def test_hinged_sampler_matches_the_exact_hinged_chain():
+    """Hinged ends, L = 2 lp, N = 10: the simulator's independence-Metropolis chain (free
+    draws turned onto the chord, accepted with R/R') against the oracle's weighted free
+    chain (docs/THEORY.md section 10.6), <R^2> at SE <= 0.25 % (blocking SE of the chain)
+    and <kappa^2>; the free chain's <R^2> is 5 % above, far outside."""
+    from polyfem.statistics import mean
+
+    lp = 5.0
+    fil = microtubule(10.0, 10, boundary="hinged",
+                      material=make_material("isotropic", E=lp * KT / 1.66897e-8, nu=0.3))
+    model = BrownianFilament(fil, kT=KT, integrator=EquilibriumSampler(), time_step=1e-3)
+    rs = [model.new_realization(s) for s in np.random.SeedSequence(9).spawn(4)]
+    rec = model.advance(rs, 100_000, 1e-3, record_every=1, record_dofs=np.arange(fil.n_dofs))
+    assert np.all(rec[:, :, 1] == 0.0) and np.all(rec[:, :, -2] == 0.0)
+    r2 = (rec[:, :, -3] - rec[:, :, 0]) ** 2
+    k2 = np.mean((np.diff(rec[:, :, 2::3], axis=2) / 1.0) ** 2, axis=2)
+    exact = theory.hinged_chain_statistics(10.0, 10, fil.axial_stiffness, fil.shear_stiffness,
+                                           fil.bending_stiffness, KT, samples=4_000_000, rng=3)
+    for est, key, power in ((mean(list(r2)), "mean_square", 0.0025),
+                            (mean(list(k2)), "mean_square_curvature", 0.0025)):
+        ref, ref_se = exact[key]
+        assert est.standard_error / ref <= power, (key, est.standard_error / ref)
+        assert abs(est.value - ref) < 4 * np.hypot(est.standard_error, ref_se), (key, est, ref)
+    free = theory.chain_mean_square_end_to_end(10.0, 10, fil.axial_stiffness,
+                                               fil.shear_stiffness, fil.bending_stiffness, KT)
+    assert free / exact["mean_square"][0] - 1 > 0.04
 
 
 SCENE = """

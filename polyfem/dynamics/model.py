@@ -145,10 +145,12 @@ class BrownianFilament:
         self.sampler = isinstance(self.integrator, EquilibriumSampler)
         if self.sampler:
             from ..kernels import MODE_FAST
-            if filament.boundary.kind not in ("free", "grafted") or filament.measure_code != MODE_FAST:
+            if (filament.boundary.kind not in ("free", "grafted", "hinged")
+                    or filament.measure_code != MODE_FAST):
                 raise ParameterError(
                     "run.integrator = 'equilibrium' draws independent Gaussian strains, exact "
-                    "only for 'free' or 'grafted' ends, Reissner strains and a linear law; got "
+                    "only for 'free', 'grafted' or 'hinged' ends, Reissner strains and a linear "
+                    "law; got "
                     f"boundary {filament.boundary.kind!r}, strains {filament.strain_measure!r} "
                     "(use run.integrator = 'metropolis' for an exact equilibrium otherwise)")
         fixed = np.flatnonzero(~filament.free_mask)
@@ -408,11 +410,65 @@ class BrownianFilament:
         out[:, 4::3] = q0[1] + np.cumsum(l0 * ((1 + eps) * s + gamma * c), axis=1)
         return out
 
+    #: independence-Metropolis proposals run before the first record of a hinged sampler
+    HINGED_BURN_IN = 64
+
+    def hinged_proposals(self, gen, size: int):
+        """Free-chain draws (:meth:`equilibrium_samples`) turned about node 0 so that the
+        chord lies on the x axis, in either direction with probability 1/2, with both end
+        y at the reference: states (size, n) that satisfy the hinged constraints, and their
+        end-to-end distances R (um). Under these draws the hinged equilibrium has density
+        proportional to 1/R (docs/THEORY.md section 10.6)."""
+        fil = self.filament
+        q0 = fil.reference_state()
+        d = self.equilibrium_samples(gen, size)
+        x, y = d[:, 0::3] - q0[0], d[:, 1::3] - q0[1]
+        phi = np.arctan2(y[:, -1], x[:, -1]) + np.pi * gen.integers(0, 2, size)
+        c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+        d[:, 0::3] = q0[0] + c * x + s * y
+        d[:, 1::3] = q0[1] - s * x + c * y
+        d[:, 2::3] -= phi[:, None]
+        d[:, 1] = q0[1]
+        d[:, -2] = q0[-2]
+        return d, np.abs(d[:, -3] - d[:, 0])
+
+    def _hinged_chain(self, gen, q, count: int):
+        """``count`` independence-Metropolis steps from state ``q`` for the hinged
+        equilibrium: a proposal from :meth:`hinged_proposals` replaces the current state
+        with probability min(1, R/R'), the ratio of the 1/R weights. Exact in
+        stationarity; the states are correlated where proposals are rejected (the
+        statistics' blocking accounts for it). Returns the (count, n) chain."""
+        props, r_new = self.hinged_proposals(gen, count)
+        u = gen.random(count)
+        out = np.empty_like(props)
+        r_cur = abs(q[-3] - q[0])
+        cur = q
+        for k in range(count):
+            if u[k] * r_new[k] < r_cur:
+                cur, r_cur = props[k], r_new[k]
+            out[k] = cur
+        return out
+
     def _advance_by_sampling(self, realizations, steps, dt, record_every, rec_dofs):
         """:meth:`advance` for :class:`EquilibriumSampler`: independent draws; only the
-        recorded states and the final one are drawn (the others are never observed)."""
+        recorded states and the final one are drawn (the others are never observed).
+        Hinged ends: one independence-Metropolis step per record (:meth:`_hinged_chain`),
+        after :attr:`HINGED_BURN_IN` steps before a realization's first record."""
         nrec = steps // record_every if record_every else 0
         out = np.zeros((len(realizations), nrec, rec_dofs.size))
+        if self.filament.boundary.kind == "hinged":
+            for i, r in enumerate(realizations):
+                q = r.q
+                if r.counters[stepper.C_STEPS] == 0:
+                    q = self._hinged_chain(r.generator, q, self.HINGED_BURN_IN)[-1]
+                draws = self._hinged_chain(r.generator, q, max(nrec, 1))
+                if nrec:
+                    out[i] = draws[:, rec_dofs]
+                r.q = draws[-1].copy()
+                r.fq = self.filament.internal_force(r.q)
+                r.counters[stepper.C_STEPS] += steps
+                r.time += steps * dt
+            return out
         for i, r in enumerate(realizations):
             if nrec:
                 draws = self.equilibrium_samples(r.generator, nrec)

@@ -209,7 +209,8 @@ KEYS: Tuple[Key, ...] = (
        "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
        "model at any dt; rejections slow the dynamics, docs/model.md section 10) or "
        "'equilibrium' (independent exact draws of the discretised model's equilibrium, no "
-       "dynamics: free or grafted ends, linear law, static observables only). In 3-D "
+       "dynamics: free or grafted ends; hinged ends by an independence-Metropolis chain; linear "
+       "law, static observables only). In 3-D "
        "'metropolis' is polyfem.rod3d's Metropolis-adjusted step (run.proposal) and "
        "'equilibrium' draws the exact 3-D chain (polyfem.rod3d.equilibrium).",
        choices=("theta", "metropolis", "equilibrium"),

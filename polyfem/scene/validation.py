@@ -449,9 +449,10 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
                           "'metropolis'")
         kinds = data["boundary"]["kind"]
         for kind in (kinds if isinstance(kinds, list) else [kinds]):
-            if kind not in ("free", "grafted"):
+            if kind not in ("free", "grafted", "hinged"):
                 errors.append("boundary.kind: run.integrator = 'equilibrium' is exact for "
-                              f"'free' or 'grafted' ends; got {kind!r} (use 'metropolis')")
+                              f"'free', 'grafted' or 'hinged' ends; got {kind!r} (use "
+                              "'metropolis')")
     msd = obs.get("end_to_end_msd")
     if msd is not None:
         if msd["estimator"] == "auto":
