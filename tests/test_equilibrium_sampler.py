@@ -2,14 +2,12 @@
 (free and grafted ends: independent; hinged: an independence-Metropolis chain), held
 against closed forms and the exact chain oracles."""
 import numpy as np
-import pytest
 from conftest import KT
 from simulation import microtubule
 
 from polyfem import theory
 from polyfem.dynamics.integrator import EquilibriumSampler
 from polyfem.dynamics.model import BrownianFilament
-from polyfem.errors import ParameterError
 from polyfem.material import make_material
 from polyfem.run import run_scene
 
