@@ -136,8 +136,10 @@ def test_fixman_correction_is_refused_where_the_drag_is_not_diagonal_or_frees_th
 @pytest.mark.slow
 def test_theta_step_with_fixman_force_samples_the_flexible_chain():
     """Free chain, L = 2 lp, N = 5, theta = 1, Rayleigh rotations, dt = tau_1/300: <R^2>
-    within 4 SE of the exact discrete chain at SE <= 0.25 %. Without the force the same
-    step samples the rigid-constraint measure, <R^2> 1.5-2 % low (docs/THEORY.md 10)."""
+    within 4 SE of the exact discrete chain at SE <= 0.25 %, and <kappa^2> within 4 SE at
+    the SE this run has (0.40 %: it sees a 1.6 % error, not 1 %; measured 0.99997 of exact).
+    Without the force the same step samples the rigid-constraint measure, <R^2> 1.5-2 % low
+    and <kappa^2> +4 % (docs/THEORY.md 10)."""
     from polyfem.dynamics.drag import Drag
     from polyfem.dynamics.integrator import ThetaMethod
     from polyfem.dynamics.model import BrownianFilament
@@ -152,13 +154,18 @@ def test_theta_step_with_fixman_force_samples_the_flexible_chain():
           for s in np.random.SeedSequence(21).spawn(4)]
     n = fil.elements
     rec = model.advance(rs, STEPS_FIXMAN, tau1 / 300, record_every=6,
-                        record_dofs=[0, 1, 3 * n, 3 * n + 1])
-    r2 = (rec[:, :, 2] - rec[:, :, 0]) ** 2 + (rec[:, :, 3] - rec[:, :, 1]) ** 2
+                        record_dofs=np.arange(fil.n_dofs))
+    r2 = (rec[:, :, 3 * n] - rec[:, :, 0]) ** 2 + (rec[:, :, 3 * n + 1] - rec[:, :, 1]) ** 2
     est = mean(list(r2))
     exact = chain_mean_square_end_to_end(fil.length, n, fil.axial_stiffness,
                                          fil.shear_stiffness, fil.bending_stiffness, KT)
     assert est.standard_error <= 0.0025 * exact, est
     assert abs(est.value - exact) <= 4 * est.standard_error, (est, exact)
+    k2 = mean(list(np.mean((np.diff(rec[:, :, 2::3], axis=2) / fil.element_lengths[0]) ** 2,
+                           axis=2)))
+    exact_k2 = KT / (fil.bending_stiffness * fil.element_lengths[0])
+    assert k2.standard_error <= 0.0045 * exact_k2, k2
+    assert abs(k2.value - exact_k2) <= 4 * k2.standard_error, (k2, exact_k2)
 
 
 STEPS_FIXMAN = 1080000
