@@ -338,9 +338,12 @@ class BrownianFilament:
           and the chain is built from node 0 (node 0 and psi_0 stay at the
           reference: the rigid-body gauge). The axial strains are left at zero,
           where the dynamics keeps them at any practical dt (docs/model.md,
-          section 5). Other boundary conditions draw from the linearised
-          N(q_ref, kT K^-1) on the free DOFs and rebuild x so that the chords keep
-          their length (the shortening delta of T§2.1 instead of axial stretch).
+          section 5). Hinged ends with a linear Reissner law: the state after
+          :attr:`HINGED_BURN_IN` independence-Metropolis steps of the exact hinged
+          chain (:meth:`_hinged_chain`, docs/THEORY.md section 10.6). Other boundary
+          conditions draw from the linearised N(q_ref, kT K^-1) on the free DOFs and
+          rebuild x so that the chords keep their length (the shortening delta of T§2.1
+          instead of axial stretch).
 
         A SeedSequence is not consumed: the noise and bridge streams are its
         children with spawn keys (0,) and (1,), so the same seed always gives
@@ -358,8 +361,14 @@ class BrownianFilament:
             bridge = np.uint64(bridge_ss.generate_state(1, np.uint64)[0])
         q = self.filament.reference_state()
         if initial == "equilibrium" and self.kT > 0:
-            if self.filament.boundary.kind in ("free", "grafted"):
+            from ..kernels import MODE_FAST
+
+            kind = self.filament.boundary.kind
+            if kind in ("free", "grafted"):
                 q = self._strain_space_sample(gen)
+            elif kind == "hinged" and self.filament.measure_code == MODE_FAST:
+                start = self.hinged_proposals(gen, 1)[0][0]
+                q = self._hinged_chain(gen, start, self.HINGED_BURN_IN)[-1]
             else:
                 cov = self.linear_covariance()
                 w, v = np.linalg.eigh(cov)
