@@ -10,6 +10,8 @@ Modules
 modes        Euler-Bernoulli normal modes, wavenumbers, relaxation times (section 1)
 msd          end-to-end distance fluctuations and MSD, free and hinged (section 2)
 grafted      grafted filament: tip variance, P(x), nonlinear chain moments (sections 3, 4)
+grafted3d    grafted 3-D rod, linear regime: tip y, z and twist MSDs (docs/model3d.md 8)
+chain3d      exact equilibrium of the discrete 3-D chain (docs/model3d.md 4)
 wlc          exact 2-D worm-like-chain moments (section 7)
 statics      closed-form static beam solutions: cantilever, arc, elastica, buckling
 langevin     stationary statistics of discretised Langevin equations (section 6)
@@ -48,6 +50,7 @@ from polyfem.theory.grafted import (
     tip_variance,
     wlc_tip_moments,
 )
+from polyfem.theory.grafted3d import tip_msd_3d, twist_msd, twist_relaxation_time
 from polyfem.theory.langevin import (
     held_force_stationary_variance,
     linear_stationary_covariance,
@@ -161,6 +164,7 @@ __all__ = [
     "timoshenko_tip_variance",
     "tip_deflection_pdf",
     "tip_msd",
+    "tip_msd_3d",
     "tip_position_pdf",
     "tip_shortening_laplace_transform",
     "tip_shortening_mean",
@@ -170,6 +174,8 @@ __all__ = [
     "tip_variance",
     "tube_area",
     "tube_second_moment",
+    "twist_msd",
+    "twist_relaxation_time",
     "wavenumbers",
     "wlc_tip_moments",
 ]
