@@ -37,6 +37,7 @@ __all__ = [
     "static_predictions", "predictions", "comparison_rows", "z_score", "tip_y_pdf",
     "tip_x_pdf", "persistence_length_models", "MSD_REPORT_LAGS", "predictions_3d",
     "static_predictions_3d", "comparison_rows_3d", "chain3d_tip_statistics", "LINEAR_3D_LIMIT",
+    "tip_msd_predictions_3d",
 ]
 
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
@@ -545,6 +546,12 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
         tip["boundary"] = p["boundary"]
         tip["chain"] = chain3d_tip_statistics(L, N, kT, stiffness)
         out["tip"] = tip
+    msd = ((measured or {}).get("tip") or {}).get("msd")
+    if ("tip" in obs and p["boundary"] == "grafted" and p.get("integrator") == "metropolis"
+            and ratio <= LINEAR_3D_LIMIT):
+        t = np.asarray([] if not msd else msd.get("t", []), dtype=float)
+        out["tip_msd"] = tip_msd_predictions_3d(t, L, N, stiffness, p["drag_coefficient"],
+                                                p["rotational_drag"], kT)
     if "end_to_end" in obs:
         from polyfem.theory import chain3d
 
@@ -554,6 +561,36 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
                 L, out["persistence_length"])),
             "reference": "exact discrete 3-D chain (quadrature, docs/model3d.md section 4)"}
     return out
+
+
+def tip_msd_predictions_3d(t, length, elements, stiffness, translational_drag, rotational_drag,
+                           kT) -> dict:
+    """Linear tip MSDs of a grafted 3-D rod at lags ``t`` (s) (docs/model3d.md section 8).
+
+    Returns ``t``; ``y``, ``z`` (um^2) and ``twist`` (rad^2), the continuum mode sums
+    (:func:`polyfem.theory.tip_msd_3d`, with shear); ``tau_y``, ``tau_z`` (the longest
+    bending relaxation time of each plane, quasi-static Timoshenko) and ``tau_twist``
+    (:func:`polyfem.theory.twist_relaxation_time`), s; and the plateaus of the discrete
+    model, ``plateau_y`` = 2 kT x its compliance (element factor 1 - 1/(4N^2)),
+    ``plateau_z``, ``plateau_twist`` = 2 kT L/(G J).
+    """
+    L, N = float(length), int(elements)
+    ea, k2ga, k3ga, gj, ei2, ei3 = (float(v) for v in stiffness)
+    t = np.asarray(t, dtype=float)
+    m = theory.tip_msd_3d(t, L, (ei2, ei3), gj, translational_drag, rotational_drag, kT,
+                          shear_stiffnesses=(k2ga, k3ga))
+    lrt = theory.longest_relaxation_time
+    return {
+        "t": t, "y": np.asarray(m["y"]), "z": np.asarray(m["z"]),
+        "twist": np.asarray(m["twist"]),
+        "tau_y": float(lrt("grafted", L, ei3, translational_drag, shear_stiffness=k2ga)),
+        "tau_z": float(lrt("grafted", L, ei2, translational_drag, shear_stiffness=k3ga)),
+        "tau_twist": float(theory.twist_relaxation_time(L, gj, rotational_drag)),
+        "plateau_y": float(2 * theory.timoshenko_tip_variance(L, ei3, k2ga, kT, elements=N)),
+        "plateau_z": float(2 * theory.timoshenko_tip_variance(L, ei2, k3ga, kT, elements=N)),
+        "plateau_twist": float(2 * kT * L / gj),
+        "reference": "linear mode sums (docs/model3d.md section 8)",
+    }
 
 
 def static_predictions_3d(length, elements, stiffness, tip_force, tip_moment) -> dict:
@@ -641,6 +678,9 @@ def comparison_rows_3d(point: Mapping) -> list:
                              "symmetry"))
             rows.append(_row("<y_tip>", "um", tip["y_mean"], tip["y_mean_se"], 0.0))
             rows.append(_row("<z_tip>", "um", tip["z_mean"], tip["z_mean_se"], 0.0))
+    msd, tm = (tip or {}).get("msd"), th.get("tip_msd")
+    if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])) == np.size(msd["t"]):
+        rows.extend(_tip_msd_rows_3d(msd, tm))
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
     if e2e and e2e.get("samples", 0) and te:
         rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
@@ -656,4 +696,39 @@ def comparison_rows_3d(point: Mapping) -> list:
         for i, c in enumerate("xyz"):
             rows.append(_row(f"tip rotation {c}", "rad", st["tip_rotation"][i], None,
                              ts["tip_rotation"][i], name))
+    return rows
+
+
+def _tip_msd_rows_3d(msd, tm) -> list:
+    """MSD rows of the grafted 3-D tip (y, z, twist): at the lags nearest the fractions
+    :data:`MSD_REPORT_LAGS` of each field's own relaxation time (within a factor 1.5),
+    and at the largest lag (against the discrete model's plateau once relaxed, t >= 10 tau:
+    the continuum plateau lacks the element factor 1 - 1/(4N^2))."""
+    rows = []
+    t = np.asarray(msd["t"], float)
+    for key, label, unit in (("y", "y_tip", "um^2"), ("z", "z_tip", "um^2"),
+                             ("twist", "phi_tip", "rad^2")):
+        value, se = np.asarray(msd[key], float), np.asarray(msd[key + "_se"], float)
+        ref, tau = np.asarray(tm[key], float), tm["tau_" + key]
+        disc = tm.get(key + "_discrete")
+        disc = None if disc is None or np.size(disc) != t.size else np.asarray(disc, float)
+        for frac in MSD_REPORT_LAGS:
+            i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
+            if abs(math.log(t[i] / (frac * tau))) < math.log(1.5) and i < t.size - 1:
+                name = f"MSD {label}(t = {t[i] / tau:.3g} tau_{key})"
+                rows.append(_row(name, unit, value[i], se[i], ref[i],
+                                 "linear mode sum, continuum (model3d 8)"))
+                if disc is not None:
+                    rows.append(_row(name, unit, value[i], se[i], disc[i], "discretised model, "
+                                     f"exact linear response ({tm.get('discrete_model', '')}; "
+                                     "rejections slow the measurement by their fraction)"))
+        plateau = tm["plateau_" + key]
+        if t[-1] >= 10 * tau:   # relaxed (within e^-10): the discrete model's exact plateau
+            rows.append(_row(f"MSD {label}(t = {t[-1] / tau:.3g} tau_{key}, largest lag)", unit,
+                             value[-1], se[-1], plateau, "plateau 2 kT x compliance of the "
+                             f"discrete model; continuum mode sum {ref[-1]:.5g}"))
+        else:
+            rows.append(_row(f"MSD {label}(t = {t[-1] / tau:.3g} tau_{key}, largest lag)", unit,
+                             value[-1], se[-1], ref[-1], "linear mode sum, continuum; plateau "
+                             f"of the discrete model {plateau:.5g}"))
     return rows

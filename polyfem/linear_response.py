@@ -30,7 +30,7 @@ import numpy as np
 from scipy.linalg import eigh
 
 __all__ = ["discrete_end_to_end_msd", "discrete_linear_end_to_end_msd", "discrete_modes",
-           "rigid_rate_threshold"]
+           "rigid_rate_threshold", "discrete_tip_msd_3d"]
 
 
 def rigid_rate_threshold(model) -> float:
@@ -126,4 +126,52 @@ def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
     for i, k in enumerate(lags):
         out[i] = (2.0 * np.sum(g ** 2 * var * (1.0 - rho ** k))
                   + np.sum(vv * (1.0 - np.outer(rho ** k, rho ** k))))
+    return out
+
+
+def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
+    """Exact linear response of a discretised grafted 3-D rod: tip y, z and twist MSDs.
+
+    The small-deflection limit of the 3-D model (:class:`polyfem.rod3d.Rod3D`) with the
+    backward-Euler (theta = 1) linear step of its chain proposal: K_mat at the straight
+    reference state and C = diag(``friction``) on the free DOFs, C-orthonormal modes
+    K phi = lam C phi, each an AR(1) process with one-step correlation rho = 1/(1 + lam dt)
+    and variance kT/lam, so
+
+        MSD_a(k) = 2 kT sum_j phi_{j,a}^2/lam_j (1 - rho_j^k)
+
+    for the tip DOF a (y: u_y, z: u_z, twist: theta_x of the last node; the twist equals
+    theta_x to first order). Metropolis rejections (steps without motion) are not
+    included: they slow the measured MSD by about the rejected fraction.
+
+    Parameters
+    ----------
+    rod : Rod3D
+        Grafted.
+    friction : array (6 (N + 1),)
+        Nodal friction (pN s/um translation, pN s um rotation), as
+        :attr:`polyfem.rod3d.BrownianRod3D.friction`.
+    kT : float
+        pN um.
+    dt : float
+        s.
+    lags : array_like
+        Lags in whole steps (>= 1).
+
+    Returns
+    -------
+    dict
+        ``y``, ``z`` (um^2), ``twist`` (rad^2), arrays of the shape of ``lags``.
+    """
+    free = np.asarray(rod.free_dofs)
+    k = rod.material_stiffness(rod.reference_state())[np.ix_(free, free)]
+    lam, phi = eigh(k, np.diag(np.asarray(friction, dtype=float)[free]))
+    lags = np.asarray(lags, dtype=float)
+    decay = np.exp(np.multiply.outer(lags.ravel(), -np.log1p(lam * dt)))
+    out = {}
+    n = rod.n_nodes - 1
+    index = {int(d): i for i, d in enumerate(free)}
+    for key, offset in (("y", 1), ("z", 2), ("twist", 3)):
+        w = phi[index[6 * n + offset]] ** 2 / lam
+        out[key] = (2.0 * kT * (1.0 - decay) @ w).reshape(lags.shape)
     return out

@@ -14,6 +14,8 @@ results layout are the same.
 * :class:`EndToEnd3D` (``end_to_end``): the vector R = r_N - r_0 and |R|.
 * :class:`EndToEndMSD3D` (``end_to_end_msd``): MSD of |R| (as in 2-D).
 * :class:`Shape3D` (``shape``): positions and quaternions of every node.
+* :func:`tip_msd_estimates`: the time-origin-averaged MSDs of the tip y, z and twist
+  from the recorded tip samples (added to the tip summary of a dynamics run).
 
 Units: um, rad, s.
 """
@@ -28,7 +30,7 @@ from .rod3d.rotations import log_quaternion, quaternion_conjugate, quaternion_mu
 from .statistics import histogram_density, mean, mean_square, variance
 
 __all__ = ["Observable3D", "TipPosition3D", "EndToEnd3D", "EndToEndMSD3D", "Shape3D",
-           "OBSERVABLES_3D", "tip_twist"]
+           "OBSERVABLES_3D", "tip_twist", "tip_msd_estimates"]
 
 
 def tip_twist(quaternions) -> np.ndarray:
@@ -145,6 +147,35 @@ class Shape3D(Observable3D):
 
     def summarize(self, results, length):
         return {"snapshots": int(sum(np.shape(r["q"])[0] for r in results))}
+
+
+def tip_msd_estimates(results: Sequence[dict], per_decade: int = 4,
+                      max_fraction: float = 0.25) -> dict:
+    """MSDs <[a(t + tau) - a(t)]^2> of the tip y, z (um^2) and twist (rad^2), averaged over
+    the time origins of each realization, at log-spaced lags (``per_decade`` per decade,
+    from one sample interval to ``max_fraction`` of the shortest series); value and SE
+    over the realizations (independent; SE NaN for one).
+
+    ``results`` are :class:`TipPosition3D` results (``t``, ``y``, ``z``, ``twist``) of a
+    run with a constant step (the lags are multiples of the sampling interval, s).
+    """
+    keep = [r for r in results if np.size(r["y"]) >= 8]
+    if not keep:
+        return {"t": np.zeros(0), "realizations": 0}
+    n = min(np.size(r["y"]) for r in keep)
+    t = np.asarray(keep[0]["t"], dtype=float)
+    interval = float(t[1] - t[0])
+    top = max(1, int(max_fraction * n))
+    lags = np.unique(np.round(np.logspace(0, np.log10(top), max(
+        2, int(per_decade * np.log10(top)) + 1))).astype(int))
+    out = {"t": lags * interval, "realizations": len(keep)}
+    for key in ("y", "z", "twist"):
+        per = np.array([[np.mean((v[k:] - v[:-k]) ** 2) for k in lags]
+                        for v in (np.asarray(r[key], dtype=float)[:n] for r in keep)])
+        out[key] = per.mean(axis=0)
+        out[key + "_se"] = (per.std(axis=0, ddof=1) / np.sqrt(len(keep)) if len(keep) > 1
+                            else np.full(lags.size, np.nan))
+    return out
 
 
 OBSERVABLES_3D = {cls.name: cls for cls in (TipPosition3D, EndToEnd3D, EndToEndMSD3D, Shape3D)}

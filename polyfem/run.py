@@ -265,6 +265,32 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
                             f"theta = {task.model.integrator.theta:g}")
 
 
+#: the discrete linear response of a 3-D rod is a dense eigenproblem of 6 N DOFs
+_DISCRETE_3D_MAX_ELEMENTS = 200
+
+
+def _add_discrete_tip_msd_3d(point: ScenePoint, task, out: dict) -> None:
+    """Add to the 3-D tip MSD theory the exact linear response of the discretised rod
+    (:func:`polyfem.linear_response.discrete_tip_msd_3d`: this mesh, this time step,
+    backward Euler) at the measured lags, as ``y_discrete``, ``z_discrete``,
+    ``twist_discrete``; up to :data:`_DISCRETE_3D_MAX_ELEMENTS` elements."""
+    tm = (out.get("theory") or {}).get("tip_msd")
+    msd = (out.get("tip") or {}).get("msd")
+    if (tm is None or msd is None or not np.size(msd.get("t", []))
+            or point.physics["elements"] > _DISCRETE_3D_MAX_ELEMENTS
+            or not hasattr(task, "rod")):
+        return
+    from .linear_response import discrete_tip_msd_3d
+
+    dt = task.time_step
+    model = task._model(dt, 0)
+    lags = np.maximum(1, np.rint(np.asarray(msd["t"], float) / dt))
+    value = discrete_tip_msd_3d(task.rod, model.friction, task.kT, dt, lags)
+    for key in ("y", "z", "twist"):
+        tm[key + "_discrete"] = np.asarray(value[key], float)
+    tm["discrete_model"] = f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler"
+
+
 def _summarize_naming_unreliable(point: ScenePoint, task, results) -> dict:
     """``task.summarize(results)``, with the statistics' "blocking" warnings (one per
     too-short series) folded into one that names the point's observables, the
@@ -341,6 +367,7 @@ def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dic
         out["work"] = measured["work"]
     out["theory"] = compare.predictions(point.physics, out)
     _add_discrete_msd(point, task, out)
+    _add_discrete_tip_msd_3d(point, task, out)
     out["comparison"] = compare.comparison_rows(out)
     timing = spoint.read_timing()
     out["wall_time_s"] = float(sum(float(r.get("wall_s") or 0.0) for r in timing))

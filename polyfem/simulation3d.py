@@ -30,7 +30,7 @@ from typing import Dict, Optional, Sequence
 import numpy as np
 
 from .errors import ParameterError, check_choice, check_integer, check_real
-from .observables3d import Observable3D
+from .observables3d import Observable3D, tip_msd_estimates
 from .rod3d.brownian import BrownianRod3D
 from .rod3d.equilibrium import sample_states
 from .rod3d.rod import Rod3D, RodState
@@ -211,6 +211,10 @@ class Simulation3D:
             per = [{k[len(prefix):]: v for k, v in res.items() if k.startswith(prefix)}
                    for res in results]
             summary[o.name] = o.summarize(per, length)
+            if o.name == "tip" and self.integrator == "metropolis" and summary[o.name].get(
+                    "samples", 0):
+                # the tip's MSDs from the same samples (equilibrium draws have no dynamics)
+                summary[o.name]["msd"] = tip_msd_estimates(per)
 
         def total(key):
             return int(sum(int(r.get(f"stats.{key}", 0)) for r in results))

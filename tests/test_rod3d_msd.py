@@ -16,6 +16,7 @@ import pytest
 from scipy.linalg import eigh
 
 from polyfem import theory
+from polyfem.linear_response import discrete_tip_msd_3d
 from polyfem.material import make_material
 from polyfem.rod3d.brownian import BrownianRod3D
 from polyfem.rod3d.equilibrium import sample_states
@@ -91,11 +92,17 @@ def test_discrete_model_tends_to_the_mode_sums_as_n_minus_2():
         k = rod.material_stiffness(rod.reference_state())[np.ix_(fr, fr)]
         lam, phi = eigh(k, np.diag(bd.friction[fr]))
         ea, k2, k3, gj, ei2, ei3 = rod.stiffness[0]
+        be = {k: v[0] for k, v in discrete_tip_msd_3d(rod, bd.friction, KT, 0.3 * t1y / 4000,
+                                                        [4000]).items()}
+        be["twist"] = discrete_tip_msd_3d(rod, bd.friction, KT, 0.3 * t0 / 4000, [4000])["twist"][0]
         for key, offset, lag in (("y", 1, 0.3 * t1y), ("z", 2, 0.3 * t1y), ("twist", 3, 0.3 * t0)):
             w = phi[list(fr).index(6 * n + offset)] ** 2 / lam
             fe = 2 * KT * (-np.expm1(-np.array([lag, 1e6 * t1z])[:, None] * lam)) @ w
             th = theory_at(rod, bd, lag)[key]
             errors[n, key] = fe[0] / th - 1
+            # the summary's discrete response (backward Euler) tends to it as dt -> 0
+            assert be[key] == pytest.approx(fe[0], rel=2e-3 if key == "twist" else 5e-4), \
+                (n, key)
             plateau = {"y": 2 * theory.timoshenko_tip_variance(LENGTH, ei3, k2, KT, elements=n),
                        "z": 2 * theory.timoshenko_tip_variance(LENGTH, ei2, k3, KT, elements=n),
                        "twist": 2 * KT * LENGTH / gj}[key]

@@ -236,3 +236,55 @@ def test_grafted_3d_tip_variances_in_both_planes_are_kT_times_compliance(tmp_pat
     rows = [r for r in s["comparison"] if r["quantity"] in ("<y_tip^2>", "<z_tip^2>")]
     assert len(rows) == 4 and all(abs(r["z"]) < 4 for r in rows)
     assert theory.timoshenko_tip_variance(L, ei3, k2, kT, elements=N) == pytest.approx(kT * c_y)
+
+
+# -- the grafted tip MSDs in the summary, beside the linear theory ---------------------------
+RECTANGLE_3D_DYNAMICS = RECTANGLE_3D.replace('integrator = "equilibrium"\ndt = "tau/1000"\n'
+                                             'duration = "100 tau"',
+                                             'integrator = "metropolis"\ndt = "tau/20"\n'
+                                             'duration = "200 tau"\nequilibration = "0 tau"') \
+    .replace("realizations = 4", "realizations = 8")
+
+
+def test_grafted_3d_summary_shows_the_tip_msds_beside_the_linear_theory(tmp_path):
+    """A Metropolis run of the grafted 2:1 rectangle (L/lp = 1.2e-4, N = 4, dt = tau_c/20,
+    8 x 4000 steps): the summary has the y, z and twist MSD rows, at fractions of each
+    field's own relaxation time and at the largest lag (50 tau_c: relaxed), and there the
+    measured MSDs agree within 4 SE with the discrete model's plateau 2 kT x compliance
+    (SE 2-5 %; the short-lag rows at this coarse dt are for display: backward Euler is
+    ~5 % slow at one step of tau_y/5; the discretised model's exact linear response, shown
+    beside them, is the reference at this N and dt, within 4 SE). No MSD rows for
+    equilibrium draws (no dynamics) or beyond L/lp = LINEAR_3D_LIMIT."""
+    assert 'integrator = "metropolis"' in RECTANGLE_3D_DYNAMICS
+    s = run_scene(RECTANGLE_3D_DYNAMICS, tmp_path / "rect_dyn.h5")
+    tm, msd = s["theory"]["tip_msd"], s["tip"]["msd"]
+    ph = s["physics"]
+    ea, k2, k3, gj, ei2, ei3 = ph["stiffness_3d"]
+    assert tm["plateau_twist"] == pytest.approx(2 * ph["kT"] * ph["length"] / gj)
+    assert tm["tau_z"] == pytest.approx(s["tau_c"], rel=1e-9) and tm["tau_y"] < tm["tau_z"] / 3.9
+    assert msd["realizations"] == 8 and len(msd["t"]) == len(tm["t"]) > 8
+    rows = {r["quantity"]: r for r in s["comparison"] if r["quantity"].startswith("MSD ")}
+    largest = [r for q, r in rows.items() if q.endswith("largest lag)")]
+    assert len(largest) == 3
+    for r in largest:
+        assert "plateau 2 kT x compliance" in r["note"]
+        assert r["se"] / r["measured"] < 0.06 and abs(r["z"]) < 4, r
+    # the discretised model's exact linear response (this N, this dt, backward Euler) is
+    # beside each short-lag row; relaxed, it is the discrete plateau
+    disc = [r for r in s["comparison"] if "exact linear response" in r["note"]]
+    assert len(disc) >= 4 and all(abs(r["z"]) < 4 for r in disc), disc
+    for key in ("y", "z", "twist"):
+        assert tm[key + "_discrete"][-1] == pytest.approx(tm["plateau_" + key], rel=1e-6)
+    assert any(q.startswith("MSD y_tip(t = 1") and "tau_y" in q for q in rows), list(rows)
+    assert any(q.startswith("MSD z_tip(t = 0.1 tau_z") for q in rows), list(rows)
+    # equilibrium draws have no dynamics: no MSD; a flexible rod: no linear theory
+    eq = run_scene(RECTANGLE_3D.replace("realizations = 4", "realizations = 2"),
+                   tmp_path / "rect_eq.h5")
+    assert "msd" not in eq["tip"] and "tip_msd" not in eq["theory"]
+    soft = run_scene(RECTANGLE_3D_DYNAMICS.replace("E = 1.3e9", "E = 1.0e6")
+                     .replace("realizations = 8", "realizations = 2")
+                     .replace('duration = "200 tau"', 'duration = "4 tau"'),
+                     tmp_path / "rect_soft.h5")
+    assert soft["theory"]["tip"]["length_over_lp"] > 0.01
+    assert "tip_msd" not in soft["theory"]
+    assert not any(r["quantity"].startswith("MSD ") for r in soft["comparison"])
