@@ -2,6 +2,7 @@
 default scene at reduced size, printed by check and run, and a run above the limit is
 refused in one line naming the limit unless --yes."""
 import numpy as np
+import pytest
 
 from polyfem.cli import main
 from polyfem.cost import estimate, format_duration, step_seconds
@@ -65,3 +66,80 @@ def test_the_limit_is_the_scene_key_and_yes_overrides_it(tmp_path, capsys):
 def test_format_duration_reads_naturally():
     assert [format_duration(s) for s in (3.0, 42.0, 720.0, 11520.0, 86400 * 41)] == \
         ["3 s", "42 s", "12 min", "3.2 h", "41 days"]
+
+
+# -- three dimensions ------------------------------------------------------------------------
+GRAFTED_3D = """
+[filament]
+dimension = 3
+length = 10.0
+elements = {n}
+[boundary]
+kind = "grafted"
+[run]
+integrator = "{integrator}"
+dt = "tau/20"
+duration = "{duration} tau"
+equilibration = "0 tau"
+[ensemble]
+realizations = 2
+seed = 3
+executor = "serial"
+[observe]
+end_to_end = {{}}
+"""
+
+
+def _measured_3d(tmp_path, n, integrator, duration):
+    from polyfem.scene import parse_scene
+
+    scene = parse_scene(GRAFTED_3D.format(n=n, integrator=integrator, duration=duration))
+    build_task(scene.points[0]).run(0, np.random.SeedSequence(0))  # compile/load kernels first
+    summary = run_scene(scene, tmp_path / f"cost3d_{n}_{integrator}.h5")
+    steps = estimate(scene).points[0].steps
+    return estimate(scene).wall_s, summary["wall_time_s"], steps
+
+
+@pytest.mark.parametrize("n, integrator, duration", [
+    (20, "metropolis", 100), (100, "metropolis", 30), (20, "equilibrium", 4000)])
+def test_3d_estimate_is_within_a_factor_3_of_a_measured_3d_run(tmp_path, n, integrator,
+                                                                duration):
+    """The 3-D constants (SECONDS_PER_STEP_3D + SECONDS_PER_ELEMENT_STEP_3D N for the compiled
+    chain-proposal step, SECONDS_PER_ELEMENT_DRAW_3D N per exact draw) predict a grafted
+    microtubule scene's measured wall time within a factor 3 (the machine is shared: no
+    tighter bound is timing-safe); constants 10 x off would fail. Measured on the shared
+    2-core machine: predicted/measured 1.16-1.28 (N = 20), 1.15-1.27 (N = 100), 1.13
+    (equilibrium draws, after the draw constant was lowered from 2 to 1 us per element:
+    it was 2.2)."""
+    predicted, measured, steps = _measured_3d(tmp_path, n, integrator, duration)
+    assert 1 / 3 < predicted / measured < 3, (predicted, measured, steps)
+
+
+def test_3d_cost_grows_with_the_elements_as_measured():
+    """The measured cost of the compiled 3-D step between N = 20 and N = 160 grows by the
+    predicted ratio (20 + 10 N us: 7.4 x) within a factor 2 (measured 155 and 1181 us,
+    7.6 x). This checks the form (linear in N, the per-element part dominating); the
+    scale of the constants is checked by the scene runs above. A step cost flat in N (1 x)
+    or growing as N^2 (64 x) would fail."""
+    import time
+
+    from polyfem.material import make_material
+    from polyfem.rod3d.brownian import BrownianRod3D
+    from polyfem.rod3d.rod import Rod3D
+    from polyfem.section import HollowCircle
+
+    per = {}
+    for n in (20, 160):
+        rod = Rod3D(10.0, n, make_material("isotropic", E=1.3e9), HollowCircle(),
+                    boundary="grafted")
+        bd = BrownianRod3D(rod, 4.1e-3, 1e-3, seed=1)
+        s, _ = bd.run(rod.reference_state(), 20)
+        best = []
+        for _ in range(3):
+            t = time.perf_counter()
+            s, _ = bd.run(s, 100)
+            best.append((time.perf_counter() - t) / 100)
+        per[n] = min(best)
+    predicted = step_seconds(160, "metropolis", dimension=3) / step_seconds(20, "metropolis",
+                                                                          dimension=3)
+    assert 0.5 < (per[160] / per[20]) / predicted < 2.0, (per, predicted)
