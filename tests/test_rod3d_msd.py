@@ -119,7 +119,7 @@ def test_discrete_model_tends_to_the_mode_sums_as_n_minus_2():
 def test_grafted_3d_msd_plateaus_are_twice_kT_times_the_compliances():
     """Long lag (20 tau_1 of the weak plane, 10 steps of dt = 2 tau_1; N = 4): the y, z and
     twist MSDs are 2 kT x the discrete Timoshenko compliance of each plane and
-    2 kT L/(G J), SE <= 0.25 % each (32 x 32000 steps, ~2 min on the shared machine;
+    2 kT L/(G J), SE <= 0.25 % each (32 x 32000 steps, ~50 s on the shared machine;
     measured/exact 0.9990 +- 0.0016, 0.9981 +- 0.0018, 0.9986 +- 0.0015). Power: the continuum
     compliance (without the element factor 1 - 1/(4N^2) = 0.984) is > 5 SE off in y and z;
     the planes swapped are 4-fold off. The twist relaxes ~1e4 times faster than this step
@@ -148,7 +148,7 @@ def test_grafted_3d_msd_plateaus_are_twice_kT_times_the_compliances():
 def test_grafted_3d_short_lag_bending_msd_is_the_mode_sum_of_each_plane():
     """Short lag 0.3 tau_1 of y (= 0.075 tau_1 of z), dt = tau_1(y)/200, N = 20: the y- and
     z-MSDs against the mode sums (the MSD is 28 % and 10 % of its plateau there), SE 1.2 %
-    and 1.6 % (16 x 20000 steps, ~75 s; measured/theory 0.989 +- 0.012, 1.007 +- 0.016).
+    and 1.6 % (16 x 20000 steps, ~50 s; measured/theory 0.989 +- 0.012, 1.007 +- 0.016).
     A 0.25 % SE would take ~40 times longer (~6e4 tau_1 of
     data at 200 steps each) and is not affordable in a test. Known biases, all below
     0.5 SE: the N = 20 elements -0.30 % (y) / -0.61 % (z), backward Euler at this dt
