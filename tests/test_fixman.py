@@ -207,9 +207,9 @@ def test_scene_key_reaches_the_step_and_bad_drags_are_refused_at_parse():
         parse_scene(base.format(extra="integrator = 'metropolis'"))
 
 
-def _end_to_end_msd(per_tau, duration, lag, seed=31):
+def _end_to_end_msd(per_tau, duration, lag, seed=31, ratio=0.6):
     """MSD of the end-to-end vector (um^2) at ``lag`` tau_1 and its SE (16 blocks per
-    realization): free, L = 0.6 lp, N = 10, theta + Fixman force, Rayleigh rotations."""
+    realization): free, L = ``ratio`` lp, N = 10, theta + Fixman force, Rayleigh rotations."""
     from polyfem.beam import Filament
     from polyfem.dynamics.drag import Drag
     from polyfem.dynamics.integrator import ThetaMethod
@@ -218,7 +218,7 @@ def _end_to_end_msd(per_tau, duration, lag, seed=31):
     from polyfem.section import HollowCircle
 
     section = HollowCircle()
-    mat = make_material("isotropic", E=(10.0 / 0.6) * KT / section.second_moment, nu=0.3)
+    mat = make_material("isotropic", E=(10.0 / ratio) * KT / section.second_moment, nu=0.3)
     fil = Filament(10.0, 10, mat, section=section, boundary="free")
     tau1 = 2e-3 * fil.length ** 4 / (fil.bending_stiffness * 4.730041 ** 4)
     model = BrownianFilament(fil, Drag(2e-3, rotational="rayleigh"), KT,
@@ -246,6 +246,19 @@ def test_flexible_msd_does_not_move_when_dt_is_halved():
     order in dt, docs/benchmarks.md)."""
     coarse, se_c = _end_to_end_msd(100, 3000, 0.02)
     fine, se_f = _end_to_end_msd(200, 3000, 0.02)
+    se = math.hypot(se_c, se_f)
+    assert se <= 0.0025 * fine, (se, fine)
+    assert abs(coarse - fine) <= 4 * se, (coarse, fine, se)
+
+
+@pytest.mark.long
+def test_flexible_msd_at_L_4_lp_does_not_move_when_dt_is_halved_below_the_kick_rule():
+    """L = 4 lp, N = 10: at tau_1/100 the thermal displacement is 0.64 element lengths per
+    step (polyfem warns above 0.2) and the MSD is 3-5 % above its dt -> 0 limit
+    (docs/benchmarks.md); at tau_1/800 (kick 0.23) and /1600 the MSD at 0.02 tau_1 agrees
+    within 4 SE of the difference at SE <= 0.25 % (4 x 2000 tau_1 each, ~10 min)."""
+    coarse, se_c = _end_to_end_msd(800, 2000, 0.02, ratio=4.0)
+    fine, se_f = _end_to_end_msd(1600, 2000, 0.02, ratio=4.0)
     se = math.hypot(se_c, se_f)
     assert se <= 0.0025 * fine, (se, fine)
     assert abs(coarse - fine) <= 4 * se, (coarse, fine, se)
