@@ -256,9 +256,9 @@ def test_flexible_msd_at_L_4_lp_does_not_move_when_dt_is_halved_below_the_kick_r
     """L = 4 lp, N = 10: at tau_1/100 the thermal displacement is 0.64 element lengths per
     step (polyfem warns above 0.2) and the MSD is 3-5 % above its dt -> 0 limit
     (docs/benchmarks.md); at tau_1/800 (kick 0.23) and /1600 the MSD at 0.02 tau_1 agrees
-    within 4 SE of the difference at SE <= 0.25 % (4 x 2000 tau_1 each, ~10 min)."""
-    coarse, se_c = _end_to_end_msd(800, 2000, 0.02, ratio=4.0)
-    fine, se_f = _end_to_end_msd(1600, 2000, 0.02, ratio=4.0)
+    within 4 SE of the difference at SE <= 0.25 % (4 x 2400 tau_1 each, ~10 min)."""
+    coarse, se_c = _end_to_end_msd(800, 2400, 0.02, ratio=4.0)
+    fine, se_f = _end_to_end_msd(1600, 2400, 0.02, ratio=4.0)
     se = math.hypot(se_c, se_f)
-    assert se <= 0.0025 * fine, (se, fine)
+    assert se <= 0.0025 * fine, (coarse, fine, se)
     assert abs(coarse - fine) <= 4 * se, (coarse, fine, se)

@@ -178,4 +178,5 @@ class EquilibriumSampler:
 
     def describe(self) -> dict:
         return {"integrator": "equilibrium",
-                "method": "independent strain draws (exact for free/grafted, linear law)"}
+                "method": "independent strain draws (free/grafted), an independence-Metropolis "
+                          "chain on the 1/R weight (hinged); exact, linear law"}
