@@ -141,3 +141,37 @@ def test_summary_rows_of_a_flexible_free_filament_hold_the_exact_chain(tmp_path)
         assert "exact discrete chain" in r["note"], r
         assert r["se"] / r["theory"] < 0.01, r
         assert abs(r["z"]) < 4, r
+
+
+HINGED_FLEXIBLE = """
+title = "hinged, L = 2 lp"
+[filament]
+length = 10.0
+elements = 10
+[material]
+model = "isotropic"
+persistence_length = 5.0
+nu = 0.3
+[boundary]
+kind = "hinged"
+[run]
+integrator = "equilibrium"
+duration = "2000 tau"
+dt = "tau/10"
+[observe]
+end_to_end = {}
+[ensemble]
+realizations = 4
+"""
+
+
+def test_summary_rows_of_a_flexible_hinged_filament_hold_the_exact_hinged_chain(tmp_path):
+    """Hinged, L = 2 lp, through a scene: the <R>, Var R and <R^2> rows carry the exact
+    hinged chain (docs/THEORY.md 10.6) and agree; <R^2> at SE <= 0.25 %."""
+    summary = run_scene(HINGED_FLEXIBLE, tmp_path / "hinged.h5")
+    rows = {r["quantity"]: r for r in summary["comparison"]}
+    for q in ("<R>", "Var R", "<R^2>"):
+        r = rows[q]
+        assert "exact hinged chain" in r["note"], r
+        assert abs(r["z"]) < 4, r
+    assert rows["<R^2>"]["se"] / rows["<R^2>"]["theory"] < 0.0025, rows["<R^2>"]
