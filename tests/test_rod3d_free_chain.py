@@ -18,7 +18,10 @@ KT = 4.1e-3  # pN um
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("l_over_lp, dt_factor, steps", [(0.6, 1.0, 12000), (2.0, 0.3, 80000)])
+@pytest.mark.parametrize("l_over_lp, dt_factor, steps", [
+    (0.6, 1.0, 12000),
+    pytest.param(2.0, 0.3, 80000, marks=pytest.mark.long),  # ~2 min: pytest --long
+])
 def test_free_chain_mean_square_end_to_end_is_the_exact_discrete_chain(l_over_lp, dt_factor,
                                                                         steps):
     """Free circular rod, L = 2 um, N = 10 (EA, GA set so that an element's thermal axial
