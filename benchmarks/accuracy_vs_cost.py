@@ -31,8 +31,8 @@ from scipy.linalg import eigh
 
 from polyfem import theory
 from polyfem.beam import Filament
-from polyfem.dynamics.drag import default_drag, slender_body_drag
-from polyfem.dynamics.integrator import ThetaMethod
+from polyfem.dynamics.drag import Drag, default_drag, slender_body_drag
+from polyfem.dynamics.integrator import MetropolisAdjusted, ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
 from polyfem.errors import ConvergenceError
 from polyfem.forms.timoshenko import stiffness_matrix
@@ -41,7 +41,7 @@ from polyfem.statistics import integrated_autocorrelation_time, mean_square
 from polyfem.units import KBT_PAPER as KT
 
 
-def build(chi, length, elements, dt_over_tau, theta, boundary="grafted"):
+def build(chi, length, elements, dt_over_tau, theta, boundary="grafted", integrator="theta"):
     mat = (make_material("isotropic", E=1.3e9) if chi is None
            else make_material("transversely-isotropic", E1=1.3e9, chi=chi))
     fil = Filament(length, elements, mat, boundary=boundary)
@@ -50,8 +50,12 @@ def build(chi, length, elements, dt_over_tau, theta, boundary="grafted"):
     tau = theory.longest_relaxation_time(boundary, length, fil.bending_stiffness, zeta,
                                          shear_stiffness=shear)
     dt = dt_over_tau * tau
-    model = BrownianFilament(fil, default_drag(fil, KT, dt, coefficient=zeta), KT,
-                             ThetaMethod(theta=theta), threads=True)
+    if integrator == "metropolis":
+        model = BrownianFilament(fil, Drag(zeta, rotational="rayleigh"), KT,
+                                 MetropolisAdjusted(), threads=True)
+    else:
+        model = BrownianFilament(fil, default_drag(fil, KT, dt, coefficient=zeta), KT,
+                                 ThetaMethod(theta=theta), threads=True)
     return model, tau, dt, zeta
 
 
@@ -83,6 +87,17 @@ def linear_scheme_covariance(model, dt):
 
 
 def tip_bias(model, dt, chi, length):
+    """(bias of the step's stationary <y_tip^2>, reference): the linearised theta scheme's
+    exact stationary covariance, or for the Metropolis step (exact equilibrium of the
+    discretised model at any dt) the exact Reissner chain; the reference is the continuum
+    Timoshenko equipartition kT [L^3/(3EI) + L/(k_sGA)]."""
+    if model.metropolis:
+        fil = model.filament
+        exact = theory.timoshenko_tip_variance(length, fil.bending_stiffness,
+                                               fil.shear_stiffness, KT)
+        chain = theory.reissner_chain_tip_moments(length, fil.elements, fil.bending_stiffness,
+                                                  KT, shear_stiffness=fil.shear_stiffness)
+        return chain.mean_square_y / exact - 1.0, exact
     cov, free = linear_scheme_covariance(model, dt)
     fil = model.filament
     i = int(np.searchsorted(np.flatnonzero(free), 3 * fil.elements + 1))
@@ -129,6 +144,13 @@ def main(argv=None):
     ap.add_argument("--png")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--budget", type=float, default=4.0, help="wall seconds per calibration run")
+    ap.add_argument("--materials", default="isotropic,chi=6",
+                    help="comma-separated blocks to run (isotropic, chi=6)")
+    ap.add_argument("--integrators", default="theta,metropolis",
+                    help="theta (theta = 1 and 1/2 over the dt/N grid) and/or metropolis "
+                         "(the Metropolis-adjusted step, Rayleigh rotations, N = 20, "
+                         "dt = tau/10 and tau/100)")
+    ap.add_argument("--no-msd", action="store_true", help="skip the hinged MSD block")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     dts = [1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4] if not args.quick else [1e-1, 1e-2, 1e-3]
@@ -136,13 +158,19 @@ def main(argv=None):
     rows = []
     for chi, length in [(None, 10.0), (6, 10.0)]:
         name = "isotropic" if chi is None else f"chi={chi}"
+        if name not in args.materials.split(","):
+            continue
         print(f"\n== grafted {name}, L = {length:g} um: error of <y_tip^2> against Timoshenko "
               f"equipartition")
-        print(f"{'N':>4} {'dt/tau':>8} {'theta':>5} {'bias(lin)':>10} {'measured':>17} "
+        print(f"{'N':>4} {'dt/tau':>8} {'step':>10} {'bias(lin)':>10} {'measured':>17} "
               f"{'s/tau':>9} {'Newton':>7} {'tau_int':>8} {'wall to 1%':>11}")
-        settings = [(n, d, th) for th in (1.0, 0.5) for d in dts for n in ([20] if d != 1e-2 else ns)]
-        for n, d, th in settings:
-            model, tau, dt, zeta = build(chi, length, n, d, th)
+        integrators = args.integrators.split(",")
+        settings = ([(n, d, th, "theta") for th in (1.0, 0.5) for d in dts
+                     for n in ([20] if d != 1e-2 else ns)] if "theta" in integrators else [])
+        if "metropolis" in integrators:
+            settings += [(20, d, 1.0, "metropolis") for d in (1e-1, 1e-2)]
+        for n, d, th, integ in settings:
+            model, tau, dt, zeta = build(chi, length, n, d, th, integrator=integ)
             bias, exact = tip_bias(model, dt, chi, length)
             try:
                 cal = calibrate(model, tau, dt, chi, budget=args.budget)
@@ -155,10 +183,11 @@ def main(argv=None):
             except ConvergenceError as exc:
                 cal, meas, meas_se, w1, outcome = {}, math.nan, math.nan, math.inf, str(exc)[:60]
             row = {"material": name, "length": length, "elements": n, "dt_over_tau": d,
-                   "theta": th, "linear_bias": bias, "measured_bias": meas,
+                   "theta": th, "integrator": integ, "linear_bias": bias, "measured_bias": meas,
                    "measured_bias_se": meas_se, "wall_to_1pct_s": w1, "outcome": outcome, **cal}
             rows.append(row)
-            print(f"{n:>4} {d:>8.0e} {th:>5.2f} {bias:>+10.4f} {meas:>+9.4f}+-{meas_se:<6.4f} "
+            step = f"theta={th:g}" if integ == "theta" else "metropolis"
+            print(f"{n:>4} {d:>8.0e} {step:>10} {bias:>+10.4f} {meas:>+9.4f}+-{meas_se:<6.4f} "
                   f"{cal.get('wall_per_tau', math.nan):>9.5f} {cal.get('newton_per_step', math.nan):>7.2f} "
                   f"{cal.get('tau_int_over_tau', math.nan):>8.3f} {w1:>11.2f}  "
                   f"{outcome if outcome != 'ok' else ''}", flush=True)
@@ -166,27 +195,30 @@ def main(argv=None):
         if ok:
             best = min(ok, key=lambda r: r["wall_to_1pct_s"])
             best["cheapest_1pct"] = True
+            step = (f"theta = {best['theta']}" if best["integrator"] == "theta"
+                    else "the Metropolis-adjusted step")
             print(f"-> cheapest setting reaching 1 %: N = {best['elements']}, dt = tau/"
-                  f"{1 / best['dt_over_tau']:.0f}, theta = {best['theta']}: "
+                  f"{1 / best['dt_over_tau']:.0f}, {step}: "
                   f"{best['wall_to_1pct_s']:.1f} s of wall time (one core-pair, threads)")
-    # hinged MSD: discretisation bias of the MSD at three lags and of the plateau
-    from polyfem.linear_response import discrete_end_to_end_msd
-    print("\n== hinged L = 20 um: bias of the MSD (exact linear FE scheme vs WLC mode sum)")
-    times = (0.01, 0.1, 1.0, 30.0)
-    print(f"{'N':>4} {'dt/tau':>8} " + " ".join(f"{'t=' + str(x) + 'tau':>10}" for x in times))
-    for n in ns:
-        for d in ([1e-3] if n != 20 else dts):
-            model, tau, dt, zeta = build(None, 20.0, n, d, 1.0, boundary="hinged")
-            lags = np.array([0.01, 0.1, 1.0, 30.0]) * tau
-            k = np.maximum(np.rint(lags / dt), 1)
-            fe = discrete_end_to_end_msd(model, k, dt)
-            cont = theory.end_to_end_msd(k * dt, "hinged", 20.0, model.filament.bending_stiffness,
-                                         zeta, KT)
-            b = fe / cont - 1
-            rows.append({"material": "isotropic", "boundary": "hinged", "length": 20.0,
-                         "elements": n, "dt_over_tau": d, "msd_bias_at": [0.01, 0.1, 1.0, 30.0],
-                         "msd_bias": b.tolist()})
-            print(f"{n:>4} {d:>8.0e} " + " ".join(f"{x:>+10.4f}" for x in b))
+    if not args.no_msd:
+        # hinged MSD: discretisation bias of the MSD at three lags and of the plateau
+        from polyfem.linear_response import discrete_end_to_end_msd
+        print("\n== hinged L = 20 um: bias of the MSD (exact linear FE scheme vs WLC mode sum)")
+        times = (0.01, 0.1, 1.0, 30.0)
+        print(f"{'N':>4} {'dt/tau':>8} " + " ".join(f"{'t=' + str(x) + 'tau':>10}" for x in times))
+        for n in ns:
+            for d in ([1e-3] if n != 20 else dts):
+                model, tau, dt, zeta = build(None, 20.0, n, d, 1.0, boundary="hinged")
+                lags = np.array([0.01, 0.1, 1.0, 30.0]) * tau
+                k = np.maximum(np.rint(lags / dt), 1)
+                fe = discrete_end_to_end_msd(model, k, dt)
+                cont = theory.end_to_end_msd(k * dt, "hinged", 20.0, model.filament.bending_stiffness,
+                                             zeta, KT)
+                b = fe / cont - 1
+                rows.append({"material": "isotropic", "boundary": "hinged", "length": 20.0,
+                             "elements": n, "dt_over_tau": d, "msd_bias_at": [0.01, 0.1, 1.0, 30.0],
+                             "msd_bias": b.tolist()})
+                print(f"{n:>4} {d:>8.0e} " + " ".join(f"{x:>+10.4f}" for x in b))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1, default=float)
