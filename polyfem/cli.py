@@ -254,7 +254,7 @@ def _one_interrupt():
 def _cmd_check(args) -> int:
     from .cost import COMPILE_S, estimate, format_duration
     from .scene import load_scene
-    from .scene.builders import flexible_step_advice
+    from .scene.builders import step_advice
 
     scene = load_scene(_scene_arg(args), overrides=_overrides(args.set))
     cost = estimate(scene)
@@ -280,8 +280,7 @@ def _cmd_check(args) -> int:
                   f"{format_duration(c.realization_s)} per realization")
         else:
             print("      static solve")
-        advice = flexible_step_advice(p)
-        if advice:
+        for advice in step_advice(p):
             print(f"      note: {advice}")
     limit = scene.data["ensemble"]["max_estimated_time"]
     print(f"estimated wall time {format_duration(cost.wall_s)} on {cost.workers} worker(s) "

@@ -270,3 +270,7 @@ def test_check_says_when_the_plain_theta_step_samples_the_rigid_measure(capsys):
     assert "note:" not in capsys.readouterr().out
     assert main(["check", "--default"]) == 0
     assert "note:" not in capsys.readouterr().out
+    # a step that kicks nodes by several element lengths is named, with a dt that is not
+    assert main(["check", str(scene), "--set", "run.dt=tau/2"]) == 0
+    out = capsys.readouterr().out
+    assert "element lengths per step (rms)" in out and "use run.dt <=" in out

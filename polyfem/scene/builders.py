@@ -17,22 +17,41 @@ if TYPE_CHECKING:  # pragma: no cover
 RIGID_MEASURE_ADVICE_RATIO = 0.5
 
 
-def flexible_step_advice(point: ScenePoint):
-    """One line if a 2-D Brownian point runs the plain theta step (no Fixman force) on a
-    flexible filament (L/lp >= :data:`RIGID_MEASURE_ADVICE_RATIO`), naming the keys of a
-    setting that samples the model's own equilibrium; else None."""
+#: Above this rms thermal displacement per step (element lengths) `check` and `run` say
+#: that the theta step is far from its continuum (docs/benchmarks.md, the issue-10 grid).
+KICK_ADVICE = 1.0
+
+
+def step_advice(point: ScenePoint) -> list:
+    """One-line notes (possibly none) on a 2-D Brownian point whose theta step cannot sample
+    the model's equilibrium, each naming the keys of a setting that does:
+
+    * the plain theta step (no Fixman force) on a flexible filament (L/lp >=
+      :data:`RIGID_MEASURE_ADVICE_RATIO`) samples the rigid-constraint measure;
+    * a step whose rms thermal displacement sqrt(2 kT dt/(zeta l0)) exceeds
+      :data:`KICK_ADVICE` element lengths."""
     v, ph = point.values, point.physics
-    if (point.dimension != 2 or ph["mode"] != "brownian" or v["run"]["integrator"] != "theta"
-            or v["run"]["fixman_correction"]):
-        return None
+    if point.dimension != 2 or ph["mode"] != "brownian" or v["run"]["integrator"] != "theta":
+        return []
+    notes = []
     ratio = v["filament"]["length"] / ph["persistence_length"]
-    if ratio < RIGID_MEASURE_ADVICE_RATIO:
-        return None
-    return (f"L/lp = {ratio:.3g}: the plain theta step freezes the axial and shear strains and "
+    if ratio >= RIGID_MEASURE_ADVICE_RATIO and not v["run"]["fixman_correction"]:
+        notes.append(
+            f"L/lp = {ratio:.3g}: the plain theta step freezes the axial and shear strains and "
             "samples the rigid-constraint measure, not the model's (free ends: <R^2> -0.4 % at "
             "L/lp = 0.6, -5 % at 4; hinged: midpoint <y^2> -13 % at 0.6; docs/model.md section "
             "10.4); set run.fixman_correction = true and fluid.rotational_drag = 'rayleigh', or "
             "run.integrator = 'metropolis'")
+    dt, l0 = point.seconds["run.dt"], ph["element_length"]
+    kick = (2.0 * ph["kT"] * dt / (ph["drag_coefficient"] * l0)) ** 0.5 / l0
+    if kick > KICK_ADVICE:
+        notes.append(
+            f"run.dt = {dt:.3g} s moves a node by {kick:.3g} element lengths per step (rms): the "
+            "theta step is then far from its continuum (measured <R^2> -71 % and grafted tip "
+            "<y^2> -73 % at 10 or more element lengths, L = 10 lp, docs/benchmarks.md); use run.dt <= "
+            f"{dt * (0.2 / kick) ** 2:.3g} s (0.2 element lengths) or, for equilibrium "
+            "observables, run.integrator = 'metropolis'")
+    return notes
 
 
 def build_filament(point: ScenePoint):
@@ -154,8 +173,7 @@ def build_simulation(point: ScenePoint):
                                  fixman_correction=point.values["run"]["fixman_correction"])
     model = BrownianFilament(filament, drag, point.values["fluid"]["kT"], integrator,
                              loads=_load_vector(point, filament))
-    advice = flexible_step_advice(point)
-    if advice:
+    for advice in step_advice(point):
         logging.getLogger("polyfem").warning(advice)
     schedule = build_schedule(point)
     for dt in sorted({seg.dt for seg in schedule.segments()}):
