@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -227,16 +228,52 @@ def attach_msd_references(rows):
 
 def _cell(bias, se, unreliable=False):
     if bias is None:
-        return f"{'-':>19}"
+        return f"{'-':>21}"
     flag = ("u" if unreliable else "") + ("*" if se > SE_TARGET else "") + \
         ("!" if abs(bias) > Z_LIMIT * se else "")
-    return f"{100 * bias:+7.2f} +-{100 * se:5.2f}{flag:<3}"
+    return f"{100 * bias:+8.3f} +-{100 * se:6.3f}{flag:<3}"
 
 
 HEADER = (f"{'bc':>4} {'L/lp':>5} {'chi':>3} {'N':>3} {'dt/tau':>6} {'step':>10} {'acc':>5} "
-          f"{'<R^2> %':>19} {'<kappa^2> %':>19} {'<y_tip^2> %':>19} "
-          + " ".join(f"{'MSD(' + str(g) + ') %':>19}" for g in LAGS)
+          f"{'<R^2> %':>21} {'<kappa^2> %':>21} {'<y_tip^2> %':>21} "
+          + " ".join(f"{'MSD(' + str(g) + ') %':>21}" for g in LAGS)
           + f" {'tau/run':>7} {'wall s':>6} {'cpu s':>6}")
+
+
+LEGEND = (f"bias +- SE in % of the exact chain (MSD: of the finest-dt run of the same point); "
+          f"u: SE flagged unreliable by the estimator, *: SE > {100 * SE_TARGET:.1f} %, "
+          f"!: |bias| > {Z_LIMIT:g} SE; (r): the recommended step; tau/run: duration of each "
+          f"of the {REALIZATIONS} realizations in tau; wall/cpu s: one run")
+
+
+def summary(rows, skipped):
+    """Lines naming the biases beyond 4 SE (largest |z| first) and the SE counts."""
+    cells, over, total = [], 0, 0
+    for r in rows:
+        if "error" in r:
+            continue
+        names = [(n, n + "_se") for n in ("R2", "kappa2", "tip_y2")]
+        names += [(f"msd_{g}", f"msd_{g}_bias_se") for g in LAGS]
+        for name, se_name in names:
+            bias = r.get(name + "_bias")
+            if bias is None:
+                continue
+            se = r[se_name]
+            total += 1
+            over += se > SE_TARGET
+            if abs(bias) > Z_LIMIT * se:
+                cells.append((abs(bias) / se if se > 0 else np.inf, name, bias, se, r))
+    cells.sort(key=lambda c: -c[0])
+    failed = [r for r in rows if "error" in r]
+    lines = [f"{len(rows)} runs ({len(failed)} failed), {len(skipped)} skipped; "
+             f"{total} estimates, {over} with SE > {100 * SE_TARGET:.1f} %, "
+             f"{len(cells)} biased beyond {Z_LIMIT:g} SE:"]
+    for z, name, bias, se, r in cells:
+        lines.append(f"  {name:>8} {r['boundary']:>7} L/lp {r['L_over_lp']:<5g} chi "
+                     f"{r['chi']:>3} N {r['elements']:>2} dt tau/{r['per_tau']:<4} "
+                     f"{r['integrator']:>10} acc {r['acceptance']:.3f}: "
+                     f"{100 * bias:+.3g} +- {100 * se:.2g} % (z = {bias / se:+.1f})")
+    return lines
 
 
 def format_row(r):
@@ -351,12 +388,15 @@ def main(argv=None):
     out.mkdir(exist_ok=True)
     path = out / f"{name}.json"
     rows = []
+    command = "python benchmarks/regime_map.py " + " ".join(
+        argv if argv is not None else sys.argv[1:])
     if a.resume and path.exists():
-        rows = json.loads(path.read_text())["runs"]
+        stored = json.loads(path.read_text())
+        rows = stored["runs"]
+        command = stored["meta"]["command"]
     done = {(r["boundary"], r["L_over_lp"], r["chi"], r["elements"], r["per_tau"], r["step"])
             for r in rows}
-    meta = {"command": "python benchmarks/regime_map.py " + " ".join(argv or __import__(
-        "sys").argv[1:]), "budget_s_per_run": a.budget, "realizations": REALIZATIONS,
+    meta = {"command": command, "budget_s_per_run": a.budget, "realizations": REALIZATIONS,
         "lags_tau": LAGS, "grid": {k: list(v) for k, v in grid.items()},
         "skipped": [list(p) for p in skipped]}
     print(HEADER, flush=True)
@@ -375,13 +415,14 @@ def main(argv=None):
         print(format_row(r), flush=True)
         path.write_text(json.dumps({"meta": meta, "runs": rows}, indent=1))
     attach_msd_references(rows)
-    table = "\n".join([HEADER] + [format_row(r) for r in rows])
+    table = "\n".join([HEADER] + [format_row(r) for r in rows] + [""]
+                      + summary(rows, skipped))
     doc = {"meta": meta, "runs": rows}
     path.write_text(json.dumps(doc, indent=1))
     if a.docs:
         docs = Path(__file__).resolve().parent.parent / "docs" / "benchmarks"
         (docs / f"{name}.json").write_text(json.dumps(doc, indent=1))
-        (docs / f"{name}.txt").write_text(f"{meta['command']}\n\n{table}\n")
+        (docs / f"{name}.txt").write_text(f"{meta['command']}\n\n{LEGEND}\n\n{table}\n")
     print("\n" + table)
     print(json.dumps({"runs": len(rows), "skipped": len(skipped)}))
 
