@@ -421,7 +421,10 @@ def main(argv=None):
     path.write_text(json.dumps(doc, indent=1))
     if a.docs:
         docs = Path(__file__).resolve().parent.parent / "docs" / "benchmarks"
-        (docs / f"{name}.json").write_text(json.dumps(doc, indent=1))
+        # one run per line: the docs copy stays diffable and half the size
+        runs = ",\n".join(json.dumps(r) for r in rows)
+        (docs / f"{name}.json").write_text(
+            f'{{"meta": {json.dumps(meta)},\n"runs": [\n{runs}\n]}}\n')
         (docs / f"{name}.txt").write_text(f"{meta['command']}\n\n{LEGEND}\n\n{table}\n")
     print("\n" + table)
     print(json.dumps({"runs": len(rows), "skipped": len(skipped)}))
