@@ -393,7 +393,8 @@ def main(argv=None):
     if a.resume and path.exists():
         stored = json.loads(path.read_text())
         rows = stored["runs"]
-        command = stored["meta"]["command"]
+        if stored["meta"]["command"] != command:
+            command = stored["meta"]["command"] + "; then " + command
     done = {(r["boundary"], r["L_over_lp"], r["chi"], r["elements"], r["per_tau"], r["step"])
             for r in rows}
     meta = {"command": command, "budget_s_per_run": a.budget, "realizations": REALIZATIONS,
