@@ -1,4 +1,4 @@
-"""<kappa^2> of the theta step at chi = 3, L/lp = 1e-3, tau/1000 for three settings of equilibrium_correction."""
+"""<kappa^2> of the theta step at chi = 3, L/lp = 1e-3, tau/1000: three equilibrium_correction settings."""
 import logging
 import time
 
@@ -18,11 +18,13 @@ KT, ZETA, L, N = 4.045e-3, 2e-3, 10.0, 10
 sec = HollowCircle()
 mat = make_material("transversely-isotropic", E1=1e4 * KT / sec.second_moment, chi=3)
 fil = Filament(L, N, mat, section=sec, boundary="free")
-tau = theory.longest_relaxation_time("free", L, fil.bending_stiffness, ZETA, shear_stiffness=fil.shear_stiffness)
+tau = theory.longest_relaxation_time("free", L, fil.bending_stiffness, ZETA,
+                                     shear_stiffness=fil.shear_stiffness)
 exact = theory.chain_mean_square_curvature(fil.element_lengths[0], fil.bending_stiffness, KT)
 for ec in ((), ("bending",), ("shear", "bending")):
     per_tau = 1000
-    model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT, ThetaMethod(equilibrium_correction=ec))
+    model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT,
+                             ThetaMethod(equilibrium_correction=ec))
     rs = [model.new_realization(s, initial="equilibrium") for s in np.random.SeedSequence(5).spawn(4)]
     every = per_tau // 50
     t0, recs = time.perf_counter(), []
