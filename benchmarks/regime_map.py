@@ -27,7 +27,7 @@ shared). Prints a table and writes JSON (benchmarks/results/<name>.json; with ``
 also docs/benchmarks/<name>.txt and .json).
 
     python benchmarks/regime_map.py [--budget SECONDS_PER_RUN] [--quick] [--steps S,...]
-    python benchmarks/regime_map.py --full --budget 8 --ns-fine 10,20 --docs
+    python benchmarks/regime_map.py --full --budget 8 --docs   # 324 runs, ~46 min
 """
 from __future__ import annotations
 
