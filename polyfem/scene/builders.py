@@ -21,6 +21,11 @@ RIGID_MEASURE_ADVICE_RATIO = 0.5
 #: that the theta step is far from its continuum (docs/benchmarks.md, the issue-10 grid).
 KICK_ADVICE = 1.0
 
+#: From this Timoshenko shear parameter 12 EI/(k_sGA l0^2) of an element on, `check` and
+#: `run` say that the uncorrected shear channel makes the theta step's equilibrium depend
+#: on dt (chi >= 3 for the microtubule at N = 10-20).
+SHEAR_ADVICE_PHI = 0.3
+
 
 def step_advice(point: ScenePoint) -> list:
     """One-line notes (possibly none) on a 2-D Brownian point whose theta step cannot sample
@@ -28,6 +33,8 @@ def step_advice(point: ScenePoint) -> list:
 
     * the plain theta step (no Fixman force) on a flexible filament (L/lp >=
       :data:`RIGID_MEASURE_ADVICE_RATIO`) samples the rigid-constraint measure;
+    * shear-soft elements (12 EI/(k_sGA l0^2) >= :data:`SHEAR_ADVICE_PHI`) whose shear
+      channel has no discrete-FDT correction;
     * a step whose rms thermal displacement sqrt(2 kT dt/(zeta l0)) exceeds
       :data:`KICK_ADVICE` element lengths."""
     v, ph = point.values, point.physics
@@ -43,6 +50,16 @@ def step_advice(point: ScenePoint) -> list:
             "10.4); set run.fixman_correction = true and fluid.rotational_drag = 'rayleigh', or "
             "run.integrator = 'metropolis'")
     dt, l0 = point.seconds["run.dt"], ph["element_length"]
+    phi = 12.0 * ph["bending_stiffness"] / (ph["shear_stiffness"] * l0 ** 2)
+    if (phi >= SHEAR_ADVICE_PHI and "shear" not in v["run"]["equilibrium_correction"]
+            and v["run"]["equilibrium_correction"] != "all" and not v["run"]["fixman_correction"]):
+        notes.append(
+            f"shear-soft elements (12 EI/(k_sGA l0^2) = {phi:.3g}): with run.equilibrium_correction "
+            f"= {v['run']['equilibrium_correction']!r} the shear channel's discrete noise is "
+            "uncorrected and the equilibrium depends on dt (chi = 6, tau_c/10: tip <y^2> -9.5 %; "
+            "chi = 3, L/lp = 1e-3: <kappa^2> -8 % at tau/1000; docs/chi3_curvature_bias.md); "
+            "run.equilibrium_correction = 'bending+shear' measured (Rayleigh rotations) +0.05 +- 0.43 % and "
+            "-0.07 +- 0.45 % there, and run.integrator = 'metropolis' is exact at any dt")
     kick = (2.0 * ph["kT"] * dt / (ph["drag_coefficient"] * l0)) ** 0.5 / l0
     if kick > KICK_ADVICE:
         notes.append(
