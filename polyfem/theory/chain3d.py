@@ -31,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["rotation_moments", "free_chain_mean_square_end_to_end",
-           "wlc_mean_square_end_to_end_3d", "sample_relative_rotations", "sample_chains"]
+           "wlc_mean_square_end_to_end_3d", "sample_relative_rotations", "sample_chains",
+           "sample_chain_nodes", "sample_hinged_chains", "hinged_chain_statistics"]
 
 
 def _quadrature(l0, kT, d, n_r=160, n_t=96, n_p=48):
@@ -144,3 +145,141 @@ def sample_chains(size: int, elements: int, length: float, kT: float, stiffness,
         tip += l0 * np.einsum("nij,nj->ni", rr, gam)
         rot = rot @ _exp_matrices(psi)
     return tip, rot
+
+
+def sample_chain_nodes(size: int, elements: int, length: float, kT: float, stiffness,
+                       rng: np.random.Generator):
+    """Exact free (or grafted) chains with every node: positions (size, N + 1, 3) um and
+    frames (size, N + 1, 3, 3) (column 0 the tangent E1), node 0 at the origin with
+    R_0 = I; the same law as :func:`sample_chains`."""
+    n = int(elements)
+    l0 = length / n
+    ea, g2, g3, gj, e2, e3 = (float(s) for s in stiffness)
+    sdg = np.sqrt(kT / l0 / np.array([ea, g2, g3]))
+    x = np.zeros((size, n + 1, 3))
+    rot = np.zeros((size, n + 1, 3, 3))
+    rot[:, 0] = np.eye(3)
+    for e in range(n):
+        psi = sample_relative_rotations(size, l0, kT, gj, (e2, e3), rng)
+        gam = rng.normal(size=(size, 3)) * sdg
+        gam[:, 0] += 1.0
+        rr = rot[:, e] @ _exp_matrices(0.5 * psi)
+        x[:, e + 1] = x[:, e] + l0 * np.einsum("nij,nj->ni", rr, gam)
+        rot[:, e + 1] = rot[:, e] @ _exp_matrices(psi)
+    return x, rot
+
+
+def _chord_frames(chord, rng):
+    """Rotations Q (k, 3, 3) with Q chord = s |chord| e_x, s = +-1 with probability 1/2,
+    followed by a uniform rotation about x: a draw of the Haar measure conditioned on
+    turning the chord onto the x axis (docs/model3d.md section 4.1)."""
+    k = chord.shape[0]
+    sign = np.where(rng.integers(0, 2, k) == 0, 1.0, -1.0)
+    u1 = sign[:, None] * chord / np.linalg.norm(chord, axis=1, keepdims=True)
+    helper = np.zeros((k, 3))
+    near_z = np.abs(u1[:, 2]) > 0.9
+    helper[~near_z, 2] = 1.0
+    helper[near_z, 1] = 1.0
+    a = np.cross(u1, helper)
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b = np.cross(u1, a)                       # (u1, a, b) right-handed: det = +1
+    alpha = rng.uniform(0.0, 2 * np.pi, k)[:, None]
+    c, s = np.cos(alpha), np.sin(alpha)
+    return np.stack([u1, c * a + s * b, -s * a + c * b], axis=1)
+
+
+def sample_hinged_chains(size: int, elements: int, length: float, kT: float, stiffness,
+                         rng: np.random.Generator):
+    """Exact weighted equilibrium draws of the hinged 3-D chain with every rotation free
+    (polyfem's ``hinged-twist-free`` ends: node 0 held in x, y, z, node N in y, z),
+    docs/model3d.md section 4.1.
+
+    The hinged density is the free one times delta^3(x_0) delta(y_N) delta(z_N). In the
+    chain coordinates x_N - x_0 = R_0 v(strains); integrating x_0 and then R_0 over
+    SO(3) (Haar; R_0 v is uniform on the sphere of radius R = |v|, whose (y, z)
+    components have the density 2/(4 pi R^2) at 0, one pole at each of +-R e_x) leaves
+
+        P_hinged(strains) = P_free(strains) / R^2 / <R^-2>_free,
+
+    the strains independent as in the free chain, and the chain turned so that its chord
+    lies on +x or -x (probability 1/2 each) with a uniform rotation about x.
+
+    Returns ``positions`` (size, N + 1, 3) um, ``frames`` (size, N + 1, 3, 3) and the
+    weights 1/R^2 (1/um^2, not normalised); expectations are sum(w a)/sum(w). In 3-D
+    P_free(R) ~ R^2 as R -> 0, so the second moment of the weight diverges (as the integral
+    of R^-2): the standard errors hold where the chain does not fold back to its start
+    (L <~ 3 lp, where the free chain's P(R < L/10) is negligible).
+    """
+    x, rot = sample_chain_nodes(size, elements, length, kT, stiffness, rng)
+    chord = x[:, -1] - x[:, 0]
+    q = _chord_frames(chord, rng)
+    xh = np.einsum("kij,knj->kni", q, x)
+    xh[:, -1, 1:] = 0.0                         # exactly on the axis (round-off)
+    frames = np.einsum("kij,knjl->knil", q, rot)
+    r = np.linalg.norm(chord, axis=1)
+    return xh, frames, 1.0 / r ** 2
+
+
+def _weighted_mean(values, weights):
+    """Self-normalised weighted mean and its delta-method standard error."""
+    a = np.asarray(values, float)
+    w = np.asarray(weights, float)
+    sw = w.sum()
+    m = float(np.dot(w, a) / sw)
+    return m, float(np.sqrt(np.dot(w ** 2, (a - m) ** 2)) / sw)
+
+
+def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
+                            samples: int = 400_000, rng=0, batch: int = 100_000) -> dict:
+    """Exact equilibrium of the hinged 3-D chain (twist free) by weighted direct sampling
+    (:func:`sample_hinged_chains`): a dict of (value, standard error) for
+
+    * ``mean``, ``variance``, ``mean_square``: R = |x_N - x_0| (um, um^2, um^2);
+    * ``y_mid_mean_square``, ``z_mid_mean_square``: <y^2>, <z^2> of the middle node
+      (node N/2, N even; um^2), the deflection from the chord; equal by the uniform
+      rotation about the chord, each the mean of the two bending planes' values;
+    * ``twist_mean_square``: <phi^2> of the tip twist relative to node 0,
+      phi = log(R_0^T R_N) . E1 (rad^2).
+
+    The standard errors are delta-method ones of the self-normalised estimates; also
+    ``samples`` and ``free_mean_square`` (the unweighted <R^2> of the same draws).
+
+    >>> s = hinged_chain_statistics(4, 1.0, 4e-3, (1e6, 1e6, 1e6, 3.0, 4.0, 4.0),
+    ...                             samples=20000, rng=1)
+    >>> abs(s["mean"][0] - 1.0) < 1e-3
+    True
+    """
+    rng = np.random.default_rng(rng)
+    n = int(elements)
+    cols = {k: [] for k in ("r", "ym", "zm", "tw", "w")}
+    left = int(samples)
+    while left > 0:
+        m = min(batch, left)
+        x, frames, w = sample_hinged_chains(m, n, length, kT, stiffness, rng)
+        cols["r"].append(np.abs(x[:, -1, 0] - x[:, 0, 0]))
+        cols["ym"].append(x[:, n // 2, 1] ** 2)
+        cols["zm"].append(x[:, n // 2, 2] ** 2)
+        rel = np.einsum("kji,kjl->kil", frames[:, 0], frames[:, -1])
+        cols["tw"].append(_rotation_vector_e1(rel) ** 2)
+        cols["w"].append(w)
+        left -= m
+    r, ym, zm, tw, w = (np.concatenate(cols[k]) for k in ("r", "ym", "zm", "tw", "w"))
+    mean_r = _weighted_mean(r, w)
+    ms = _weighted_mean(r ** 2, w)
+    _, var_se = _weighted_mean((r - mean_r[0]) ** 2, w)
+    out = {"samples": int(r.size), "mean": mean_r,
+           "variance": (float(ms[0] - mean_r[0] ** 2), var_se), "mean_square": ms,
+           "twist_mean_square": _weighted_mean(tw, w), "free_mean_square": float(np.mean(r ** 2))}
+    if n % 2 == 0:
+        out["y_mid_mean_square"] = _weighted_mean(ym, w)
+        out["z_mid_mean_square"] = _weighted_mean(zm, w)
+    return out
+
+
+def _rotation_vector_e1(r):
+    """E1 component of log(R) of rotation matrices (k, 3, 3), rad."""
+    c = np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    t = np.arccos(c)
+    s = np.sin(t)
+    fac = np.where(s > 1e-8, t / np.where(s > 1e-8, 2.0 * s, 1.0), 0.5)
+    return fac * (r[:, 2, 1] - r[:, 1, 2])
