@@ -37,7 +37,7 @@ __all__ = [
     "static_predictions", "predictions", "comparison_rows", "z_score", "tip_y_pdf",
     "tip_x_pdf", "persistence_length_models", "MSD_REPORT_LAGS", "predictions_3d",
     "static_predictions_3d", "comparison_rows_3d", "chain3d_tip_statistics", "LINEAR_3D_LIMIT",
-    "tip_msd_predictions_3d",
+    "tip_msd_predictions_3d", "chain3d_hinged_statistics",
 ]
 
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
@@ -519,6 +519,24 @@ def chain3d_tip_statistics(length, elements, kT, stiffness, samples=None, seed=0
     return out
 
 
+def chain3d_hinged_statistics(length, elements, kT, stiffness, samples=None, seed=0) -> dict:
+    """The exact hinged 3-D chain (every rotation free; the free chain weighted by 1/R^2,
+    :func:`polyfem.theory.chain3d.hinged_chain_statistics`, docs/model3d.md section 4.1):
+    ``mean``, ``var``, ``mean_square`` of R (um, um^2) and the tip twist
+    ``twist_mean_square`` (rad^2), each with ``_se``; ``samples``."""
+    from polyfem.theory import chain3d
+
+    n = int(elements)
+    if samples is None:
+        samples = int(min(400_000, max(40_000, CHAIN_3D_ELEMENT_DRAWS // n)))
+    st = chain3d.hinged_chain_statistics(n, length, kT, stiffness, samples=samples, rng=seed)
+    out = {"samples": samples}
+    for name, key in (("mean", "mean"), ("var", "variance"), ("mean_square", "mean_square"),
+                      ("twist_mean_square", "twist_mean_square")):
+        out[name], out[name + "_se"] = (float(v) for v in st[key])
+    return out
+
+
 def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict:
     """Predictions for a 3-D point (``physics["dimension"] == 3``).
 
@@ -548,6 +566,8 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
     obs = p.get("observables", ())
     ea, k2ga, k3ga, gj, ei2, ei3 = stiffness
     ratio = L / out["persistence_length"]
+    if p["boundary"] == "hinged":
+        return _hinged_predictions_3d(out, obs, L, N, kT, stiffness, ratio)
     if "tip" in obs:
         tip = {"length_over_lp": ratio, "linear_valid": bool(ratio <= LINEAR_3D_LIMIT),
                "y_var_linear": float(theory.timoshenko_tip_variance(L, ei3, k2ga, kT, elements=N)),
@@ -572,6 +592,24 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
             "mean_square_continuum": float(chain3d.wlc_mean_square_end_to_end_3d(
                 L, out["persistence_length"])),
             "reference": "exact discrete 3-D chain (quadrature, docs/model3d.md section 4)"}
+    return out
+
+
+def _hinged_predictions_3d(out, obs, L, N, kT, stiffness, ratio) -> dict:
+    """Hinged ends (a ball joint at node 0, node N held in y and z, every rotation free):
+    the exact hinged chain for R and the tip twist (the tip's y and z are held and its x
+    is +-R)."""
+    if not ("tip" in obs or "end_to_end" in obs):
+        return out
+    chain = chain3d_hinged_statistics(L, N, kT, stiffness)
+    ref = (f"exact hinged 3-D chain ({chain['samples']} draws of the free chain weighted by "
+           "1/R^2, docs/model3d.md section 4.1)")
+    if "tip" in obs:
+        out["tip"] = {"boundary": "hinged", "length_over_lp": ratio, "linear_valid": False,
+                      "chain": {k: chain[k] for k in ("samples", "twist_mean_square",
+                                                      "twist_mean_square_se")}}
+    if "end_to_end" in obs:
+        out["end_to_end"] = dict(chain, reference=ref, hinged=True)
     return out
 
 
@@ -694,7 +732,13 @@ def comparison_rows_3d(point: Mapping) -> list:
     if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])) == np.size(msd["t"]):
         rows.extend(_tip_msd_rows_3d(msd, tm))
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
-    if e2e and e2e.get("samples", 0) and te:
+    if e2e and e2e.get("samples", 0) and te and te.get("hinged"):
+        for label, key, unit in (("<R^2>", "mean_square", "um^2"), ("<R>", "mean", "um"),
+                                 ("Var R", "var", "um^2")):
+            rows.append(_oracle_row(label, unit, e2e[key], e2e[key + "_se"], te[key],
+                                    te[key + "_se"], f"{te['reference']}; SE "
+                                    f"{te[key + '_se']:.2g}"))
+    elif e2e and e2e.get("samples", 0) and te:
         rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
                          te["mean_square"], te["reference"] + "; continuum WLC "
                          f"{te['mean_square_continuum']:.6g}"))

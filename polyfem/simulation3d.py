@@ -16,7 +16,13 @@ Integrators (``integrator``):
   ``proposal`` "chain" (free and grafted ends) or "newton";
 * ``"equilibrium"``: independent exact draws of the discrete chain
   (:func:`polyfem.rod3d.equilibrium.sample_states`), only at the recorded steps; no
-  dynamics (the times are nominal).
+  dynamics (the times are nominal). Hinged ends (``hinged-twist-free``): one step of the
+  independence-Metropolis chain of the exact hinged equilibrium per record
+  (:func:`polyfem.rod3d.equilibrium.hinged_chain`, the free chain weighted by 1/R^2).
+
+``initial = "equilibrium"`` is an exact draw (free, grafted) or, for hinged ends, the
+state after :data:`~polyfem.rod3d.equilibrium.HINGED_BURN_IN` independence-Metropolis
+steps.
 
 Units: um, s, pN, pN um; drags per length pN s/um^2 (translation), pN s (rotation).
 """
@@ -32,7 +38,7 @@ import numpy as np
 from .errors import ParameterError, check_choice, check_integer, check_real
 from .observables3d import Observable3D, tip_msd_estimates
 from .rod3d.brownian import BrownianRod3D
-from .rod3d.equilibrium import sample_states
+from .rod3d.equilibrium import HINGED_BOUNDARIES, hinged_chain, sample_states
 from .rod3d.rod import Rod3D, RodState
 
 __all__ = ["Simulation3D"]
@@ -110,6 +116,9 @@ class Simulation3D:
     def _initial_state(self, rng) -> RodState:
         if self.initial == "straight":
             return self.rod.reference_state()
+        if self.rod.boundary in HINGED_BOUNDARIES:
+            x, q, _ = hinged_chain(self.rod, self.kT, 1, rng)
+            return RodState(np.ascontiguousarray(x[0]), np.ascontiguousarray(q[0]))
         x, q = sample_states(self.rod, self.kT, 1, rng)
         return RodState(np.ascontiguousarray(x[0]), np.ascontiguousarray(q[0]))
 
@@ -142,14 +151,24 @@ class Simulation3D:
         stats = {"steps": 0, "accepted": 0, "chart_rejections": 0, "newton_failures": 0,
                  "equilibration_steps": 0, "equilibration_accepted": 0}
         if self.integrator == "equilibrium":
-            self._initial_state(rng)  # the same stream layout as the dynamics
-            done = 0
+            s = self._initial_state(rng)  # the same stream layout as the dynamics
+            hinged = self.rod.boundary in HINGED_BOUNDARIES
+            done = accepted = 0
             while done < n_rec:
                 m = min(self.chunk_samples, n_rec - done)
-                x, q = sample_states(self.rod, self.kT, m, rng)
+                if hinged:
+                    x, q, acc = hinged_chain(self.rod, self.kT, m, rng,
+                                             (s.positions, s.quaternions))
+                    s = RodState(x[-1], q[-1])
+                    accepted += acc
+                else:
+                    x, q = sample_states(self.rod, self.kT, m, rng)
                 self._feed(states, done, every, intervals, x, q, dt)
                 done += m
-            stats["steps"] = stats["accepted"] = self.collect_steps
+            if hinged:   # the independence-Metropolis proposals (one per record)
+                stats["steps"], stats["accepted"] = n_rec, accepted
+            else:
+                stats["steps"] = stats["accepted"] = self.collect_steps
         else:
             s = self._initial_state(rng)
             if self.equilibration_steps:
@@ -198,6 +217,9 @@ class Simulation3D:
                      equilibration_dt=f"{self.equilibration_dt:.6g} s",
                      equilibration_steps=self.equilibration_steps,
                      compiled=self.resolved_proposal == "chain")
+        elif self.rod.boundary in HINGED_BOUNDARIES:
+            d["sampler"] = ("independence Metropolis on the exact hinged chain (free chain "
+                            "weighted by 1/R^2), one proposal per record")
         else:
             d["sampler"] = "independent exact draws of the discrete chain (Haar-weighted)"
         return d

@@ -77,8 +77,8 @@ def test_rectangle_section_gives_two_bending_planes():
 
 @pytest.mark.parametrize("text, message", [
     ("[filament]\ndimension = 4\n", "filament.dimension: expected an integer in [2, 3]; got 4"),
-    ("[filament]\ndimension = 3\n[boundary]\nkind = 'hinged'\n",
-     "boundary.kind: filament.dimension = 3 supports 'free', 'grafted' ends"),
+    ("[filament]\ndimension = 3\n[boundary]\nkind = 'hinged'\n[run]\nproposal = 'chain'\n",
+     "run.proposal: 'chain' needs free or grafted ends; hinged 3-D ends are stepped by"),
     ("[filament]\ndimension = 3\n[run]\nintegrator = 'theta'\n",
      "run.integrator: filament.dimension = 3 is stepped by 'metropolis' or 'equilibrium'"),
     ("[filament]\ndimension = 3\n[run]\ntheta = 0.5\n",

@@ -144,5 +144,6 @@ def test_hinged_oracle_is_the_boltzmann_distribution_on_the_hinged_dofs():
 
 @pytest.mark.long
 def test_hinged_oracle_is_the_boltzmann_distribution_at_quarter_percent():
-    """The same at SE <= 0.25 % on <R^2> (16 chains x 20000 trajectories, ~5 min)."""
-    _check_hmc_against_oracle(16, 20000, 0.0025)
+    """The same at SE <= 0.25 % on <R^2> (16 chains x 36000 trajectories, ~10 min; 16 x
+    20000 gave 0.3 %)."""
+    _check_hmc_against_oracle(16, 36000, 0.0025)

@@ -13,14 +13,20 @@ if TYPE_CHECKING:  # pragma: no cover
     from .points import ScenePoint
 
 
+#: scene boundary.kind -> polyfem.rod3d boundary (hinged: a ball joint at node 0, node N
+#: held in y and z, every rotation free; docs/model3d.md section 4.1)
+ROD3D_BOUNDARY = {"free": "free", "grafted": "grafted", "hinged": "hinged-twist-free"}
+
+
 def build_rod3d(point: ScenePoint):
     """The :class:`~polyfem.rod3d.Rod3D` of a point: section, material plugin (its
-    :meth:`~polyfem.material.Material.section_stiffnesses_3d`) and boundary, along x."""
+    :meth:`~polyfem.material.Material.section_stiffnesses_3d`) and boundary
+    (:data:`ROD3D_BOUNDARY`), along x."""
     from ..rod3d import Rod3D
 
     v = point.values
     return Rod3D(v["filament"]["length"], v["filament"]["elements"], point.material(),
-                 section=point.section(), boundary=v["boundary"]["kind"])
+                 section=point.section(), boundary=ROD3D_BOUNDARY[v["boundary"]["kind"]])
 
 
 def tip_loads(point: ScenePoint, rod):

@@ -226,7 +226,8 @@ class ScenePoint:
             "rotational_drag": float(zr),
             "rotational_drag_model": how,
             "integrator": v["run"]["integrator"],
-            "proposal": "chain" if proposal == "auto" else proposal,
+            "proposal": ((("newton" if v["boundary"]["kind"] == "hinged" else "chain")
+                          if proposal == "auto" else proposal)),
             "tip_force": [float(f) for f in v["loads"]["tip_force"]],
             "tip_moment": [float(m) for m in v["loads"]["tip_moment"]],
         }

@@ -187,8 +187,9 @@ KEYS: Tuple[Key, ...] = (
     # [boundary]
     _K("boundary.kind", "choice", "grafted",
        "Boundary conditions: 'free', 'hinged' (both ends held in y, THEORY.md section 1) or "
-       "'grafted' (node 0 clamped). In 3-D: 'free' or 'grafted' (hinged 3-D ends have no "
-       "proposal with a useful acceptance yet, docs/model3d.md section 7).",
+       "'grafted' (node 0 clamped). In 3-D 'hinged' is a ball joint at node 0 (x, y, z held) "
+       "and node N held in y and z, every rotation free (polyfem.rod3d 'hinged-twist-free'; "
+       "exact oracle: the free chain weighted by 1/R^2, docs/model3d.md section 4.1).",
        choices=("free", "hinged", "grafted")),
     # [loads]
     _K("loads.tip_force", "vector", (0.0, 0.0),
@@ -212,13 +213,15 @@ KEYS: Tuple[Key, ...] = (
        "dynamics: free or grafted ends; hinged ends by an independence-Metropolis chain; linear "
        "law, static observables only). In 3-D "
        "'metropolis' is polyfem.rod3d's Metropolis-adjusted step (run.proposal) and "
-       "'equilibrium' draws the exact 3-D chain (polyfem.rod3d.equilibrium).",
+       "'equilibrium' draws the exact 3-D chain (polyfem.rod3d.equilibrium; hinged ends by "
+       "an independence-Metropolis chain on the 1/R^2 weight).",
        choices=("theta", "metropolis", "equilibrium"),
        default_doc="'theta' (2-D), 'metropolis' (3-D)"),
     _K("run.proposal", "choice", "auto",
        "3-D 'metropolis' only: 'chain' (the linear backward-Euler increment along the chain "
        "coordinates, no Newton solve), 'newton' (the implicit equation in node coordinates; "
-       "low acceptance for stiff filaments) or 'auto' ('chain'; docs/model3d.md section 3).",
+       "low acceptance for stiff filaments; the only one for hinged ends) or 'auto' ('chain' "
+       "for free and grafted ends, 'newton' for hinged; docs/model3d.md section 3).",
        choices=("auto", "chain", "newton"), dimensions=(3,)),
     _K("run.theta", "number", 1.0,
        "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "

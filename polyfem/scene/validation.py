@@ -307,7 +307,7 @@ def _validate_observe(given: dict, errors, sweeps) -> dict:
 
 
 #: what the 3-D rod (polyfem.rod3d) supports, named in the messages
-BOUNDARIES_3D = ("free", "grafted")
+BOUNDARIES_3D = ("free", "grafted", "hinged")
 INTEGRATORS_3D = ("metropolis", "equilibrium")
 ROTATIONAL_DRAG_3D = ("auto", "element")
 
@@ -357,8 +357,11 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
     for kind in _each(data["boundary"]["kind"]):
         if kind not in BOUNDARIES_3D:
             errors.append(f"boundary.kind: filament.dimension = 3 supports "
-                          f"{', '.join(map(repr, BOUNDARIES_3D))} ends (hinged 3-D ends have no "
-                          f"proposal with a useful acceptance yet); got {kind!r}")
+                          f"{', '.join(map(repr, BOUNDARIES_3D))} ends; got {kind!r}")
+    if "hinged" in _each(data["boundary"]["kind"]) and "chain" in _each(run["proposal"]) \
+            and "metropolis" in _each(run["integrator"]):
+        errors.append("run.proposal: 'chain' needs free or grafted ends; hinged 3-D ends are "
+                      "stepped by 'newton' (or 'auto', which picks it)")
     for integ in _each(run["integrator"]):
         if integ not in INTEGRATORS_3D:
             errors.append(f"run.integrator: filament.dimension = 3 is stepped by "

@@ -1,0 +1,98 @@
+"""Hinged 3-D ends through scenes (boundary.kind = 'hinged' with filament.dimension = 3:
+node 0 a ball joint, node N held in y and z, every rotation free; polyfem.rod3d's
+'hinged-twist-free'): the exact hinged equilibrium (independence Metropolis on the free
+chain weighted by 1/R^2) and the Metropolis-adjusted Newton step, their summary rows
+against the oracle polyfem.theory.chain3d.hinged_chain_statistics (docs/model3d.md
+section 4.1)."""
+import numpy as np
+import pytest
+
+from polyfem.errors import ParameterError
+from polyfem.rod3d import Rod3D
+from polyfem.rod3d.equilibrium import hinged_chain, hinged_proposals
+from polyfem.run import run_scene
+from polyfem.scene import build_task, parse_scene
+from polyfem.theory import chain3d
+
+HINGED_ACTIN_3D = """
+title = "hinged actin-like filament in 3-D, L = lp"
+[filament]
+dimension = 3
+length = 17.0
+elements = 10
+[section]
+shape = "circle"
+outer_radius = 0.0035
+[material]
+model = "isotropic"
+persistence_length = 17.0
+nu = 0.3
+[fluid]
+rotational_drag = "element"
+[boundary]
+kind = "hinged"
+[run]
+integrator = "equilibrium"
+dt = "tau/100"
+duration = "1000 tau"
+[ensemble]
+realizations = 4
+seed = 11
+executor = "serial"
+[observe]
+end_to_end = {}
+tip = {}
+"""
+
+
+def _rows(summary):
+    return {r["quantity"]: r for r in summary["comparison"]}
+
+
+def test_hinged_3d_scene_maps_to_the_twist_free_rod_and_newton_proposal():
+    s = parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
+                                            'integrator = "metropolis"'))
+    task = build_task(s.points[0])
+    assert task.rod.boundary == "hinged-twist-free"
+    assert s.points[0].physics["proposal"] == "newton"
+    assert task.resolved_proposal == "newton"
+
+
+def test_hinged_3d_chain_proposal_is_refused_in_one_line():
+    with pytest.raises(ParameterError, match="run.proposal: 'chain' needs free or grafted "
+                       "ends; hinged 3-D ends are stepped by 'newton'"):
+        parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
+                                            'integrator = "metropolis"\nproposal = "chain"'))
+
+
+def test_simulator_hinged_states_meet_the_constraints():
+    """The simulator's own hinged draws: node 0 at the origin, node N on the x axis, unit
+    quaternions; both chord directions occur."""
+    rod = Rod3D(2.0, 6, (50.0, 20.0, 30.0, 0.3, 0.4, 0.8), boundary="hinged-twist-free")
+    x, q, r = hinged_proposals(rod, 0.1, 2000, np.random.default_rng(0))
+    assert np.all(x[:, 0] == 0.0) and np.all(x[:, -1, 1:] == 0.0)
+    assert np.allclose(np.abs(x[:, -1, 0]), r, rtol=1e-12)
+    assert np.allclose(np.linalg.norm(q, axis=2), 1.0)
+    assert 0.45 < np.mean(x[:, -1, 0] > 0) < 0.55
+    with pytest.raises(ParameterError, match="hinged sampler needs 'hinged-twist-free'"):
+        hinged_chain(Rod3D(2.0, 6, (50.0, 20.0, 30.0, 0.3, 0.4, 0.8), boundary="hinged"), 0.1,
+                     5, np.random.default_rng(0))
+
+
+def test_hinged_3d_equilibrium_scene_holds_the_exact_hinged_chain(tmp_path):
+    """L = lp (actin-like, N = 10), 4 x 1e5 records of the independence-Metropolis chain:
+    <R^2>, <R>, Var R and the tip twist <phi^2> within 4 SE of the oracle rows, SE on
+    <R^2> <= 0.25 %. Power: the free chain's <R^2> is far outside (the weight 1/R^2 moves
+    it by several per cent)."""
+    s = run_scene(HINGED_ACTIN_3D, tmp_path / "hinged.h5")
+    rows = _rows(s)
+    for name in ("<R^2>", "<R>", "Var R", "<phi_tip^2> (twist)"):
+        assert abs(rows[name]["z"]) < 4, rows[name]
+    e2e = s["end_to_end"]
+    assert e2e["mean_square_se"] / e2e["mean_square"] < 0.0025
+    ph = s["physics"]
+    free = chain3d.free_chain_mean_square_end_to_end(ph["elements"], ph["length"], ph["kT"],
+                                                     ph["stiffness_3d"])
+    assert abs(free - e2e["mean_square"]) > 20 * e2e["mean_square_se"]
+    assert 0.5 < s["work"]["acceptance_rate"] < 1.0
+    assert "<y_tip^2>" not in rows
