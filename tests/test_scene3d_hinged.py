@@ -96,3 +96,40 @@ def test_hinged_3d_equilibrium_scene_holds_the_exact_hinged_chain(tmp_path):
     assert abs(free - e2e["mean_square"]) > 20 * e2e["mean_square_se"]
     assert 0.5 < s["work"]["acceptance_rate"] < 1.0
     assert "<y_tip^2>" not in rows
+
+
+@pytest.mark.slow
+def test_hinged_3d_metropolis_scene_keeps_the_exact_hinged_chain():
+    """The Metropolis-adjusted Newton step at L = lp (N = 10, dt = 1e-6 tau_c, where it
+    accepts ~0.86 of the proposals; at 1e-5 tau_c 0.10, at 1e-2 tau_c none: docs/model3d.md
+    section 3), 16 realizations of 200 steps from exact hinged states (~15 s): the means of
+    R^2, R and the tip twist^2 over the realizations within 4 SE of the oracle
+    (compare.chain3d_hinged_statistics). Power, stated plainly: the run barely moves from
+    its 16 independent starts, so the SE (the spread of the 16 realization means, ~7 % on
+    <R^2>; the summary's own SEs are flagged unreliable for such short series) is that of
+    16 exact draws; the test guards that the scene runs the Newton step on the twist-free
+    rod and that the step does not drive the states away from the equilibrium."""
+    from polyfem.compare import chain3d_hinged_statistics
+
+    text = (HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
+                                    'integrator = "metropolis"\nequilibration = "0 tau"')
+            .replace('dt = "tau/100"', 'dt = "1e-6 tau"')
+            .replace('duration = "1000 tau"', 'duration = "2e-4 tau"'))
+    point = parse_scene(text).points[0]
+    task = build_task(point)
+    assert task.describe()["proposal"] == "newton"
+    seeds = np.random.SeedSequence(5).spawn(16)
+    results = [task.run(i, seed) for i, seed in enumerate(seeds)]
+    acc = sum(int(r["stats.accepted"]) for r in results) / sum(int(r["stats.steps"])
+                                                                for r in results)
+    assert acc > 0.6, acc
+    ph = point.physics
+    exact = chain3d_hinged_statistics(ph["length"], ph["elements"], ph["kT"],
+                                      ph["stiffness_3d"])
+    for key, values in (("mean_square", [np.mean(r["end_to_end.R"] ** 2) for r in results]),
+                        ("mean", [np.mean(r["end_to_end.R"]) for r in results]),
+                        ("twist_mean_square", [np.mean(r["tip.twist"] ** 2) for r in results])):
+        v = np.asarray(values)
+        se = v.std(ddof=1) / np.sqrt(v.size)
+        assert abs(v.mean() - exact[key]) < 4 * np.hypot(se, exact[key + "_se"]), \
+            (key, v.mean(), se, exact[key])
