@@ -144,6 +144,7 @@ def test_hinged_oracle_is_the_boltzmann_distribution_on_the_hinged_dofs():
 
 @pytest.mark.long
 def test_hinged_oracle_is_the_boltzmann_distribution_at_quarter_percent():
-    """The same at SE <= 0.25 % on <R^2> (16 chains x 36000 trajectories, ~10 min; 16 x
-    20000 gave 0.3 %)."""
-    _check_hmc_against_oracle(16, 36000, 0.0025)
+    """The same at SE <= 0.25 % on <R^2>: 32 chains x 36000 trajectories (~13 min of one
+    core). Measured in two runs of 16 chains (seeds 11 and 12, ~7 min each), not in this
+    exact call: docs/model3d.md section 5."""
+    _check_hmc_against_oracle(32, 36000, 0.0025)
