@@ -4,10 +4,12 @@ Each setting runs 4 realizations from exact equilibrium draws in blocks until th
 standard error of <y_tip^2> is below 1 %, on one core, and reports the wall time, the
 estimate against the exact discrete Reissner chain (its z) and the acceptance rate.
 Settings: the theta method (default drag) at tau_c/1000 (what chi = 6 needed before this
-round) and tau_c/10, the Metropolis-adjusted step at tau_c/10, and the equilibrium sampler.
-Prints a table and writes benchmarks/results/time_to_one_percent.json.
+round) and tau_c/10, the theta method with the shear channel corrected too ('theta+shear':
+equilibrium_correction = ('shear', 'bending'), Rayleigh rotations) at tau_c/10, the
+Metropolis-adjusted step at tau_c/10, and the equilibrium sampler. Prints a table and
+writes benchmarks/results/time_to_one_percent.json.
 
-    python benchmarks/time_to_one_percent.py
+    python benchmarks/time_to_one_percent.py [--only chi:integrator:per_tau,...]
 """
 from __future__ import annotations
 
@@ -40,6 +42,10 @@ def model_for(chi, integrator, per_tau):
     if integrator == "theta":
         model = BrownianFilament(fil, default_drag(fil, KT, dt, coefficient=zeta), KT,
                                  ThetaMethod())
+    elif integrator == "theta+shear":
+        # the shear channel's discrete-FDT correction too, Rayleigh rotations (docs/model.md 5)
+        model = BrownianFilament(fil, Drag(zeta, rotational="rayleigh"), KT,
+                                 ThetaMethod(equilibrium_correction=("shear", "bending")))
     elif integrator == "metropolis":
         model = BrownianFilament(fil, Drag(zeta, rotational="rayleigh"), KT, MetropolisAdjusted())
     else:
@@ -74,18 +80,27 @@ def time_to(chi, integrator, per_tau, target=0.01, limit_s=300.0):
             "acceptance": acc, "steps": int(y2.shape[1] * every * len(rs))}
 
 
-def main():
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default="",
+                    help="comma-separated chi:integrator:per_tau settings, e.g. 6:theta+shear:10")
+    a = ap.parse_args(argv)
+    settings = [(None if c == "0" else int(c), i, int(k)) for c, i, k in
+                (x.split(":") for x in a.only.split(",") if x)] or [
+        (chi, integ, per) for chi in (None, 6)
+        for integ, per in (("theta", 1000), ("theta", 10), ("theta+shear", 10),
+                           ("metropolis", 10), ("equilibrium", 10))]
     rows = []
     print(f"{'chi':>4} {'integrator':>11} {'dt/tau':>7} {'wall s':>7} {'rel SE':>7} "
           f"{'bias':>8} {'z':>6} {'acc':>6}")
-    for chi in (None, 6):
-        for integ, per in (("theta", 1000), ("theta", 10), ("metropolis", 10),
-                           ("equilibrium", 10)):
-            r = time_to(chi, integ, per)
-            rows.append(r)
-            print(f"{str(chi or 0):>4} {integ:>11} {1 / per:7.0e} {r['wall_s']:7.2f} "
-                  f"{100 * r['relative_se']:6.2f}% {100 * r['bias']:+7.2f}% {r['z']:+6.1f} "
-                  f"{r['acceptance']:6.3f}", flush=True)
+    for chi, integ, per in settings:
+        r = time_to(chi, integ, per)
+        rows.append(r)
+        print(f"{str(chi or 0):>4} {integ:>11} {1 / per:7.0e} {r['wall_s']:7.2f} "
+              f"{100 * r['relative_se']:6.2f}% {100 * r['bias']:+7.2f}% {r['z']:+6.1f} "
+              f"{r['acceptance']:6.3f}", flush=True)
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
     (out / "time_to_one_percent.json").write_text(json.dumps(rows, indent=1))

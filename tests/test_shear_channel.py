@@ -46,3 +46,20 @@ def test_bending_only_correction_is_biased_there():
     (measured -9.5 %), the bias `polyfem check` names for shear-soft elements."""
     est, exact = _tip_y2(("bending",), 4000)
     assert est.value / exact - 1 < -0.05 and abs(est.value - exact) > 4 * est.standard_error
+
+
+def test_shear_correction_on_shear_stiff_elements_stops_with_the_reason_named():
+    """Isotropic (12 EI/(k_sGA l0^2) = 0.011) at tau_c/10: the shear channel's correction
+    noise destabilises the nonlinear beam; the energy guard stops the run and names the key
+    and the setting that works ('bending'), not theta."""
+    from polyfem.errors import ConvergenceError
+
+    fil = Filament(10.0, 20, make_material("isotropic", E=1.3e9), boundary="grafted")
+    zeta = slender_body_drag(1e-3, 10.0, fil.section.diameter)
+    tau = theory.longest_relaxation_time("grafted", 10.0, fil.bending_stiffness, zeta)
+    model = BrownianFilament(fil, Drag(zeta, rotational="rayleigh"), KT,
+                             ThetaMethod(equilibrium_correction=("shear", "bending")))
+    rs = [model.new_realization(s, initial="equilibrium")
+          for s in np.random.SeedSequence(41).spawn(4)]
+    with pytest.raises(ConvergenceError, match="equilibrium_correction = 'shear\\+bending'.*'bending'"):
+        model.advance(rs, 40_000, tau / 10)

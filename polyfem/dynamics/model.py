@@ -521,12 +521,22 @@ class BrownianFilament:
                 continue
             e = self.filament.energy(q[i])
             if not (e <= bound):
+                theta = self.integrator.theta
+                channels = tuple(getattr(self.integrator, "equilibrium_correction", ()))
+                if theta < 1.0:
+                    why = (f"run.theta = {theta}: theta near 1/2 leaves the stiff axial and "
+                           "rotational modes undamped; use theta > 0.5, e.g. 1, or a smaller dt")
+                elif set(channels) - {"bending"}:
+                    why = (f"run.equilibrium_correction = {'+'.join(channels)!r}: the correction "
+                           "noise of a stiff channel, held over a coarse step, destabilises the "
+                           "nonlinear beam; use 'bending' for shear-stiff elements, or a "
+                           "smaller dt")
+                else:
+                    why = f"run.theta = {theta}; use a smaller run.dt"
                 raise ConvergenceError(
                     f"realization {r.index} became unstable at t = {r.time:.6g} s: its elastic "
                     f"energy is {e / (bound / self.energy_guard):.3g} times the equipartition value "
-                    f"n kT/2 (run.theta = {self.integrator.theta}: theta = 1/2 leaves the stiff "
-                    "axial and rotational modes undamped; use theta > 0.5, e.g. 1, or a smaller dt)",
-                    records=records, status=status.copy())
+                    f"n kT/2 ({why})", records=records, status=status.copy())
 
     # ------------------------------------------------------------------ stepping
     def advance(self, realizations: Sequence[Realization], steps: int, dt: float,
