@@ -25,6 +25,7 @@ from ..errors import ConvergenceError, ParameterError, check_choice, check_integ
 from ..kernels import metropolis, metropolis_batched, stepper
 from ..seeding import child_seed
 from .drag import THERMALIZE_ABOVE_SHEAR_ANGLE, Drag, default_drag, thermal_shear_angle
+from .independence import independence_walk
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
 from .noise import equilibrium_correction_channels, noise_layout
 
@@ -448,15 +449,8 @@ class BrownianFilament:
         stationarity; the states are correlated where proposals are rejected (the
         statistics' blocking accounts for it). Returns the (count, n) chain."""
         props, r_new = self.hinged_proposals(gen, count)
-        u = gen.random(count)
-        out = np.empty_like(props)
-        r_cur = abs(q[-3] - q[0])
-        cur = q
-        for k in range(count):
-            if u[k] * r_new[k] < r_cur:
-                cur, r_cur = props[k], r_new[k]
-            out[k] = cur
-        return out
+        keep, _ = independence_walk(abs(q[-3] - q[0]), r_new, gen.random(count), power=1)
+        return np.where((keep < 0)[:, None], q[None], props[np.maximum(keep, 0)])
 
     def _advance_by_sampling(self, realizations, steps, dt, record_every, rec_dofs):
         """:meth:`advance` for :class:`EquilibriumSampler`: independent draws; only the

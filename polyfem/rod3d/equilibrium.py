@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..dynamics.independence import independence_walk
 from ..errors import ParameterError, check_integer, check_real
 from .rod import Rod3D
 from .rotations import exp_quaternion, quaternion_multiply, rotate
@@ -172,16 +173,9 @@ def hinged_chain(rod: Rod3D, kT: float, count: int, rng: np.random.Generator, st
         x, q, _ = hinged_chain(rod, kT, HINGED_BURN_IN, rng, (x0[0], q0[0]))
         start = (x[-1], q[-1])
     xc, qc = (np.asarray(a, float) for a in start)
-    r_cur = float(np.linalg.norm(xc[-1] - xc[0]))
     xp, qp, rp = hinged_proposals(rod, kT, count, rng)
-    u = rng.random(count)
-    keep = np.empty(count, dtype=np.int64)      # index of the state held after step k
-    cur, accepted = -1, 0
-    for k in range(count):
-        if u[k] * rp[k] ** 2 < r_cur ** 2:
-            cur, r_cur = k, rp[k]
-            accepted += 1
-        keep[k] = cur
+    keep, accepted = independence_walk(float(np.linalg.norm(xc[-1] - xc[0])), rp,
+                                       rng.random(count), power=2)
     x = np.where((keep < 0)[:, None, None], xc[None], xp[np.maximum(keep, 0)])
     q = np.where((keep < 0)[:, None, None], qc[None], qp[np.maximum(keep, 0)])
     return x, q, accepted
