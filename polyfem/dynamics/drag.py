@@ -57,7 +57,7 @@ import numpy as np
 
 from ..errors import ParameterError, check_choice, check_real
 
-__all__ = ["slender_body_drag", "Drag", "DRAG_KINDS", "thermal_shear_angle", "default_drag",
+__all__ = ["slender_body_drag", "Drag", "DRAG_KINDS", "thermal_shear_angle", "thermal_kick", "default_drag",
            "THERMALIZE_ABOVE_SHEAR_ANGLE", "ROTATIONAL_TIME_PER_STEP"]
 
 #: "auto" rotational drag: thermalize the rotations when the rms thermal shear
@@ -262,3 +262,9 @@ def default_drag(filament, kT: float, time_step: float | None = None, *, coeffic
                         rotational_time=ROTATIONAL_TIME_PER_STEP * time_step, **extra)
         return Drag(coefficient, rotational="rayleigh", **extra)
     return Drag(coefficient, rotational=rotational, **extra)
+
+
+def thermal_kick(kT: float, dt: float, drag_coefficient: float, element_length: float) -> float:
+    """rms thermal displacement of a node in one step, sqrt(2 kT dt/(zeta l0)), in element
+    lengths l0 (kT pN um, dt s, zeta pN s/um^2, l0 um)."""
+    return math.sqrt(2.0 * kT * dt / (drag_coefficient * element_length)) / element_length

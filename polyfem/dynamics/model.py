@@ -24,7 +24,7 @@ from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
 from ..kernels import metropolis, metropolis_batched, stepper
 from ..seeding import child_seed
-from .drag import THERMALIZE_ABOVE_SHEAR_ANGLE, Drag, default_drag, thermal_shear_angle
+from .drag import THERMALIZE_ABOVE_SHEAR_ANGLE, Drag, default_drag, thermal_kick, thermal_shear_angle
 from .independence import independence_walk
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
 from .noise import equilibrium_correction_channels, noise_layout
@@ -252,10 +252,10 @@ class BrownianFilament:
         return self.noise_layout.width
 
     def thermal_kick(self, dt: float) -> float:
-        """rms thermal displacement of a node in one step, sqrt(2 kT dt/(zeta l0)),
-        in units of the shortest element length."""
-        l0 = float(self.filament.element_lengths.min())
-        return math.sqrt(2.0 * self.kT * dt / (self.drag.coefficient * l0)) / l0
+        """rms thermal displacement of a node in one step (:func:`thermal_kick`), in units
+        of the shortest element length."""
+        return thermal_kick(self.kT, dt, self.drag.coefficient,
+                            float(self.filament.element_lengths.min()))
 
     def axial_force_noise_ratio(self, dt: float) -> float:
         """sd of the per-step axial force, sqrt(2 kT zeta l0/dt) (pN), over k_s G A.

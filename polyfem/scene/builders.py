@@ -60,7 +60,9 @@ def step_advice(point: ScenePoint) -> list:
             "chi = 3, L/lp = 1e-3: <kappa^2> -8 % at tau/1000; docs/chi3_curvature_bias.md); "
             "run.equilibrium_correction = 'bending+shear' measured (Rayleigh rotations) +0.05 +- 0.43 % and "
             "-0.07 +- 0.45 % there, and run.integrator = 'metropolis' is exact at any dt")
-    kick = (2.0 * ph["kT"] * dt / (ph["drag_coefficient"] * l0)) ** 0.5 / l0
+    from ..dynamics.drag import thermal_kick
+
+    kick = thermal_kick(ph["kT"], dt, ph["drag_coefficient"], l0)
     if kick > KICK_ADVICE:
         notes.append(
             f"run.dt = {dt:.3g} s moves a node by {kick:.3g} element lengths per step (rms): the "

@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .chain import weighted_mean
+
 __all__ = ["rotation_moments", "free_chain_mean_square_end_to_end",
            "wlc_mean_square_end_to_end_3d", "sample_relative_rotations", "sample_chains",
            "sample_chain_nodes", "sample_hinged_chains", "hinged_chain_statistics"]
@@ -220,15 +222,6 @@ def sample_hinged_chains(size: int, elements: int, length: float, kT: float, sti
     return xh, frames, 1.0 / r ** 2
 
 
-def _weighted_mean(values, weights):
-    """Self-normalised weighted mean and its delta-method standard error."""
-    a = np.asarray(values, float)
-    w = np.asarray(weights, float)
-    sw = w.sum()
-    m = float(np.dot(w, a) / sw)
-    return m, float(np.sqrt(np.dot(w ** 2, (a - m) ** 2)) / sw)
-
-
 def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
                             samples: int = 400_000, rng=0, batch: int = 100_000) -> dict:
     """Exact equilibrium of the hinged 3-D chain (twist free) by weighted direct sampling
@@ -264,15 +257,15 @@ def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
         cols["w"].append(w)
         left -= m
     r, ym, zm, tw, w = (np.concatenate(cols[k]) for k in ("r", "ym", "zm", "tw", "w"))
-    mean_r = _weighted_mean(r, w)
-    ms = _weighted_mean(r ** 2, w)
-    _, var_se = _weighted_mean((r - mean_r[0]) ** 2, w)
+    mean_r = weighted_mean(r, w)
+    ms = weighted_mean(r ** 2, w)
+    _, var_se = weighted_mean((r - mean_r[0]) ** 2, w)
     out = {"samples": int(r.size), "mean": mean_r,
            "variance": (float(ms[0] - mean_r[0] ** 2), var_se), "mean_square": ms,
-           "twist_mean_square": _weighted_mean(tw, w), "free_mean_square": float(np.mean(r ** 2))}
+           "twist_mean_square": weighted_mean(tw, w), "free_mean_square": float(np.mean(r ** 2))}
     if n % 2 == 0:
-        out["y_mid_mean_square"] = _weighted_mean(ym, w)
-        out["z_mid_mean_square"] = _weighted_mean(zm, w)
+        out["y_mid_mean_square"] = weighted_mean(ym, w)
+        out["z_mid_mean_square"] = weighted_mean(zm, w)
     return out
 
 
