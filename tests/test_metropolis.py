@@ -135,6 +135,34 @@ def test_grafted_chi6_tip_variance_is_exact_at_a_coarse_step():
     assert min(r.statistics.acceptance_rate for r in rs) > 0.99
 
 
+@pytest.mark.slow
+def test_flexible_grafted_tip_is_exact_at_a_coarse_step():
+    """A grafted actin-like filament, L = 2 lp, N = 10, dt = tau_c/10 (a rms thermal kick of
+    5.7 element lengths per step, where no theta step is near its continuum): the tip <y^2>
+    against the exact Reissner chain at any deflection (strains independent, closed form;
+    THEORY.md section 3.3), SE <= 0.25 %; the tip <x> at SE <= 0.5 %, Var x at SE <= 0.75 %."""
+    from simulation import grafted_relaxation_time
+
+    fil = flexible(10.0, 10, 2.0, boundary="grafted")
+    dt = grafted_relaxation_time(fil, 2e-3) / 10
+    model, rs, rec = run_metropolis(fil, dt, 300_000, 4, 5, 5)
+    n = fil.elements
+    tip = theory.reissner_chain_tip_moments(fil.length, n, fil.bending_stiffness, KT,
+                                            shear_stiffness=fil.shear_stiffness,
+                                            axial_stiffness=fil.axial_stiffness)
+    x, y = rec[:, :, 3 * n], rec[:, :, 3 * n + 1]
+    y2 = mean(list(y ** 2))
+    assert y2.standard_error / tip.mean_square_y < 0.0025, y2
+    assert y2.agrees_with(tip.mean_square_y, n_se=4), (y2, tip.mean_square_y)
+    xm = mean(list(x))
+    assert xm.standard_error / tip.mean_x < 0.005, xm
+    assert xm.agrees_with(tip.mean_x, n_se=4), (xm, tip.mean_x)
+    vx = mean(list((x - tip.mean_x) ** 2))
+    assert vx.standard_error / tip.variance_x < 0.0075, vx
+    assert vx.agrees_with(tip.variance_x, n_se=4), (vx, tip.variance_x)
+    assert min(r.statistics.acceptance_rate for r in rs) > 0.8
+
+
 ABAQUS_EMULATION = """
 [filament]
 length = 5.0
