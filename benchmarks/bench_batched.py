@@ -4,7 +4,8 @@
 Grafted isotropic microtubule (L = 10 um) with the Metropolis-adjusted chain-coordinate
 step (MetropolisAdjusted, Rayleigh rotational drag). Microseconds per realization-step of
 the compiled kernels called directly with the noise drawn beforehand (so the noise draw,
-which ``BrownianFilament.advance`` does per realization with numpy, is timed apart):
+which ``BrownianFilament.advance`` does per realization, ``NoiseLayout.draw``, is timed
+apart; 'total' = after + draw):
 
 * against the batch size (1, 4, 8, 16) at N = 20, dt = tau_1/1000, on one core (the serial
   kernels) and on two numba threads (the parallel kernels);
@@ -51,10 +52,9 @@ def setup(elements, batch, steps):
     rs = [model.new_realization(np.random.SeedSequence([7, i]), initial="equilibrium")
           for i in range(batch)]
     q0 = np.stack([r.q for r in rs])
-    noise = np.empty((batch, steps, model.noise_width))
+    model.noise_layout.draw(rs, 200)  # compile the draw
     t = time.perf_counter()
-    for i, r in enumerate(rs):
-        r.generator.standard_normal(out=noise[i])
+    noise = model.noise_layout.draw(rs, steps)
     draw = (time.perf_counter() - t) / (batch * steps)
     return model, dt, q0, noise, draw
 
@@ -121,9 +121,9 @@ def main(argv=None):
     cases = [] if args.only_sizes else [(20, b, t) for t in (False, True) for b in (1, 4, 8, 16)]
     cases += [(int(n), b, False) for n in args.sizes.split(",") for b in (1, 8)]
     head = (f"{'N':>5} {'batch':>5} {'threads':>7} {'before us':>10} {'after us':>9} "
-            f"{'speedup':>7} {'after us/el':>11} {'acc':>5} {'draw us':>7} {'bitwise':>7}")
+            f"{'speedup':>7} {'after us/el':>11} {'acc':>5} {'draw us':>7} {'total us':>8} {'bitwise':>7}")
     print("us per realization-step of the Metropolis chain step (kernel only; 'draw' = numpy "
-          "noise draw per realization-step, not included)")
+          "noise draw per realization-step, NoiseLayout.draw; total = after + draw)")
     print(head)
     rows = []
     for n, b, t in cases:
@@ -132,7 +132,9 @@ def main(argv=None):
         print(f"{n:>5} {b:>5} {r['threads']:>7} {r['us_per_realization_step_before']:>10.2f} "
               f"{r['us_per_realization_step_after']:>9.2f} {r['speedup']:>7.2f} "
               f"{r['us_per_element_step_after']:>11.3f} {r['acceptance']:>5.2f} "
-              f"{r['noise_draw_us_per_realization_step']:>7.2f} {str(r['bitwise_equal']):>7}",
+              f"{r['noise_draw_us_per_realization_step']:>7.2f} "
+              f"{r['us_per_realization_step_after'] + r['noise_draw_us_per_realization_step']:>8.2f} "
+              f"{str(r['bitwise_equal']):>7}",
               flush=True)
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)

@@ -47,7 +47,6 @@ def test_compiled_chain_step_follows_the_numpy_twin(boundary, ratio, loads):
     steps = 60
     noise = r.generator.standard_normal((1, steps, model.noise_width))
     c = band_to_dense(model.drag_band)
-    s = _lower_dense(model.noise_band)
     q = r.q[None].copy()
     fq = r.fq[None].copy()
     counters = np.zeros((1, metropolis.N_COUNTERS), np.int64)
@@ -63,14 +62,55 @@ def test_compiled_chain_step_follows_the_numpy_twin(boundary, ratio, loads):
     x = r.q.copy()
     accepted = 0
     for k in range(steps):
-        x, ok, log_a = chain_step(fil, c, s, model.element_factors, model.loads, KT, dt, x,
-                                  noise[0, k])
+        x, ok, log_a = chain_step(fil, c, model.loads, KT, dt, x, noise[0, k])
         accepted += ok
         np.testing.assert_allclose(records[0, k], x, rtol=0, atol=1e-9 * fil.length)
     rejected = counters[0, metropolis.C_REJECT]
     assert rejected == steps - accepted
     # a real test of the accept/reject branch: both happen
     assert 0 < accepted < steps
+
+
+@pytest.mark.parametrize("boundary", ["free", "grafted"])
+def test_proposal_noise_has_the_covariance_of_drag_and_stress_noise(boundary):
+    """The Metropolis step draws eta = L_x z from the factor of Sigma(x): L_x L_x^T must be
+    the covariance of the theta step's drag noise sqrt(2 kT h) S z (S S^T = C, from the
+    drag's own noise factor) plus its stress noise sqrt(kT) h B^T L_e z (sum l0 B^T D B =
+    K_m, from the numpy twin's strain gradients) on the free DOFs, at a deflected state."""
+    from polyfem.kernels.metropolis_reference import material_stiffness
+
+    model = _model(boundary, 2.0)
+    fil = model.filament
+    dt = 1e-4
+    x = model.new_realization(5, initial="equilibrium").q
+    n = fil.n_dofs
+    s = _lower_dense(model.noise_band)
+    drag = s @ s.T
+    for e, g in enumerate(model.element_factors):
+        drag[3 * e:3 * e + 6, 3 * e:3 * e + 6] += g @ g.T
+    km = material_stiffness(x, fil.element_lengths, fil.params)
+    free = fil.free_mask
+    expected = (2 * KT * dt * drag + KT * dt ** 2 * km)[np.ix_(free, free)]
+    km_band = np.zeros((6, n))
+    dense = fil.material_stiffness(x)
+    for k in range(6):
+        km_band[k, :n - k] = np.diag(dense, -k)
+    sig = np.zeros((6, n))
+    assert metropolis._noise_covariance(model.drag_band.copy(), km_band, KT, dt, model.free,
+                                        sig)[0]
+    lx = np.zeros((n, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = 1.0
+        col = np.zeros(n)
+        metropolis.factor_impulse(sig, e, model.free, col)
+        lx[:, j] = col
+    got = (lx @ lx.T)[np.ix_(free, free)]
+    np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())
+    z = np.random.default_rng(3).standard_normal(n)
+    eta = np.zeros(n)
+    quad = metropolis.factor_impulse(sig, z, model.free, eta)
+    assert np.isclose(quad, eta[free] @ np.linalg.solve(expected, eta[free]), rtol=1e-10)
 
 
 def test_chain_increment_inverts_the_chain_update():

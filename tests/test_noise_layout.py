@@ -34,9 +34,11 @@ def test_the_noise_row_holds_the_drag_element_fdt_and_acceptance_normals_per_int
     damped = BrownianFilament(fil, Drag(1e-3, shear_damping_time=1e-6), KT,
                               ThetaMethod(equilibrium_correction=()))
     assert damped.noise_layout.element == nel * damped.element_factors.shape[2] == nel
-    mala = BrownianFilament(fil, Drag(1e-3), KT, MetropolisAdjusted())
+    mala = BrownianFilament(fil, Drag(1e-3, shear_damping_time=1e-6), KT, MetropolisAdjusted())
     assert not mala.use_fdt
-    assert mala.noise_layout.width == n + 3 * nel + 1 and mala.kernel_config is None
+    # the Metropolis proposal is drawn from the factor of Sigma(x): n normals, drag
+    # (element part included) and stress noise in one, and the acceptance normal
+    assert mala.noise_layout == NoiseLayout(n, 0, 0, 1) and mala.kernel_config is None
 
 
 def test_the_draw_is_each_realizations_own_generator_row_by_row():
@@ -70,7 +72,7 @@ def test_the_stepper_still_exports_the_moved_kernels_for_the_metropolis_step():
     assert stepper._anisotropic_impulse is kernel_noise._anisotropic_impulse
     assert stepper._fdt_impulse is kernel_noise._fdt_impulse
     assert stepper._anisotropic_drag is kernel_drag._anisotropic_drag
-    assert metropolis._impulse is kernel_noise._impulse
+    assert metropolis._anisotropic_drag is kernel_drag._anisotropic_drag
 
 
 def test_counters_are_read_by_name():

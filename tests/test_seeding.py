@@ -88,3 +88,25 @@ def test_bad_counts_and_indices_are_refused():
     with pytest.raises(ParameterError, match="index must be an integer"):
         realization_seed(1, 2.0)
     assert realization_seeds(1, 0) == []
+
+
+@pytest.mark.parametrize("steps,width", [(3, 7), (5000, 64)])
+def test_the_noise_draw_is_bitwise_numpys_and_leaves_the_generator_where_numpy_does(steps, width):
+    """Small blocks are drawn by numpy, large ones in compiled code; both must give the
+    numbers (and the generator state afterwards) of generator.standard_normal(out=...), so
+    that a realization's stream does not depend on the block size."""
+    from types import SimpleNamespace
+
+    from polyfem.dynamics.noise import COMPILED_DRAW_MINIMUM, NoiseLayout
+
+    assert (steps * width >= COMPILED_DRAW_MINIMUM) == (steps == 5000)
+    layout = NoiseLayout(width - 1, 0, 0, 1)
+    mine = [SimpleNamespace(generator=np.random.default_rng(np.random.SeedSequence([4, i])))
+            for i in range(3)]
+    numpys = [np.random.default_rng(np.random.SeedSequence([4, i])) for i in range(3)]
+    got = layout.draw(mine, steps)
+    for i, g in enumerate(numpys):
+        expected = np.empty((steps, width))
+        g.standard_normal(out=expected)
+        assert np.array_equal(got[i], expected)
+        assert mine[i].generator.standard_normal() == g.standard_normal()

@@ -11,8 +11,11 @@ normals: covariance exactly 2 kT h C, the fluctuation-dissipation theorem for th
 drag matrix actually used. With anisotropic friction the kernel adds the nodal
 2 x 2 factors of the state-dependent translational drag at the x, y slots of z.
 The optional discrete-FDT term (theta > 1/2, the channels of
-``equilibrium_correction``) draws 3 normals per element more; the
-Metropolis-adjusted step always draws them, and one more for its acceptance test.
+``equilibrium_correction``) draws 3 normals per element more. The
+Metropolis-adjusted step draws its proposal noise eta ~ N(0, Sigma(x)) (the same
+covariance, drag and full stress noise) from the Cholesky factor of Sigma(x), which it
+factors anyway for the proposal densities: n normals, and one more for its acceptance
+test.
 
 The compiled side of the noise is :mod:`polyfem.kernels.noise`; this module owns
 what the kernels read: the factors, which columns of a noise row mean what
@@ -23,7 +26,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+
+from ..kernels.rng import fill_standard_normals
+
+#: normals per realization from which a block is drawn in compiled code (below, the
+#: ~15 us hand-over of a numpy generator to compiled code costs more than it saves)
+COMPILED_DRAW_MINIMUM = 8192
 
 __all__ = ["NoiseLayout", "noise_layout", "equilibrium_correction_channels",
            "mass_form_noise_factor", "STRAIN_CHANNELS"]
@@ -39,7 +49,9 @@ class NoiseLayout:
     Attributes
     ----------
     drag : int
-        n normals for the drag factor S (and the anisotropic nodal factors).
+        n normals for the drag factor S (and the anisotropic nodal factors); for the
+        Metropolis-adjusted step, the n normals of its proposal (times the factor of
+        Sigma(x)).
     element : int
         nel m normals for the element factors G_e (m columns per element; 0 if none).
     fdt : int
@@ -59,10 +71,18 @@ class NoiseLayout:
         return self.drag + self.element + self.fdt + self.acceptance
 
     def draw(self, realizations, steps: int) -> np.ndarray:
-        """(B, steps, width) standard normals, row block i from realization i's generator."""
+        """(B, steps, width) standard normals, row block i from realization i's generator.
+
+        Large blocks are drawn in compiled code (:func:`polyfem.kernels.rng.fill_standard_normals`:
+        bitwise numpy's numbers, a third of its cost); small ones by numpy, whose call
+        costs less than the compiled function's generator hand-over."""
         noise = np.empty((len(realizations), steps, self.width))
+        compiled = steps * self.width >= COMPILED_DRAW_MINIMUM and not numba.config.DISABLE_JIT
         for i, r in enumerate(realizations):
-            r.generator.standard_normal(out=noise[i])
+            if compiled:
+                fill_standard_normals(r.generator, noise[i])
+            else:
+                r.generator.standard_normal(out=noise[i])
         return noise
 
 
@@ -75,13 +95,14 @@ def equilibrium_correction_channels(integrator) -> np.ndarray:
 def noise_layout(filament, element_factors: np.ndarray, *, fdt: bool,
                  metropolis: bool = False) -> NoiseLayout:
     """The :class:`NoiseLayout` of a model: the theta step draws the FDT normals only
-    when its correction is on (``fdt``); the Metropolis-adjusted step always draws
-    them (its proposal noise includes the full stress noise) and its acceptance normal.
+    when its correction is on (``fdt``); the Metropolis-adjusted step draws n normals
+    for its proposal (multiplied by the factor of Sigma(x), which carries the drag and
+    the full stress noise) and its acceptance normal.
     """
     nel = filament.elements
-    element = nel * element_factors.shape[2]
     if metropolis:
-        return NoiseLayout(filament.n_dofs, element, 3 * nel, 1)
+        return NoiseLayout(filament.n_dofs, 0, 0, 1)
+    element = nel * element_factors.shape[2]
     return NoiseLayout(filament.n_dofs, element, 3 * nel if fdt else 0)
 
 

@@ -176,8 +176,9 @@ def cholesky_block3(ab):
 
 
 @njit(cache=True, nogil=True)
-def cholesky_solve_block3(ab, x):
-    """Solve with the factor of :func:`cholesky_block3` in place (x holds b)."""
+def cholesky_forward_block3(ab, x):
+    """Forward substitution L y = b in place with the factor of :func:`cholesky_block3`
+    (x holds b); then |y|^2 = b^T A^-1 b."""
     n = ab.shape[1]
     m = n // 3
     y0p = 0.0
@@ -202,6 +203,14 @@ def cholesky_solve_block3(ab, x):
         y0p = y0
         y1p = y1
         y2p = y2
+
+
+@njit(cache=True, nogil=True)
+def cholesky_solve_block3(ab, x):
+    """Solve with the factor of :func:`cholesky_block3` in place (x holds b)."""
+    n = ab.shape[1]
+    m = n // 3
+    cholesky_forward_block3(ab, x)
     x0n = 0.0
     x1n = 0.0
     x2n = 0.0

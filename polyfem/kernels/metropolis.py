@@ -3,10 +3,13 @@
 One step of length h from the state x (docs/model.md section 6, docs/THEORY.md section 10):
 
 1. *Proposal* (backward Euler with the discrete fluctuation-dissipation noise).
-   Draw eta ~ N(0, Sigma(x)), Sigma(x) = kT h [2 C(x) + h K_m(x)], as
-   eta = sqrt(2 kT h) S z + sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e with S S^T = C
-   (drag), B_e the strain gradients and L_e L_e^T = D_e the section tangent at x, so
-   that K_m = sum_e l0 B_e^T D_e B_e is the material (constitutive) stiffness. Solve
+   Draw eta ~ N(0, Sigma(x)), Sigma(x) = kT h [2 C(x) + h K_m(x)], as eta = L_x z from
+   the Cholesky factor L_x of Sigma(x) (which the step needs anyway for the densities;
+   :func:`factor_impulse`) and n standard normals z. K_m = sum_e l0 B_e^T D_e B_e is
+   the material (constitutive) stiffness, B_e the strain gradients and D_e the section
+   tangent at x: the covariance is that of the drag noise sqrt(2 kT h) S z (S S^T = C)
+   plus the stress noise sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e (L_e L_e^T = D_e),
+   drawn from one factor. Solve
 
        Phi_x(y) := C(x) (y - x) + h [f(y) - F] = eta
 
@@ -48,17 +51,10 @@ import numpy as np
 from numba import njit, prange
 
 from .banded import cholesky_block3 as cholesky
+from .banded import cholesky_forward_block3, identity_rows, symmetric_matvec
 from .banded import cholesky_solve_block3 as cholesky_solve
-from .banded import identity_rows, symmetric_matvec
 from .element import beam_force, beam_force_tangent_cs, element_strain_gradients, mean_rotation_trig
-from .stepper import (
-    _anisotropic_drag,
-    _anisotropic_impulse,
-    _curvilinear_update,
-    _fdt_impulse,
-    _impulse,
-    _solve_step,
-)
+from .stepper import _anisotropic_drag, _curvilinear_update, _solve_step
 
 COUNTER_NAMES = ("steps", "newton_iterations", "newton_failures", "rejections",
                  "indefinite_jacobians", "safeguarded_solves", "failed_step_index",
@@ -66,6 +62,7 @@ COUNTER_NAMES = ("steps", "newton_iterations", "newton_failures", "rejections",
 N_COUNTERS = len(COUNTER_NAMES)
 C_STEPS, C_NEWTON, C_NEWTON_FAIL, C_REJECT, C_INDEF, C_SAFE, C_FAILED, C_REVERSE, C_RESID = range(9)
 STATUS_OK = 0
+STATUS_FAILED = 1
 #: proposal coordinates of the chain step: polar chords (True) or section-frame chord
 #: components a, b (False; the Reissner strains, in which a linear law is quadratic)
 POLAR = False
@@ -73,10 +70,13 @@ POLAR = False
 
 @njit(cache=True, nogil=True)
 def _log_det_factor(band):
-    """log det A from the factor of :func:`cholesky_block3` (diagonal holds 1/L_ii)."""
+    """log det A from the factor of :func:`cholesky_block3` (diagonal holds 1/L_ii): one
+    log per node, of the product of its three reciprocal diagonals (n = 3 nodes; each
+    factor is far inside the double range, so the product cannot under- or overflow)."""
     s = 0.0
-    for j in range(band.shape[1]):
-        s -= 2.0 * math.log(band[0, j])
+    for i in range(band.shape[1] // 3):
+        j = 3 * i
+        s -= 2.0 * math.log(band[0, j] * band[0, j + 1] * band[0, j + 2])
     return s
 
 
@@ -127,13 +127,13 @@ def _jacobian(cb, kb, h, free, out):
 
 @njit(cache=True, nogil=True)
 def _quadratic(factor, v, tmp):
-    """v^T A^-1 v with the factor of A."""
+    """v^T A^-1 v = |L^-1 v|^2 with the factor L of A (forward substitution only)."""
     for i in range(v.shape[0]):
         tmp[i] = v[i]
-    cholesky_solve(factor, tmp)
+    cholesky_forward_block3(factor, tmp)
     s = 0.0
     for i in range(v.shape[0]):
-        s += v[i] * tmp[i]
+        s += tmp[i] * tmp[i]
     return s
 
 
@@ -300,21 +300,33 @@ def _take_state(x, fx, cx_trig, sx_trig, sig_x, c_x, k_x, nodefac_x,
 
 
 @njit(cache=True, nogil=True)
-def _proposal_impulse(x, noise_row, nth, sband, efac, anisotropic, nodefac, amp, h, kT, l0,
-                      params, response, measure, channels, free, eta, xi, work, grad, stiff):
-    """eta ~ N(0, Sigma(x)): sqrt(2 kT h) (S z + sum_e G_e z_e [+ anisotropic L_i z_i]) plus
-    the stress noise sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e (all channels); 0 on fixed DOFs."""
-    n = x.shape[0]
-    nel = l0.shape[0]
-    _impulse(sband, efac, noise_row[:nth], eta)
-    if anisotropic:
-        _anisotropic_impulse(nodefac, noise_row[:nth], eta)
+def factor_impulse(sig, z, free, eta):
+    """eta = L z on the free DOFs, 0 on the fixed ones, with L the Cholesky factor of
+    Sigma(x) = kT h [2 C(x) + h K_m(x)] in :func:`cholesky_block3` storage (the diagonal
+    holds 1/L_ii; fixed rows and columns those of the identity), so eta ~ N(0, Sigma(x))
+    from n standard normals z. Returns eta^T Sigma(x)^-1 eta = sum of z_i^2 over the
+    free DOFs (the forward proposal's quadratic form, without a solve).
+
+    Row i of the block-tridiagonal factor has entries back to the first DOF of the
+    previous node, k <= 3 + i mod 3 (the rest of the band is exactly zero)."""
+    w = sig.shape[0] - 1
+    n = sig.shape[1]
+    quad = 0.0
     for i in range(n):
-        eta[i] *= amp
-    _fdt_impulse(x, h, 1.0, kT, l0, params, response, measure, channels,
-                 noise_row[nth:nth + 3 * nel], xi, work, grad, stiff)
-    for i in range(n):
-        eta[i] = eta[i] + xi[i] if free[i] else 0.0
+        if not free[i]:
+            eta[i] = 0.0
+            continue
+        s = z[i] / sig[0, i]
+        kmax = 3 + i % 3
+        if kmax > i:
+            kmax = i
+        if kmax > w:
+            kmax = w
+        for k in range(1, kmax + 1):
+            s += sig[k, i - k] * z[i - k]
+        eta[i] = s
+        quad += z[i] * z[i]
+    return quad
 
 
 @njit(cache=True, nogil=True)
@@ -330,10 +342,10 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     """Advance realization b by ``noise.shape[1]`` Metropolis-adjusted steps of length dt.
 
     Arrays: q, fq (B, n) in/out (fq = f(q) on return); counters (B, N_COUNTERS) int64;
-    noise (B, steps, n + nel m + 3 nel + 1) standard normals (drag noise | element drag
-    factors | stress noise | acceptance variate); records (B, steps // record_every,
-    len(record_dofs)) out; status (B,) out. cband (6, n) drag band and sband (4, n) its
-    lower noise factor, efac (nel, 6, m) element factors, S S^T + sum G G^T = C;
+    noise (B, steps, n + 1) standard normals (the proposal's, multiplied by the factor
+    of Sigma(x) | the acceptance variate); records (B, steps // record_every,
+    len(record_dofs)) out; status (B,) out. cband (6, n) drag band C (sband, efac: its
+    noise factors, used by the theta kernels and not read here);
     aniso (nel, 2) [zeta_par, zeta_perp] per element (then cband/sband hold the rest and
     the translational drag is built about the nodal directors) or shape (0, 2).
     """
@@ -350,7 +362,6 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     kx = np.zeros((6, n))
     fdummy = np.zeros(n)
     xr = np.zeros(n)
-    nth = n + nel * efac.shape[2]
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
     cr = np.zeros(nel)
@@ -367,15 +378,16 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
         _anisotropic_drag(x, l0, aniso, cband, cx, nodefac_x)
     material_band(x, l0, params, response, measure, km, work, grad, stiff)
     ok_s, ldsx = _noise_covariance(cx, km, kT, h, free, sig_x)
+    if not ok_s:
+        # Sigma(x) not positive definite (an indefinite section tangent): no proposal
+        status[b] = STATUS_FAILED
+        return
     ok_j, ldjx = _jacobian(cx, kx, h, free, jac)
     rec = 0
-    amp = math.sqrt(2.0 * kT * h)
     for k in range(nsteps):
-        # ---- proposal noise eta ~ N(0, Sigma(x))
-        _proposal_impulse(x, noise[b, k], nth, sband, efac, anisotropic, nodefac_x, amp, h, kT,
-                          l0, params, response, measure, channels, free, eta, xi, work, grad,
-                          stiff)
-        z_accept = noise[b, k, nth + 3 * nel]
+        # ---- proposal noise eta ~ N(0, Sigma(x)) from the factor of Sigma(x)
+        factor_impulse(sig_x, noise[b, k], free, eta)
+        z_accept = noise[b, k, n]
         accept = False
         # ---- implicit solve C(x)(y - x) + h (f(y) - F) = eta
         solved, its, safe = _solve_step(x, fx, eta, h, 1.0, fext, cx, free, l0, params,
@@ -498,7 +510,6 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
      tmp, tmp2, grad, stiff, channels, cpb, spb, cn, sn) = _scratch(n, nel, cband)
     jac_y = np.zeros((6, n))
     dq = np.zeros(n)
-    nth = n + nel * efac.shape[2]
     h = dt
     status[b] = STATUS_OK
     x = q[b]
@@ -509,14 +520,15 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         _anisotropic_drag(x, l0, aniso, cband, cx, nodefac_x)
     material_band(x, l0, params, response, measure, km_x, work, grad, stiff)
     ok_s, ldsx = _noise_covariance(cx, km_x, kT, h, free, sig_x)
+    if not ok_s:
+        # Sigma(x) not positive definite (an indefinite section tangent): no proposal
+        status[b] = STATUS_FAILED
+        return
     ok_j, ldjx = _jacobian(cx, km_x, h, free, jac_x)
     logj_x = _polar_log_jacobian(x, l0) if POLAR else 0.0
     rec = 0
-    amp = math.sqrt(2.0 * kT * h)
     for k in range(nsteps):
-        _proposal_impulse(x, noise[b, k], nth, sband, efac, anisotropic, nodefac_x, amp, h, kT,
-                          l0, params, response, measure, channels, free, eta, xi, work, grad,
-                          stiff)
+        qf = factor_impulse(sig_x, noise[b, k], free, eta)
         for i in range(n):
             dq[i] = h * (fext[i] - fx[i]) + eta[i] if free[i] else 0.0
         cholesky_solve(jac_x, dq)
@@ -551,11 +563,10 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             for i in range(n):
                 phi[i] = phi[i] + h * tmp[i] + h * (fy[i] - fext[i]) if free[i] else 0.0
             qr = _quadratic(sig_y, phi, tmp)
-            qf = _quadratic(sig_x, eta, tmp)
             log_a = (-(uy - ux) / kT - 0.5 * qr - 0.5 * ldsy + ldjy
                      + 0.5 * qf + 0.5 * ldsx - ldjx + 2.0 * (logj_y - logj_x))
             if math.isfinite(log_a):
-                u = 0.5 * math.erfc(-noise[b, k, nth + 3 * nel] / math.sqrt(2.0))
+                u = 0.5 * math.erfc(-noise[b, k, n] / math.sqrt(2.0))
                 accept = u > 0.0 and math.log(u) < log_a
         else:
             counters[b, C_INDEF] += 1

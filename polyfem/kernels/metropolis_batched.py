@@ -22,9 +22,7 @@ of an exact zero.
 Work done once per step instead of twice (exactly):
 
 * the strain gradients B_e(y), the force, the energy and K_m(y) come from one element
-  loop, and B_e(y) is kept: if y is accepted it is the next step's B_e(x) for the stress
-  noise (the single kernel recomputes it in ``beam_force``, ``material_band`` and
-  ``_fdt_impulse``, with two more sets of cos/sin);
+  loop (the single kernel recomputes B_e in ``beam_force`` and ``material_band``);
 * h K_m(y) is formed once for both Sigma(y) and J(y), and both are built, factored and
   their log dets summed node by node right behind the element loop (one pass over the
   bands instead of four); the factors at y become those at x on acceptance (as in the
@@ -37,7 +35,7 @@ Scope: isotropic friction, Reissner strains with the built-in linear law (MODE_F
 fixed DOFs on node 0 (free and grafted ends; the caller's ``strain_proposal``).
 Anything else (anisotropic friction, the chord measure, a custom law, the Cartesian
 Newton proposal) is passed on unchanged to :func:`polyfem.kernels.metropolis.run_block`.
-The transcendentals (cos, sin, the 2 n logs of the log dets, erfc) stay libm calls per
+The transcendentals (cos, sin, the 2 n/3 logs of the log dets, erfc) stay libm calls per
 lane: a vector version would not be bitwise libm.
 """
 from __future__ import annotations
@@ -49,7 +47,7 @@ from numba import get_num_threads, njit, prange
 
 from . import metropolis
 from .element import MODE_FAST
-from .metropolis import C_INDEF, C_NEWTON, C_REJECT, C_STEPS, N_COUNTERS, STATUS_OK
+from .metropolis import C_INDEF, C_NEWTON, C_REJECT, C_STEPS, N_COUNTERS, STATUS_FAILED, STATUS_OK
 
 #: realizations per SIMD batch: the stride of the lane axis (a compile-time constant, so
 #: that every offset within a lane loop is a constant and LLVM can prove the lanes
@@ -141,8 +139,8 @@ def _cholesky_node(ab, i, ok, nl):
 
 
 @njit(**_opts)
-def _block3_solve(ab, x, n, nl):
-    """:func:`polyfem.kernels.banded.cholesky_solve_block3` lane by lane, x in place."""
+def _block3_forward(ab, x, n, nl):
+    """:func:`polyfem.kernels.banded.cholesky_forward_block3` lane by lane, x in place."""
     m = n // 3
     for i in range(m):
         o = U(18 * W * i)
@@ -170,6 +168,13 @@ def _block3_solve(ab, x, n, nl):
             x[xo + ln] = y0
             x[xo + U(W) + ln] = y1
             x[xo + U(2 * W) + ln] = y2
+
+
+@njit(**_opts)
+def _block3_solve(ab, x, n, nl):
+    """:func:`polyfem.kernels.banded.cholesky_solve_block3` lane by lane, x in place."""
+    m = n // 3
+    _block3_forward(ab, x, n, nl)
     for i in range(m - 1, -1, -1):
         o = U(18 * W * i)
         xo = U(3 * W * i)
@@ -198,16 +203,16 @@ def _block3_solve(ab, x, n, nl):
 
 @njit(**_opts)
 def _quadratic(factor, v, tmp, n, nl, out):
-    """out[ln] = v^T A^-1 v per lane with the factor of A (as metropolis._quadratic)."""
+    """out[ln] = v^T A^-1 v = |L^-1 v|^2 per lane (as metropolis._quadratic)."""
     for i in range(U(n * W)):
         tmp[i] = v[i]
-    _block3_solve(factor, tmp, n, nl)
+    _block3_forward(factor, tmp, n, nl)
     for ln in range(nl):
         out[ln] = 0.0
     for i in range(n):
         o = U(W * i)
         for ln in range(U(nl)):
-            out[ln] += v[o + ln] * tmp[o + ln]
+            out[ln] += tmp[o + ln] * tmp[o + ln]
 
 
 @njit(**_opts)
@@ -275,12 +280,12 @@ def _factor_node(cb, c2, km, h, kth, free, i, n, nl, sig, jac, ok_s, ok_j, lds, 
                     jac[o + ln] = d
     _cholesky_node(sig, i, ok_s, nl)
     _cholesky_node(jac, i, ok_j, nl)
-    for c in range(3 * i, 3 * i + 3):
-        o = U(6 * W * c)
-        for ln in range(U(nl)):
-            lds[ln] -= 2.0 * math.log(sig[o + ln])
-        for ln in range(U(nl)):
-            ldj[ln] -= 2.0 * math.log(jac[o + ln])
+    # one log per node of the product of its reciprocal diagonals (metropolis._log_det_factor)
+    o = U(18 * W * i)
+    for ln in range(U(nl)):
+        lds[ln] -= 2.0 * math.log(sig[o + ln] * sig[o + U(6 * W) + ln] * sig[o + U(12 * W) + ln])
+    for ln in range(U(nl)):
+        ldj[ln] -= 2.0 * math.log(jac[o + ln] * jac[o + U(6 * W) + ln] * jac[o + U(12 * W) + ln])
 
 
 @njit(**_opts)
@@ -448,70 +453,32 @@ def _elements(y, er, l0, inv_l0, params, cb, c2, h, kth, free, n, nl, f, km, ene
 
 
 @njit(**_opts)
-def _impulse(z, sband, efac, amp, scale, chol, er, inv_l0, free, n, nl, eta, xi):
-    """eta ~ N(0, Sigma(x)) (metropolis._proposal_impulse, isotropic friction): amp (S z +
-    sum_e G_e z_e) plus the stress noise sqrt(kT) h sqrt(l0) B_e^T L_e z_e, with B_e(x)
-    from the element record er (see :func:`_elements`), scale[e] = sqrt(kT) h sqrt(l0_e)
-    and chol (nel, 3) = sqrt(EA, kGA, EI), the Cholesky factor of the section tangent;
-    0 on fixed DOFs. z: the lanes' noise rows (width, W)."""
+def _factor_impulse(z, sig, free, n, nl, eta, quad):
+    """eta = L_x z per lane, L_x the factor of Sigma(x) in the node-major band layout
+    (diagonal reciprocal), 0 on fixed DOFs, and quad[ln] = the sum of z_i^2 over the free
+    DOFs = eta^T Sigma(x)^-1 eta (:func:`polyfem.kernels.metropolis.factor_impulse`, the
+    same operations in the same order). z: the lanes' noise rows (n + 1, W)."""
+    for ln in range(U(nl)):
+        quad[ln] = 0.0
     for i in range(n):
         o = U(W * i)
-        d = sband[0, i]
-        for ln in range(U(nl)):
-            eta[o + ln] = d * z[o + ln]
-        kmax = 3 if i >= 3 else i
-        for k in range(1, kmax + 1):
-            v = sband[k, i - k]
-            if v == 0.0:
-                continue  # eta + 0 z == eta (z finite): the factor has two empty diagonals
-            ok = U(W * (i - k))
-            for ln in range(U(nl)):
-                eta[o + ln] += v * z[ok + ln]
-    nel = efac.shape[0]
-    m = efac.shape[2]
-    for e in range(nel):
-        for c in range(m):
-            r = U(W * (n + m * e + c))
-            for i in range(6):
-                g = efac[e, i, c]
-                o = U(W * (3 * e + i))
-                for ln in range(U(nl)):
-                    eta[o + ln] += g * z[r + ln]
-    for i in range(U(n * W)):
-        eta[i] *= amp
-        xi[i] = 0.0
-    nth = n + nel * m
-    for e in range(nel):
-        xo = U(3 * W * e)
-        o = U(NF * W * e)
-        r = U(W * (nth + 3 * e))
-        sc = scale[e]
-        l00 = chol[e, 0]
-        l11 = chol[e, 1]
-        l22 = chol[e, 2]
-        inv = inv_l0[e]
-        for ln in range(U(nl)):
-            s0 = l00 * z[r + ln]
-            s1 = l11 * z[r + U(W) + ln]
-            s2 = l22 * z[r + U(2 * W) + ln]
-            ci = er[o + E_CI + ln]
-            si = er[o + E_SI + ln]
-            hb = er[o + E_HB + ln]
-            ha = er[o + E_HA + ln]
-            xi[xo + ln] += sc * (-ci * s0 + si * s1)
-            xi[xo + U(W) + ln] += sc * (-si * s0 + -ci * s1)
-            xi[xo + U(2 * W) + ln] += sc * (hb * s0 + -ha * s1 + -inv * s2)
-            xi[xo + U(3 * W) + ln] += sc * (ci * s0 + -si * s1)
-            xi[xo + U(4 * W) + ln] += sc * (si * s0 + ci * s1)
-            xi[xo + U(5 * W) + ln] += sc * (hb * s0 + -ha * s1 + inv * s2)
-    for i in range(n):
-        o = U(W * i)
-        if free[i]:
-            for ln in range(U(nl)):
-                eta[o + ln] = eta[o + ln] + xi[o + ln]
-        else:
+        if not free[i]:
             for ln in range(U(nl)):
                 eta[o + ln] = 0.0
+            continue
+        dg = U(6 * W * i)
+        for ln in range(U(nl)):
+            eta[o + ln] = z[o + ln] / sig[dg + ln]
+        kmax = 3 + i % 3
+        if kmax > i:
+            kmax = i
+        for k in range(1, kmax + 1):
+            ob = U(W * (6 * (i - k) + k))
+            oz = U(W * (i - k))
+            for ln in range(U(nl)):
+                eta[o + ln] += sig[ob + ln] * z[oz + ln]
+        for ln in range(U(nl)):
+            quad[ln] += z[o + ln] * z[o + ln]
 
 
 @njit(**_opts)
@@ -629,22 +596,12 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     nel = l0.shape[0]
     nsteps = noise.shape[1]
     width = noise.shape[2]
-    m = efac.shape[2]
-    nth = n + nel * m
     h = dt
     kth = kT * h
-    amp = math.sqrt(2.0 * kT * h)
     # per-element constants, computed as the single kernel computes them every step
     inv_l0 = np.empty(nel)
-    scale = np.empty(nel)
-    chol = np.empty((nel, 3))
-    amp_fdt = math.sqrt(max(2.0 * 1.0 - 1.0, 0.0) * kT) * h
     for e in range(nel):
         inv_l0[e] = 1.0 / l0[e]
-        scale[e] = amp_fdt * math.sqrt(l0[e])
-        chol[e, 0] = math.sqrt(max(params[e, 0], 0.0))
-        chol[e, 1] = math.sqrt(max(params[e, 1], 0.0))
-        chol[e, 2] = math.sqrt(max(params[e, 2], 0.0))
     c2 = 2.0 * cband
     nload = 0
     for i in range(n):
@@ -670,7 +627,6 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     km = np.zeros(6 * n * W)
     z = np.zeros(width * W)
     eta = np.zeros(n * W)
-    xi = np.zeros(n * W)
     dq = np.zeros(n * W)
     back = np.zeros(n * W)
     phi = np.zeros(n * W)
@@ -699,13 +655,21 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     _elements(x, ex, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fx, km, en, sig_x,
               jac_x, ok_s, ok_j, ldsx, ldjx)
     _potential(en, x, load_dofs, fext, nl, ux)
+    failed = False
+    for ln in range(nl):
+        if not ok_s[ln]:
+            # Sigma(x) not positive definite: no proposal (metropolis._run_one_strain)
+            status[b0 + ln] = STATUS_FAILED
+            failed = True
+    if failed:
+        return
     rec = 0
     sqrt2 = math.sqrt(2.0)
     for step in range(nsteps):
         for ln in range(nl):
             for j in range(width):
                 z[W * j + ln] = noise[b0 + ln, step, j]
-        _impulse(z, sband, efac, amp, scale, chol, ex, inv_l0, free, n, nl, eta, xi)
+        _factor_impulse(z, sig_x, free, n, nl, eta, qf)
         for i in range(n):
             o = U(W * i)
             if free[i]:
@@ -747,7 +711,6 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                 for ln in range(U(nl)):
                     phi[o + ln] = 0.0
         _quadratic(sig_y, phi, tmp, n, nl, qr)
-        _quadratic(sig_x, eta, tmp, n, nl, qf)
         n_acc = 0
         for ln in range(nl):
             acc = False
@@ -755,7 +718,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                 log_a = (-(uy[ln] - ux[ln]) / kT - 0.5 * qr[ln] - 0.5 * ldsy[ln] + ldjy[ln]
                          + 0.5 * qf[ln] + 0.5 * ldsx[ln] - ldjx[ln] + 2.0 * (0.0 - 0.0))
                 if math.isfinite(log_a):
-                    u = 0.5 * math.erfc(-noise[b0 + ln, step, nth + 3 * nel] / sqrt2)
+                    u = 0.5 * math.erfc(-noise[b0 + ln, step, n] / sqrt2)
                     acc = u > 0.0 and math.log(u) < log_a
             else:
                 cnt[ln, C_INDEF] += 1

@@ -108,26 +108,18 @@ def _log_det(a):
     return 2.0 * np.log(np.diag(np.linalg.cholesky(a))).sum()
 
 
-def chain_step(filament, drag_matrix, noise_factor, element_factors, loads, kT, h, q, z):
-    """One step from q (n,) with the noise row z (n + nel m + 3 nel + 1 standard normals:
-    drag | element drag factors | stress | acceptance variate).
-
-    drag_matrix: C (n, n); noise_factor: S (n, n) lower, S S^T + sum G G^T = C;
-    element_factors: G (nel, 6, m). Returns (new state, accepted, log a)."""
+def chain_step(filament, drag_matrix, loads, kT, h, q, z):
+    """One step from q (n,) with the noise row z (n + 1 standard normals: the proposal's,
+    eta = L z on the free DOFs with L L^T = Sigma(x) their lower Cholesky factor | the
+    acceptance variate). drag_matrix: the drag C (n, n) (with the element part). The
+    drag noise sqrt(2 kT h) (S z + sum_e G_e z_e) plus the stress noise
+    sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e of the theta step has covariance Sigma(x):
+    this step samples the same Gaussian from one factor. Returns (new state, accepted,
+    log a)."""
     l0 = filament.element_lengths
     params = filament.params
     free = filament.free_mask
-    n, nel = q.size, l0.size
-    m = element_factors.shape[2]
-    nth = n + nel * m
-    eta = noise_factor @ z[:n]
-    for e in range(nel):
-        eta[3 * e:3 * e + 6] += element_factors[e] @ z[n + m * e:n + m * (e + 1)]
-    eta *= math.sqrt(2.0 * kT * h)
-    for e, be in enumerate(strain_gradients(q, l0)):
-        eta[3 * e:3 * e + 6] += (math.sqrt(kT) * h * math.sqrt(l0[e])
-                                 * be.T @ (np.sqrt(params[e]) * z[nth + 3 * e:nth + 3 * e + 3]))
-    eta[~free] = 0.0
+    n = q.size
     ix = np.ix_(free, free)
 
     def parts(state):
@@ -137,6 +129,8 @@ def chain_step(filament, drag_matrix, noise_factor, element_factors, loads, kT, 
         return ((drag_matrix + h * km)[ix], kT * h * (2.0 * drag_matrix + h * km)[ix], f, u)
 
     jx, sx, fx, ux = parts(q)
+    eta = np.zeros(n)
+    eta[free] = np.linalg.cholesky(sx) @ z[:n][free]
     dq = np.zeros(n)
     dq[free] = np.linalg.solve(jx, (h * (loads - fx) + eta)[free])
     y = chain_update(q, dq, l0)
@@ -145,6 +139,6 @@ def chain_step(filament, drag_matrix, noise_factor, element_factors, loads, kT, 
     phi = jy @ back[free] + h * (fy - loads)[free]
     log_a = (-(uy - ux) / kT + _log_normal(sy, phi) + _log_det(jy)
              - _log_normal(sx, eta[free]) - _log_det(jx))
-    u = 0.5 * math.erfc(-z[nth + 3 * nel] / math.sqrt(2.0))
+    u = 0.5 * math.erfc(-z[n] / math.sqrt(2.0))
     accepted = bool(u > 0.0 and math.log(u) < log_a)
     return (y if accepted else q.copy()), accepted, log_a

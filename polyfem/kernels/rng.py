@@ -1,4 +1,11 @@
-"""A tiny counter-free splitmix64 normal generator for Brownian-bridge refinement.
+"""Compiled random numbers: the bulk draw of the thermal noise from numpy generators,
+and a tiny splitmix64 normal generator for Brownian-bridge refinement.
+
+:func:`fill_standard_normals` draws from a realization's own numpy ``Generator``
+inside compiled code: numba implements ``Generator.standard_normal`` with numpy's
+ziggurat on the generator's own bit generator, so it writes *bitwise* the numbers of
+``generator.standard_normal(out=out)`` and leaves the generator in the same state
+(tests/test_seeding.py), at about a third of numpy's cost per normal.
 
 The main thermal noise comes from numpy ``Generator`` streams (one per
 realization, spawned from the run's ``SeedSequence``) and is passed to the
@@ -20,6 +27,15 @@ from numba import njit, uint64
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True, nogil=True)
+def fill_standard_normals(generator, out):
+    """Fill the C-contiguous 2-D array ``out`` in memory order with standard normals from
+    the numpy ``generator`` (as ``generator.standard_normal(out=out)``)."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            out[i, j] = generator.standard_normal()
 
 
 @njit(cache=True, nogil=True)
