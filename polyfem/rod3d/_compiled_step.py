@@ -56,7 +56,7 @@ def _jit(fn):
     with _keyed_cache():
         return njit(cache=True, nogil=True)(fn)
 
-__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices"]
+__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices", "friction_band"]
 
 
 @_jit
@@ -172,19 +172,48 @@ def _cross(a, b, out):
 
 
 @_jit
+def friction_band(q, w, drag, s0, out):
+    """The nodal friction C(q) on the DOFs from s0 in lower band storage, out (3, m);
+    drag = (zeta_perp, zeta_par, zeta_r) per length, w the nodal lengths. numpy twin:
+    :func:`polyfem.rod3d.friction.friction_band` restricted to the DOFs from s0."""
+    n = q.shape[0]
+    zp, za, zr = drag[0], drag[1], drag[2]
+    dz = za - zp
+    d = np.empty(3)
+    full = np.zeros((3, 6 * n))
+    for i in range(n):
+        a0, a1, a2, a3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        d[0] = a0 * a0 + a1 * a1 - a2 * a2 - a3 * a3
+        d[1] = 2 * (a1 * a2 + a0 * a3)
+        d[2] = 2 * (a1 * a3 - a0 * a2)
+        o = 6 * i
+        for a in range(3):
+            full[0, o + a] = w[i] * (zp + dz * d[a] * d[a])
+            full[0, o + 3 + a] = zr * w[i]
+        full[1, o] = w[i] * (dz * d[1] * d[0])
+        full[1, o + 1] = w[i] * (dz * d[2] * d[1])
+        full[2, o] = w[i] * (dz * d[2] * d[0])
+    m = out.shape[1]
+    for k in range(3):
+        for j in range(m):
+            out[k, j] = full[k, s0 + j] if s0 + j + k < 6 * n else 0.0
+
+
+@_jit
 def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
     """J = C + h K and Sigma = kT h (2C + h K) on the DOFs from s0; their Cholesky
-    factors. Returns (ok, log det J, log det Sigma)."""
+    factors; C in lower band storage c (rows, m), rows <= the band's. Returns (ok,
+    log det J, log det Sigma)."""
     w1, m = jmat.shape
     for k in range(w1):
         for j in range(m):
             v = h * kmat[k, s0 + j] if s0 + j + k < kmat.shape[1] else 0.0
             jmat[k, j] = v
             schol[k, j] = kT * h * v
-        if k == 0:
+        if k < c.shape[0]:
             for j in range(m):
-                jmat[0, j] += c[j]
-                schol[0, j] += kT * h * 2.0 * c[j]
+                jmat[k, j] += c[k, j]
+                schol[k, j] += kT * h * 2.0 * c[k, j]
     for k in range(w1):
         for j in range(m):
             jchol[k, j] = jmat[k, j]
@@ -199,11 +228,14 @@ def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
 
 
 @_jit
-def chain_step(x, q, l0, stiff, c, loads, h, kT, s0, xi, u,
+def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
                fx, jchol_x, schol_x, geo_x, scal_x,
                xy, qy, fy, jmat_y, jchol_y, schol_y, geo_y, scal_y, kmat_y, strains, out):
     """One chain-proposal step. ``geo_*`` = (triads, chords, mchords, spin) tuples,
-    ``scal_*`` = [U, log det J, log det Sigma]. On return out[0] = log a; the result is
+    ``scal_*`` = [U, log det J, log det Sigma]. ``c`` is the friction in lower band
+    storage: one row (isotropic, constant) or three (anisotropic: recomputed at y from qy,
+    nodal lengths ``w`` and ``drag`` = (zeta_perp, zeta_par, zeta_r), :func:`friction_band`).
+    On return out[0] = log a; the result is
     1 (accepted: the y arrays hold the new state and its caches), 0 (rejected),
     -1 (a node turned by more than pi/2), -2 (a factorisation failed)."""
     n = x.shape[0]
@@ -272,6 +304,8 @@ def chain_step(x, q, l0, stiff, c, loads, h, kT, s0, xi, u,
                 s += tri_y[e, i, k] * (mc_x[e, k] + dg[e, k])
             xy[e + 1, i] = xy[e, i] + l0[e] * s
     # evaluate y
+    if c.shape[0] > 1:
+        friction_band(qy, w, drag, s0, c)
     en = rod_force_kmat(xy, qy, l0, stiff, fy, kmat_y, strains)
     chain_state(xy, qy, l0, tri_y, ch_y, mc_y, sp_y)
     ok, ljy, lsy = factor_step_matrices(kmat_y, s0, c, h, kT, jmat_y, jchol_y, schol_y)

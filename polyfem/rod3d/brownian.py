@@ -40,6 +40,8 @@ from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from ..errors import ParameterError, check_real
 from .chain_coordinates import apply_chain_increment, chain_geometry
+from .friction import band_matvec as _sym_band_matvec
+from .friction import friction_band
 from .kernel import BANDWIDTH
 from .rod import Rod3D, RodState, restrict_band
 from .rotations import left_jacobian
@@ -82,7 +84,7 @@ class _Cache:
     """Quantities of one state that the step needs (computed once per accepted state)."""
 
     __slots__ = ("state", "potential", "force", "ks", "kmat", "sigma_chol", "logdet_sigma",
-                 "noise_scale", "j_chol", "logdet_j", "geometry")
+                 "noise_scale", "j_chol", "logdet_j", "geometry", "friction")
 
 
 class BrownianRod3D:
@@ -101,6 +103,14 @@ class BrownianRod3D:
         zeta_t per length, pN s/um^2 (default :func:`slender_body_drag`).
     rotational_drag_per_length : float, optional
         zeta_r per length, pN s (default :func:`rotational_drag` with r = d/2).
+    friction : {"isotropic", "anisotropic"}
+        "anisotropic": the translational friction of node i is l_i [zeta_perp I +
+        (zeta_par - zeta_perp) d_i d_i^T] about its own director d_i = R(q_i) E1
+        (:mod:`friction`; zeta_perp = ``translational_drag``); the step then uses C(x)
+        forward and C(y) in the reverse density and stays exact (docs/model3d.md
+        section 3.1).
+    parallel_drag_ratio : float
+        zeta_par / zeta_perp of the anisotropic friction (slender body: 1/2).
     loads : array_like (n, 6), optional
         Dead nodal forces (pN); moments must be zero (a dead moment has no potential).
     seed : int or numpy Generator
@@ -126,7 +136,8 @@ class BrownianRod3D:
                  translational_drag: Optional[float] = None,
                  rotational_drag_per_length: Optional[float] = None, loads=None, seed=0,
                  newton_tol: float = 1e-9, max_newton: int = 40, reverse_check: bool = False,
-                 proposal: str = "auto", compiled: bool = True):
+                 proposal: str = "auto", compiled: bool = True, friction: str = "isotropic",
+                 parallel_drag_ratio: float = 0.5):
         self.rod = rod
         self.kT = check_real("kT", kT, low=0.0, low_open=True, unit="pN um")
         self.h = check_real("time_step", time_step, low=0.0, low_open=True, unit="s")
@@ -144,6 +155,15 @@ class BrownianRod3D:
         c[:, :3] = zt * w[:, None]
         c[:, 3:] = zr * w[:, None]
         self.friction = c.reshape(-1)
+        if friction not in ("isotropic", "anisotropic"):
+            raise ParameterError("friction must be 'isotropic' or 'anisotropic'; got "
+                                 f"{friction!r}")
+        self.anisotropic = friction == "anisotropic"
+        self.parallel_drag_ratio = check_real("parallel_drag_ratio", parallel_drag_ratio,
+                                              low=0.0, low_open=True)
+        #: zeta_par per length (pN s/um^2); equal to zeta_t when isotropic
+        self.parallel_drag = self.parallel_drag_ratio * zt if self.anisotropic else zt
+        self._node_lengths = w
         self.loads = np.zeros(rod.n_dofs) if loads is None else np.asarray(loads, float).reshape(-1)
         if self.loads.shape != (rod.n_dofs,):
             raise ParameterError(f"loads must have shape ({rod.n_nodes}, 6)")
@@ -174,10 +194,19 @@ class BrownianRod3D:
         """U = E - F . x (pN um)."""
         return energy - float(self.loads.reshape(-1, 6)[:, :3].ravel() @ state.positions.ravel())
 
-    def _sigma_cholesky(self, kmat_band):
+    def friction_band(self, state: RodState) -> np.ndarray:
+        """C at ``state`` on the free DOFs, lower band storage (rows, m): one row (the
+        constant diagonal) for isotropic friction, three (:mod:`friction`) for anisotropic."""
+        if not self.anisotropic:
+            return self.friction[self.free][None, :]
+        band = friction_band(state.quaternions, self._node_lengths, self.translational_drag,
+                             self.parallel_drag, self.rotational_drag)
+        return restrict_band(band, self.free, band.shape[0] - 1, 0, symmetric=True)
+
+    def _sigma_cholesky(self, kmat_band, cband):
         h, kT = self.h, self.kT
         a = h * restrict_band(kmat_band, self.free, KL, 0, symmetric=True)
-        a[0] += 2.0 * self.friction[self.free]
+        a[: cband.shape[0]] += 2.0 * cband
         a *= kT * h
         chol = cholesky_banded(a, lower=True)
         return chol, 2.0 * float(np.sum(np.log(chol[0]))), np.sqrt(a[0])
@@ -186,8 +215,9 @@ class BrownianRod3D:
         z = cho_solve_banded((chol, True), r)
         return -0.5 * float(r @ z) - 0.5 * logdet
 
-    def _jacobian_lu(self, ks_band, psi):
-        """LU of C + h K_s P(psi) on the free DOFs (general band), and log|det|."""
+    def _jacobian_lu(self, ks_band, psi, cband):
+        """LU of C + h K_s P(psi) on the free DOFs (general band), and log|det|; C given
+        in lower band storage ``cband`` (symmetric)."""
         n = self.rod.n_nodes
         ks = ks_band.copy()
         # right-multiply the rotational columns of each node by J_l(psi_node)
@@ -207,7 +237,11 @@ class BrownianRod3D:
             rot = cols.ravel()
             ks[:, rot] = new[:, rot]
         a = self.h * restrict_band(ks, self.free, KL, KL)
-        a[KL] += self.friction[self.free]
+        m = a.shape[1]
+        a[KL] += cband[0]
+        for k in range(1, cband.shape[0]):
+            a[KL + k, : m - k] += cband[k, : m - k]    # C[j + k, j]
+            a[KL - k, k:] += cband[k, : m - k]         # C[j, j + k]
         ab = np.zeros((3 * KL + 1, a.shape[1]))
         ab[KL:] = a
         lu, piv, info = dgbtrf(ab, KL, KL)
@@ -226,29 +260,30 @@ class BrownianRod3D:
         c.potential = self.potential(state, e)
         c.force = f
         c.ks = ks
-        c.sigma_chol, c.logdet_sigma, c.noise_scale = self._sigma_cholesky(km)
+        c.friction = self.friction_band(state)
+        c.sigma_chol, c.logdet_sigma, c.noise_scale = self._sigma_cholesky(km, c.friction)
         if self.proposal == "chain":
             c.kmat = restrict_band(km, self.free, KL, 0, symmetric=True)
             a = self.h * c.kmat
-            a[0] += self.friction[self.free]
+            a[: c.friction.shape[0]] += c.friction
             c.j_chol = cholesky_banded(a, lower=True)
             c.logdet_j = 2.0 * float(np.sum(np.log(c.j_chol[0])))
             c.geometry = chain_geometry(state.positions, state.quaternions,
                                         self.rod.element_lengths)
         return c
 
-    def _newton(self, x, eta, noise_scale):
-        """Solve C v + h (f(x + v) - F) = eta on the free DOFs; damped Newton with
-        backtracking on the rms of residual / noise_scale. None on failure."""
+    def _newton(self, x, eta, noise_scale, c):
+        """Solve C v + h (f(x + v) - F) = eta on the free DOFs (C = ``c`` in lower band
+        storage, the friction at x); damped Newton with backtracking on the rms of
+        residual / noise_scale. None on failure."""
         free = self.free
-        c = self.friction[free]
         h = self.h
         v = np.zeros(self.rod.n_dofs)
 
         def evaluate(vv):
             y = x.incremented(vv)
             e, f, ks, km = self.rod.force_and_tangents(y)
-            phi = c * vv[free] + h * (f - self.loads)[free]
+            phi = _sym_band_matvec(c, vv[free]) + h * (f - self.loads)[free]
             merit = float(np.sqrt(np.mean(((phi - eta) / noise_scale) ** 2)))
             return y, e, f, ks, km, phi, merit
 
@@ -258,7 +293,7 @@ class BrownianRod3D:
             if not np.isfinite(merit):
                 return None
             psi = v.reshape(-1, 6)[:, 3:]
-            lu, logdet = self._jacobian_lu(ks, psi)
+            lu, logdet = self._jacobian_lu(ks, psi, c)
             if lu is None:
                 return None
             if merit < self.newton_tol:
@@ -299,7 +334,6 @@ class BrownianRod3D:
         x = cx.state
         free = self.free
         m = free.size
-        c = self.friction[free]
         h = self.h
         fx_minus_load = (cx.force - self.loads)[free]
         # eta = L xi, L the lower Cholesky factor in band storage
@@ -309,7 +343,7 @@ class BrownianRod3D:
         for k in range(1, chol.shape[0]):
             eta[k:] += chol[k, : m - k] * xi[: m - k]
         self.stats.steps += 1
-        sol = self._newton(x, eta, cx.noise_scale)
+        sol = self._newton(x, eta, cx.noise_scale, cx.friction)
         ok = sol is not None
         if not ok:
             self.stats.newton_failures += 1
@@ -321,9 +355,15 @@ class BrownianRod3D:
         cy.potential = self.potential(y, e)
         cy.force = f
         cy.ks = ks
-        cy.sigma_chol, cy.logdet_sigma, cy.noise_scale = self._sigma_cholesky(km)
-        phi_rev = -c * v[free] + h * fx_minus_load
-        lu_rev, logdet_rev = self._jacobian_lu(cx.ks, -psi)
+        cy.friction = self.friction_band(y)
+        try:
+            cy.sigma_chol, cy.logdet_sigma, cy.noise_scale = self._sigma_cholesky(
+                km, cy.friction)
+        except np.linalg.LinAlgError:
+            self.stats.newton_failures += 1   # Sigma(y) not factorisable: reject
+            return x
+        phi_rev = -_sym_band_matvec(cy.friction, v[free]) + h * fx_minus_load
+        lu_rev, logdet_rev = self._jacobian_lu(cx.ks, -psi, cy.friction)
         if lu_rev is None:
             self.stats.newton_failures += 1
             return x
@@ -332,7 +372,7 @@ class BrownianRod3D:
                  - self._log_normal(phi, cx.sigma_chol, cx.logdet_sigma)
                  + logdet_rev - logdet_fwd)
         if self.reverse_check:
-            back = self._newton(y, phi_rev, cy.noise_scale)
+            back = self._newton(y, phi_rev, cy.noise_scale, cy.friction)
             if back is None or np.max(np.abs(back[0] + v)) > 1e-6 * max(1.0, np.max(np.abs(v))):
                 self.stats.reverse_failures += 1
                 return x
@@ -377,7 +417,7 @@ class BrownianRod3D:
             self.stats.newton_failures += 1   # matrices not factorisable at y: reject
             return x
         back = cy.geometry.to_nodes(-u0, -theta, -dg).reshape(-1)[free]
-        res_rev = _sym_band_matvec(cy.kmat, back) * h + self.friction[free] * back \
+        res_rev = _sym_band_matvec(cy.kmat, back) * h + _sym_band_matvec(cy.friction, back) \
             - h * (self.loads - cy.force)[free]
         log_a = (-(cy.potential - cx.potential) / self.kT
                  + self._log_normal(res_rev, cy.sigma_chol, cy.logdet_sigma)
@@ -416,15 +456,19 @@ class BrownianRod3D:
         en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
                                    bx["f"], self._kmat, self._strains)
         stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
-        ok, lj, ls = stepper.factor_step_matrices(self._kmat, s0, self.friction[self.free], self.h, self.kT,
-                                     bx["jmat"], bx["jchol"], bx["schol"])
+        # the friction buffer: constant (one row) or C at the current proposal (three rows,
+        # rewritten by chain_step at each y)
+        self._cfriction = np.ascontiguousarray(self.friction_band(state))
+        self._drag = np.array([self.translational_drag, self.parallel_drag,
+                               self.rotational_drag])
+        ok, lj, ls = stepper.factor_step_matrices(self._kmat, s0, self._cfriction, self.h,
+                                                  self.kT, bx["jmat"], bx["jchol"], bx["schol"])
         if not ok:
             raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "
                                  "definite at the start state")
         bx["scal"][:] = [self.potential(state, en), lj, ls]
         self._bufs = [bx, by]
         self._s0 = s0
-        self._cfriction = np.ascontiguousarray(self.friction[self.free])
         self._compiled_state = state
         self._out = np.zeros(1)
 
@@ -439,7 +483,8 @@ class BrownianRod3D:
         xi = self.rng.standard_normal(self.free.size)
         uniform = self.rng.random()
         code = stepper.chain_step(
-            bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction, self.loads,
+            bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction,
+            self._node_lengths, self._drag, self.loads,
             self.h, self.kT, self._s0, xi, uniform, bx["f"], bx["jchol"], bx["schol"],
             bx["geo"], bx["scal"], by["x"], by["q"], by["f"], by["jmat"], by["jchol"],
             by["schol"], by["geo"], by["scal"], self._kmat, self._strains, self._out)
@@ -474,12 +519,3 @@ class BrownianRod3D:
                 out.append(observe(s))
         return s, (np.array(out) if observe is not None else None)
 
-
-def _sym_band_matvec(band, x):
-    """A x for a symmetric matrix in lower band storage ``band[i - j, j] = A[i, j]``."""
-    m = x.size
-    y = band[0] * x
-    for k in range(1, band.shape[0]):
-        y[k:] += band[k, : m - k] * x[: m - k]
-        y[: m - k] += band[k, : m - k] * x[k:]
-    return y

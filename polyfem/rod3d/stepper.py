@@ -7,6 +7,6 @@ served stale.
 """
 from __future__ import annotations
 
-from ._compiled_step import SOURCES, chain_state, chain_step, factor_step_matrices
+from ._compiled_step import SOURCES, chain_state, chain_step, factor_step_matrices, friction_band
 
-__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices"]
+__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices", "friction_band"]
