@@ -64,6 +64,12 @@ class Simulation3D:
         Of the Metropolis step (:class:`~polyfem.rod3d.BrownianRod3D`).
     translational_drag, rotational_drag : float
         zeta_t (pN s/um^2) and zeta_r (pN s) per length.
+    friction : {"isotropic", "anisotropic"}
+        Translational friction: zeta_t about every axis, or zeta_t across and
+        ``parallel_drag_ratio`` x zeta_t along each node's director (docs/model3d.md
+        section 3.1).
+    parallel_drag_ratio : float
+        zeta_par / zeta_perp of the anisotropic friction.
     loads : array (n, 6), optional
         Dead nodal forces (pN); no moments.
     initial : {"equilibrium", "straight"}
@@ -76,7 +82,8 @@ class Simulation3D:
                  observables: Sequence[Observable3D], *, equilibration_steps: int = 0,
                  equilibration_dt: Optional[float] = None, integrator: str = "metropolis",
                  proposal: str = "auto", translational_drag: float, rotational_drag: float,
-                 loads=None, initial: str = "equilibrium", drag_description: str = "",
+                 friction: str = "isotropic", parallel_drag_ratio: float = 0.5, loads=None,
+                 initial: str = "equilibrium", drag_description: str = "",
                  chunk_samples: int = 4096):
         self.rod = rod
         self.kT = check_real("fluid.kT", kT, low=0.0, low_open=True, unit="pN um")
@@ -91,6 +98,9 @@ class Simulation3D:
         self.initial = check_choice("run.initial", initial, ["equilibrium", "straight"])
         self.translational_drag = float(translational_drag)
         self.rotational_drag = float(rotational_drag)
+        self.friction = check_choice("fluid.friction", friction, ["isotropic", "anisotropic"])
+        self.parallel_drag_ratio = check_real("fluid.parallel_drag_ratio", parallel_drag_ratio,
+                                              low=0.0, low_open=True)
         self.loads = None if loads is None else np.asarray(loads, dtype=float)
         if self.integrator == "equilibrium" and self.loads is not None and np.any(self.loads):
             raise ParameterError("run.integrator: 'equilibrium' draws the unloaded chain; got "
@@ -111,7 +121,8 @@ class Simulation3D:
     def _model(self, dt: float, rng) -> BrownianRod3D:
         return BrownianRod3D(self.rod, self.kT, dt, translational_drag=self.translational_drag,
                              rotational_drag_per_length=self.rotational_drag, loads=self.loads,
-                             seed=rng, proposal=self.proposal)
+                             seed=rng, proposal=self.proposal, friction=self.friction,
+                             parallel_drag_ratio=self.parallel_drag_ratio)
 
     def _initial_state(self, rng) -> RodState:
         if self.initial == "straight":
@@ -214,6 +225,7 @@ class Simulation3D:
              "initial": self.initial}
         if self.integrator == "metropolis":
             d.update(proposal=self.resolved_proposal, theta=1.0,
+                     friction=self._friction_text(),
                      equilibration_dt=f"{self.equilibration_dt:.6g} s",
                      equilibration_steps=self.equilibration_steps,
                      compiled=self.resolved_proposal == "chain")
@@ -223,6 +235,14 @@ class Simulation3D:
         else:
             d["sampler"] = "independent exact draws of the discrete chain (Haar-weighted)"
         return d
+
+    def _friction_text(self) -> str:
+        if self.friction == "isotropic":
+            return "isotropic"
+        return (f"anisotropic (parallel_drag_ratio {self.parallel_drag_ratio:.6g}: "
+                f"zeta_par = {self.parallel_drag_ratio * self.translational_drag:.6g}, "
+                f"zeta_perp = {self.translational_drag:.6g} pN s/um^2 about each node's "
+                "director)")
 
     def summarize(self, results: Sequence[Dict[str, np.ndarray]]) -> dict:
         """Ensemble estimates of every observable (with standard errors) and ``work``."""
@@ -248,6 +268,9 @@ class Simulation3D:
             "integrator": self.integrator,
             "integrator_settings": self.describe(),
             "drag": self.drag_description,
+            "friction": self.friction,
+            "parallel_drag_ratio": (self.parallel_drag_ratio if self.friction == "anisotropic"
+                                    else None),
             "acceptance_rate": total("accepted") / max(steps, 1),
             "chart_rejection_rate": total("chart_rejections") / max(steps, 1),
             "newton_failure_rate": total("newton_failures") / max(steps, 1),

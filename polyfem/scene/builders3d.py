@@ -48,13 +48,27 @@ def build_observables3d(point: ScenePoint) -> list:
     return build_observables(point, (TipPosition3D, EndToEnd3D, EndToEndMSD3D, Shape3D))
 
 
+def friction3d(point: ScenePoint):
+    """(``fluid.friction``, ``fluid.parallel_drag_ratio``) of a 3-D point; an isotropic
+    3-D scene stores neither key (polyfem.scene.validation)."""
+    fluid = point.values["fluid"]
+    return fluid.get("friction", "isotropic"), float(fluid.get("parallel_drag_ratio", 0.5))
+
+
 def _drag_description(point: ScenePoint) -> str:
     ph = point.physics
     how = ("slender-body 4 pi eta/ln(L/d)" if point.values["fluid"]["drag"] == "slender-body"
            else "given")
-    return (f"translational {ph['drag_coefficient']:.6g} pN s/um^2 ({how}, isotropic), "
-            f"rotational {ph['rotational_drag']:.6g} pN s ({ph['rotational_drag_model']}) "
-            "about every axis, per length, lumped on the nodes")
+    friction, ratio = friction3d(point)
+    if friction == "anisotropic":
+        trans = (f"translational anisotropic: {ph['drag_coefficient']:.6g} pN s/um^2 ({how}) "
+                 f"across and {ratio:.6g} x that = {ratio * ph['drag_coefficient']:.6g} "
+                 "pN s/um^2 along each node's director R(q_i) E1")
+    else:
+        trans = f"translational {ph['drag_coefficient']:.6g} pN s/um^2 ({how}, isotropic)"
+    return (f"{trans}, rotational {ph['rotational_drag']:.6g} pN s "
+            f"({ph['rotational_drag_model']}) about every axis, per length, lumped on the "
+            "nodes")
 
 
 def build_simulation3d(point: ScenePoint):
@@ -70,12 +84,14 @@ def build_simulation3d(point: ScenePoint):
     eq_dt = s["run.equilibration_dt"] or dt
     eq_steps = int(round(s["run.equilibration"] / eq_dt)) if s["run.equilibration"] else 0
     ph = point.physics
+    friction, ratio = friction3d(point)
     return Simulation3D(rod, ph["kT"], dt, point.steps(), build_observables3d(point),
                         equilibration_steps=eq_steps, equilibration_dt=eq_dt,
                         integrator=point.values["run"]["integrator"],
                         proposal=point.values["run"]["proposal"],
                         translational_drag=ph["drag_coefficient"],
-                        rotational_drag=ph["rotational_drag"], loads=tip_loads(point, rod),
+                        rotational_drag=ph["rotational_drag"], friction=friction,
+                        parallel_drag_ratio=ratio, loads=tip_loads(point, rod),
                         initial=point.values["run"]["initial"],
                         drag_description=_drag_description(point))
 

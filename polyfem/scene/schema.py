@@ -179,11 +179,12 @@ KEYS: Tuple[Key, ...] = (
     _K("fluid.friction", "choice", "isotropic",
        "'isotropic' (zeta along and across the filament, the seed paper) or 'anisotropic' "
        "(Cyron & Wall 2010: zeta across, parallel_drag_ratio x zeta along the local tangent; "
-       "needs drag_matrix = 'lumped'; leaves the equilibrium unchanged).",
-       choices=("isotropic", "anisotropic"), dimensions=(2,)),
+       "needs drag_matrix = 'lumped'; leaves the equilibrium unchanged). In 3-D the tangent "
+       "is each node's section director R(q_i) E1 (docs/model3d.md section 3.1).",
+       choices=("isotropic", "anisotropic"), dimensions=(2, 3)),
     _K("fluid.parallel_drag_ratio", "number", 0.5,
        "Anisotropic friction: zeta_parallel / zeta_perpendicular (slender body: 1/2).", "",
-       low=0.0, low_open=True, dimensions=(2,)),
+       low=0.0, low_open=True, dimensions=(2, 3)),
     # [boundary]
     _K("boundary.kind", "choice", "grafted",
        "Boundary conditions: 'free', 'hinged' (both ends held in y, THEORY.md section 1) or "

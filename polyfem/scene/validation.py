@@ -354,6 +354,11 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
         table, key = name.split(".")
         if key not in (raw.get(table) or {}):
             data[table][key] = copy.deepcopy(default)
+    if all(f == "isotropic" for f in _each(fluid.get("friction", "isotropic"))):
+        # isotropic 3-D friction is the one 3-D scenes had before these keys applied in
+        # 3-D: leave both out, so that such scenes keep their canonical form and hash
+        fluid.pop("friction", None)
+        fluid.pop("parallel_drag_ratio", None)
     for kind in _each(data["boundary"]["kind"]):
         if kind not in BOUNDARIES_3D:
             errors.append(f"boundary.kind: filament.dimension = 3 supports "
