@@ -131,8 +131,11 @@ def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction():
     zeta_par = zeta_perp/2 about each node's director, rotational drag 100 zeta l0^2/12,
     dt = 0.3/lambda_1, 16 realizations of 80000 compiled chain-proposal steps from exact
     draws (SE over realizations). <R^2> against the quadrature of the exact discrete chain,
-    4 SE, SE <= 0.25 %. Power: the continuum worm-like chain (12 % below the N = 10 chain)
-    is > 4 SE away."""
+    4 SE, SE <= 0.25 % (measured 0.99843 +- 0.00103, acceptance 0.337, ~85 s). Power: the
+    continuum worm-like chain (12 % below the N = 10 chain) is > 4 SE away; negative
+    control (run once, not kept): the same run with the reverse density taken with C(x)
+    instead of C(y) (the friction treated as constant over the step) gives 0.98852 +-
+    0.00110, 10 SE low."""
     length, n, l_over_lp, steps = 2.0, 10, 2.0, 80000
     ei = KT * length / l_over_lp
     l0 = length / n
@@ -301,3 +304,23 @@ def test_bad_3d_friction_exits_2_with_one_line_naming_the_key(text, message, tmp
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
+
+
+@pytest.mark.parametrize("proposal", ["chain", "newton"])
+def test_anisotropic_proposal_is_reversible_in_the_linear_limit(proposal):
+    """As tests/test_rod3d_brownian.py for isotropic friction: accept rate -> 1 as kT -> 0
+    and the spread of log a scales as sqrt(kT) (100 x kT gives 10 x the spread, within a
+    factor 1.6), with zeta_par = zeta_perp/2 about the moving directors; the Newton
+    proposal's reverse solve (with C(y)) returns to the start."""
+    spreads = []
+    for kT in (1e-12, 1e-10):
+        rod = rectangle_rod()
+        bd = BrownianRod3D(rod, kT, time_step(rod, 1.0), seed=3, proposal=proposal,
+                           reverse_check=(proposal == "newton"), friction="anisotropic",
+                           parallel_drag_ratio=0.5)
+        bd.run(rod.reference_state(), 60)
+        la = np.array(bd.stats.log_accept)
+        assert bd.stats.acceptance_rate > 0.97
+        assert bd.stats.reverse_failures == 0 and bd.stats.chart_rejections == 0
+        spreads.append(np.std(la))
+    assert 10 / 1.6 < spreads[1] / spreads[0] < 10 * 1.6

@@ -24,6 +24,14 @@ are equal (|psi| is the same) and cancel. A Newton failure is a rejection. The
 chain is then reversible for exp(-U/kBT) d^3x dHaar(R) per node, U = E - F.x,
 whatever h, and for a linear system every proposal is accepted.
 
+With ``friction="anisotropic"`` the translational friction of node i is
+l_i [zeta_perp I + (zeta_par - zeta_perp) d_i d_i^T] about its own director
+d_i = R(q_i) E1 (:mod:`friction`; docs/model3d.md section 3.1): C depends on the
+state, so the forward equations use C(x) and the reverse density C(y) (Phi_y(x) =
+-C(y) v + h (f(x) - F), Sigma(y), J_rev = C(y) + h K_s(x) P(-psi)); the chain stays
+exact. div M = 0 in these coordinates (the block depends on the node's rotation only
+and acts on its translation only), so no kBT div M drift is needed.
+
 Units: um, s, pN, pN um (kBT); friction pN s/um (translation), pN s um
 (rotation), per node.
 """
