@@ -175,28 +175,29 @@ def _cross(a, b, out):
 def friction_band(q, w, drag, s0, out):
     """The nodal friction C(q) on the DOFs from s0 in lower band storage, out (3, m);
     drag = (zeta_perp, zeta_par, zeta_r) per length, w the nodal lengths. numpy twin:
-    :func:`polyfem.rod3d.friction.friction_band` restricted to the DOFs from s0."""
+    :func:`polyfem.rod3d.friction.friction_band` restricted to the DOFs from s0. s0 is a
+    multiple of 6 (free: 0, grafted: 6), so every node block is kept whole or dropped;
+    allocates nothing."""
     n = q.shape[0]
     zp, za, zr = drag[0], drag[1], drag[2]
     dz = za - zp
-    d = np.empty(3)
-    full = np.zeros((3, 6 * n))
-    for i in range(n):
-        a0, a1, a2, a3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-        d[0] = a0 * a0 + a1 * a1 - a2 * a2 - a3 * a3
-        d[1] = 2 * (a1 * a2 + a0 * a3)
-        d[2] = 2 * (a1 * a3 - a0 * a2)
-        o = 6 * i
-        for a in range(3):
-            full[0, o + a] = w[i] * (zp + dz * d[a] * d[a])
-            full[0, o + 3 + a] = zr * w[i]
-        full[1, o] = w[i] * (dz * d[1] * d[0])
-        full[1, o + 1] = w[i] * (dz * d[2] * d[1])
-        full[2, o] = w[i] * (dz * d[2] * d[0])
-    m = out.shape[1]
     for k in range(3):
-        for j in range(m):
-            out[k, j] = full[k, s0 + j] if s0 + j + k < 6 * n else 0.0
+        for j in range(out.shape[1]):
+            out[k, j] = 0.0
+    for i in range(s0 // 6, n):
+        a0, a1, a2, a3 = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        d0 = a0 * a0 + a1 * a1 - a2 * a2 - a3 * a3
+        d1 = 2 * (a1 * a2 + a0 * a3)
+        d2 = 2 * (a1 * a3 - a0 * a2)
+        o = 6 * i - s0
+        out[0, o] = w[i] * (zp + dz * d0 * d0)
+        out[0, o + 1] = w[i] * (zp + dz * d1 * d1)
+        out[0, o + 2] = w[i] * (zp + dz * d2 * d2)
+        for a in range(3):
+            out[0, o + 3 + a] = zr * w[i]
+        out[1, o] = w[i] * (dz * d1 * d0)
+        out[1, o + 1] = w[i] * (dz * d2 * d1)
+        out[2, o] = w[i] * (dz * d2 * d0)
 
 
 @_jit
