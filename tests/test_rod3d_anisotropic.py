@@ -125,7 +125,7 @@ def test_bad_friction_arguments_are_refused():
 
 
 # -- equilibrium -------------------------------------------------------------------------------
-@pytest.mark.slow
+@pytest.mark.long
 def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction():
     """Free circular rod, L = 2 um = 2 lp, N = 10 (as tests/test_rod3d_free_chain.py),
     zeta_par = zeta_perp/2 about each node's director, rotational drag 100 zeta l0^2/12,
@@ -135,7 +135,8 @@ def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction():
     continuum worm-like chain (12 % below the N = 10 chain) is > 4 SE away; negative
     control (run once, not kept): the same run with the reverse density taken with C(x)
     instead of C(y) (the friction treated as constant over the step) gives 0.98852 +-
-    0.00110, 10 SE low."""
+    0.00110, 10 SE low. Marked long: a quarter of the run gave SE 0.51 %, not 0.2 %
+    (<R^2> decorrelates over a large part of such a run), so it cannot be shortened."""
     length, n, l_over_lp, steps = 2.0, 10, 2.0, 80000
     ei = KT * length / l_over_lp
     l0 = length / n
