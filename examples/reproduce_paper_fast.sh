@@ -4,8 +4,8 @@
 # that are exact for what each experiment measures (docs/reproduction.md section 6):
 #
 #   * the MSDs are dynamics: the theta step at dt = tau_c/10^4, as in reproduce_paper.sh,
-#     for the short lags (<= 0.01 tau_c), and a second run at tau_c/300 for 300 tau_c per
-#     realization for the long lags (>= 0.1 tau_c, 30 steps and more; each run is held
+#     for the short lags (<= 0.01 tau_c), and a second run at tau_c/300 (110 realizations of 300 tau_c)
+#     for the long lags (>= 0.1 tau_c, 30 steps and more; each run is held
 #     against the exact linear response of the discretised model at its own dt);
 #   * the tip cloud and the lp sweep are equilibrium observables: the Metropolis-adjusted
 #     step at dt = tau_c/10 samples the discretised model's exact equilibrium at any dt
@@ -22,7 +22,7 @@ OUT=${1:-reproduction_fast}
 mkdir -p "$OUT"
 POLYFEM=${POLYFEM:-polyfem}
 EXACT=(--set run.integrator=metropolis --set run.dt=tau/10)
-LONG_LAGS=(--set run.dt=tau/300 --set "run.duration=300 tau" --set ensemble.realizations=80)
+LONG_LAGS=(--set run.dt=tau/300 --set "run.duration=300 tau" --set ensemble.realizations=110)
 run() {  # name scene [--set ...]
   local name=$1 scene=$2; shift 2
   echo "== $name: $scene $*"

@@ -12,8 +12,9 @@ For C-orthonormal modes (lambda_j, phi_j) of K phi = lambda C phi, the theta
 method makes each mode an AR(1) process with one-step correlation
 rho_j = (1 - (1 - theta) h_j)/(1 + theta h_j), h_j = lambda_j dt (T§6), and
 stationary variance kT/lambda_j if its strain channel carries the discrete-FDT
-correction (bending, by default) or (kT/lambda_j)/(1 + (theta - 1/2) h_j)
-otherwise; a mode's variance is interpolated by its bending-energy fraction.
+correction (``equilibrium_correction``: bending by default; axial, shear) or
+(kT/lambda_j)/(1 + (theta - 1/2) h_j) otherwise; a mode's variance is interpolated by the
+share of its strain energy in the corrected channels.
 
 The end-to-end distance R = |r_N - r_0| of a filament straight along x is, to
 second order, R = L + (u_N - u_0) - delta with the bending shortening
@@ -42,7 +43,8 @@ def rigid_rate_threshold(model) -> float:
 
 
 def discrete_modes(model):
-    """(rates lambda (1/s), C-orthonormal vectors on the free DOFs, bending fractions)."""
+    """(rates lambda (1/s), C-orthonormal vectors on the free DOFs, strain-energy
+    fractions (3, modes) of the axial, shear and bending channels)."""
     fil = model.filament
     free = model.free
     q0 = fil.reference_state()
@@ -53,24 +55,36 @@ def discrete_modes(model):
 
     p = fil.params
     tiny = 1e-300
-    kb = stiffness_matrix(fil.centreline.mesh(), tiny + 0 * p[:, 0], tiny + 0 * p[:, 1],
-                          p[:, 2]).toarray()[np.ix_(free, free)]
-    eb = np.einsum("ij,ik,kj->j", phi, kb, phi)
-    frac = np.clip(eb / np.maximum(lam, tiny), 0.0, 1.0)
-    return lam, phi, frac
+    fractions = np.empty((3, lam.size))
+    for ch in range(3):
+        only = [tiny + 0 * p[:, i] if i != ch else p[:, i] for i in range(3)]
+        kc = stiffness_matrix(fil.centreline.mesh(), *only).toarray()[np.ix_(free, free)]
+        ec = np.einsum("ij,ik,kj->j", phi, kc, phi)
+        fractions[ch] = np.clip(ec / np.maximum(lam, tiny), 0.0, 1.0)
+    return lam, phi, fractions
 
 
 def _scheme_modes(model, dt: float):
     """Non-rigid modes as AR(1) processes of the theta scheme at step ``dt``:
-    (stationary variances (um^2), one-step correlations rho, C-orthonormal vectors)."""
-    lam, phi, frac = discrete_modes(model)
+    (stationary variances (um^2), one-step correlations rho, C-orthonormal vectors).
+
+    A mode's variance is exact (kT/lambda) in the share of its strain energy that lies in
+    channels carrying the discrete-FDT correction (``equilibrium_correction``) and cooled
+    by 1/(1 + (theta - 1/2) h) in the rest (exact for modes within one channel)."""
+    lam, phi, fractions = discrete_modes(model)
     rigid = lam <= rigid_rate_threshold(model)
-    lam, phi, frac = lam[~rigid], phi[:, ~rigid], frac[~rigid]
+    lam, phi, fractions = lam[~rigid], phi[:, ~rigid], fractions[:, ~rigid]
     theta = model.integrator.theta
-    corrected = "bending" in model.integrator.equilibrium_correction and theta > 0.5
+    channels = tuple(getattr(model.integrator, "equilibrium_correction", ()))
+    corrected = np.zeros(lam.size)
+    if theta > 0.5:
+        for ch, name in enumerate(("axial", "shear", "bending")):
+            if name in channels:
+                corrected += fractions[ch]
+    corrected = np.clip(corrected, 0.0, 1.0)
     h = lam * dt
     cooled = 1.0 / (1.0 + (theta - 0.5) * h)
-    var = (model.kT / lam) * ((frac + (1.0 - frac) * cooled) if corrected else cooled)
+    var = (model.kT / lam) * (corrected + (1.0 - corrected) * cooled)
     rho = (1.0 - (1.0 - theta) * h) / (1.0 + theta * h)
     return var, rho, phi
 
