@@ -34,6 +34,6 @@ run ex01_free_msd examples/ex01_free_msd.toml
 run ex02_hinged_msd examples/ex02_hinged_msd.toml
 run ex01_free_msd_long_lags examples/ex01_free_msd.toml "${LONG_LAGS[@]}"
 run ex02_hinged_msd_long_lags examples/ex02_hinged_msd.toml "${LONG_LAGS[@]}"
-run ex03_grafted_tip_cloud examples/ex03_grafted_tip_cloud.toml "${EXACT[@]}"
+run ex03_grafted_tip_cloud examples/ex03_grafted_tip_cloud.toml "${EXACT[@]}" --set ensemble.realizations=260
 run ex04_persistence_sweep examples/ex04_persistence_sweep.toml "${EXACT[@]}"
 echo "done: $OUT in $(( $(date +%s) - start )) s of wall time"

@@ -153,7 +153,8 @@ class MetropolisAdjusted:
     def describe(self) -> dict:
         """Every numerical choice of the step, for the results file."""
         return {"integrator": "metropolis", "theta": 1.0,
-                "noise": "2 kT h C + kT h^2 K_m (all strain channels)",
+                "noise": "2 kT h C + kT h^2 K_m (all strain channels), drawn as L_x z from the "
+                         "Cholesky factor of Sigma(x)",
                 "position_tolerance": self.position_tolerance,
                 "rotation_tolerance": self.rotation_tolerance,
                 "residual_tolerance": self.residual_tolerance,
