@@ -462,9 +462,13 @@ def comparison_rows(point: Mapping) -> list:
                         rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
                                          se[i], disc[i], "discretised model, exact linear "
                                          f"response ({tm.get('discrete_model', '')})"))
+        sampled = tm.get("stretch_sampled")
+        share = ("not sampled" if sampled is None else
+                 f"this step samples {100 * sampled:.2g} % of it; the discretised-model rows "
+                 "include that share")
         rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
                          ref[-1], f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
-                         f"{100 * tm['stretch_share']:.2g} % (not sampled)"))
+                         f"{100 * tm['stretch_share']:.2g} % ({share})"))
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]

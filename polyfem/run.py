@@ -247,17 +247,24 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
     """Add to the MSD theory the exact linear response of the discretised model
     (:func:`polyfem.linear_response.discrete_end_to_end_msd`: this mesh, this
     time step and integrator) at the measured lags, as ``value_discrete`` (um^2)
-    and ``F_discrete``; constant schedule only (the lags are whole steps)."""
+    and ``F_discrete``, and the sampled share of the stretch plateau as ``stretch_sampled``;
+    constant schedule only (the lags are whole steps)."""
     tm = (out.get("theory") or {}).get("end_to_end_msd")
     msd = out.get("end_to_end_msd")
     dt = getattr(getattr(task, "schedule", None), "dt", None)
     if (tm is None or msd is None or point.values["run"]["schedule"] != "constant"
             or not dt or not hasattr(task, "model")):
         return
-    from .linear_response import discrete_end_to_end_msd
+    from .linear_response import discrete_end_to_end_msd, discrete_linear_end_to_end_msd
 
     t = np.asarray(msd["t"], float)
     value = discrete_end_to_end_msd(task.model, np.maximum(1, np.rint(t / dt)), dt)
+    fil = task.model.filament
+    stretch = 2.0 * task.model.kT * fil.length / fil.axial_stiffness
+    # the share of the axial-stretch plateau 2 kT L/EA that this step samples (its modes
+    # relax in ~1e-8 s; the theta step cools them unless the axial channel is corrected)
+    tm["stretch_sampled"] = float(discrete_linear_end_to_end_msd(task.model, [1e12], dt)[0]
+                                  / stretch)
     scale = 90.0 * point.physics["persistence_length"] ** 2 / point.physics["length"] ** 4
     tm["value_discrete"] = np.asarray(value, float)
     tm["F_discrete"] = tm["value_discrete"] * scale
