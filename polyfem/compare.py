@@ -401,12 +401,20 @@ def tip_x_pdf(x, length, persistence_length):
 # ---------------------------------------------------------------------------
 # the comparison table
 # ---------------------------------------------------------------------------
-def _row(quantity, unit, measured, se, reference, note=""):
+def _row(quantity, unit, measured, se, reference, note="", reference_se=None):
+    """One row; a sampled oracle's own SE (``reference_se``) enters z in quadrature and
+    is named in the note."""
+    z = z_score(measured, se, reference)
+    if z is not None and reference_se:
+        z = Estimate(float(measured), float(se)).z_score(
+            Estimate(float(reference), float(reference_se)))
+        note = f"{note} +- {reference_se:.2g} (sampled oracle; z includes its SE)"
     return {"quantity": quantity, "unit": unit,
             "measured": None if measured is None else float(measured),
             "se": None if se is None else float(se),
             "theory": None if reference is None else float(reference),
-            "z": z_score(measured, se, reference), "note": note}
+            "theory_se": None if not reference_se else float(reference_se),
+            "z": z, "note": note}
 
 
 def comparison_rows(point: Mapping) -> list:
@@ -439,10 +447,12 @@ def comparison_rows(point: Mapping) -> list:
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
     if e2e and e2e.get("samples", 0) and te:
         ref = te.get("reference", "discrete chain (T7)")
-        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"), ref))
-        rows.append(_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"), ref))
+        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"), ref,
+                         te.get("mean_se")))
+        rows.append(_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"), ref,
+                         te.get("var_se")))
         rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
-                         te["mean_square"], ref))
+                         te["mean_square"], ref, te.get("mean_square_se")))
     msd, tm = point.get("end_to_end_msd"), th.get("end_to_end_msd")
     if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])):
         t = np.asarray(msd["t"], float)

@@ -116,3 +116,18 @@ def test_msd_summary_carries_the_discretised_model_at_the_measured_lags(tmp_path
     assert abs(tm["value_discrete"][-1] / tm["value"][-1] - 1) < 0.08
     rows = [r for r in summary["comparison"] if "discretised model" in r.get("note", "")]
     assert rows and all(r["theory"] > 0 for r in rows)
+
+
+def test_a_sampled_oracles_own_error_enters_the_z_of_its_row():
+    """The hinged and free-chain <R>, Var R, <R^2> oracles are weighted or direct samples
+    (2e6 draws): at L/lp = 2.4 (hinged, L = 20 um, N = 20) the oracle's Var R has a 0.7 %
+    SE, larger than a long run's 0.16 %. Measured on such a run: 14.393 +- 0.023 against
+    14.491 +- 0.100; without the oracle's SE the row read z = -4.3, a false alarm."""
+    from polyfem.compare import _row
+
+    row = _row("Var R", "um^2", 14.393, 0.023, 14.4911, "exact hinged chain", 0.1002)
+    assert row["theory_se"] == 0.1002
+    assert abs(row["z"] - (14.393 - 14.4911) / (0.023 ** 2 + 0.1002 ** 2) ** 0.5) < 1e-12
+    assert "sampled oracle" in row["note"]
+    exact = _row("<R^2>", "um^2", 1.0, 0.01, 1.02, "closed form")
+    assert exact["theory_se"] is None and abs(exact["z"] + 2.0) < 1e-12
