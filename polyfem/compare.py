@@ -401,20 +401,24 @@ def tip_x_pdf(x, length, persistence_length):
 # ---------------------------------------------------------------------------
 # the comparison table
 # ---------------------------------------------------------------------------
-def _row(quantity, unit, measured, se, reference, note="", reference_se=None):
-    """One row; a sampled oracle's own SE (``reference_se``) enters z in quadrature and
-    is named in the note."""
-    z = z_score(measured, se, reference)
-    if z is not None and reference_se:
-        z = Estimate(float(measured), float(se)).z_score(
-            Estimate(float(reference), float(reference_se)))
-        note = f"{note} +- {reference_se:.2g} (sampled oracle; z includes its SE)"
+def _row(quantity, unit, measured, se, reference, note=""):
     return {"quantity": quantity, "unit": unit,
             "measured": None if measured is None else float(measured),
             "se": None if se is None else float(se),
             "theory": None if reference is None else float(reference),
-            "theory_se": None if not reference_se else float(reference_se),
-            "z": z, "note": note}
+            "z": z_score(measured, se, reference), "note": note}
+
+
+def _oracle_row(quantity, unit, measured, se, oracle, oracle_se, note):
+    """A row against a sampled oracle: z = (m - o)/sqrt(se^2 + se_o^2); the oracle's SE is
+    named in the note and kept as ``theory_se``."""
+    if oracle_se is None:
+        return _row(quantity, unit, measured, se, oracle, note)
+    row = _row(quantity, unit, measured, se, oracle, f"{note}; SE {oracle_se:.2g}")
+    row["theory_se"] = float(oracle_se)
+    if measured is not None and se is not None and oracle is not None:
+        row["z"] = z_score(measured, math.hypot(se, oracle_se), oracle)
+    return row
 
 
 def comparison_rows(point: Mapping) -> list:
@@ -447,12 +451,12 @@ def comparison_rows(point: Mapping) -> list:
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
     if e2e and e2e.get("samples", 0) and te:
         ref = te.get("reference", "discrete chain (T7)")
-        rows.append(_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"), ref,
-                         te.get("mean_se")))
-        rows.append(_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"), ref,
-                         te.get("var_se")))
-        rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
-                         te["mean_square"], ref, te.get("mean_square_se")))
+        rows.append(_oracle_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"),
+                                te.get("mean_se"), ref))
+        rows.append(_oracle_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"),
+                                te.get("var_se"), ref))
+        rows.append(_oracle_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
+                                te["mean_square"], te.get("mean_square_se"), ref))
     msd, tm = point.get("end_to_end_msd"), th.get("end_to_end_msd")
     if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])):
         t = np.asarray(msd["t"], float)
@@ -705,14 +709,6 @@ def static_predictions_3d(length, elements, stiffness, tip_force, tip_moment) ->
     return out
 
 
-def _oracle_row(quantity, unit, measured, se, oracle, oracle_se, note):
-    """A row against a sampled oracle: z = (m - o)/sqrt(se^2 + se_o^2)."""
-    row = _row(quantity, unit, measured, se, oracle, note)
-    if measured is not None and se is not None and oracle is not None:
-        row["z"] = z_score(measured, math.hypot(se, oracle_se), oracle)
-    return row
-
-
 def comparison_rows_3d(point: Mapping) -> list:
     """Rows of a 3-D point summary (:func:`comparison_rows` dispatches here)."""
     th = point.get("theory", {})
@@ -732,8 +728,7 @@ def comparison_rows_3d(point: Mapping) -> list:
             if chain:
                 rows.append(_oracle_row(label, unit, tip[key], tip[key + "_se"], chain[key],
                                         chain[key + "_se"],
-                                        f"exact discrete chain ({chain['samples']} draws, "
-                                        f"SE {chain[key + '_se']:.2g})"))
+                                        f"exact discrete chain ({chain['samples']} draws)"))
             if tt.get("linear_valid"):
                 note = "kT L/(G J) (linear)" if "twist" in key else lin_note
                 rows.append(_row(label, unit, tip[key], tip[key + "_se"], tt[lin], note))
@@ -750,8 +745,7 @@ def comparison_rows_3d(point: Mapping) -> list:
         for label, key, unit in (("<R^2>", "mean_square", "um^2"), ("<R>", "mean", "um"),
                                  ("Var R", "var", "um^2")):
             rows.append(_oracle_row(label, unit, e2e[key], e2e[key + "_se"], te[key],
-                                    te[key + "_se"], f"{te['reference']}; SE "
-                                    f"{te[key + '_se']:.2g}"))
+                                    te[key + "_se"], te['reference']))
     elif e2e and e2e.get("samples", 0) and te:
         rows.append(_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
                          te["mean_square"], te["reference"] + "; continuum WLC "

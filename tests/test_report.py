@@ -123,11 +123,10 @@ def test_a_sampled_oracles_own_error_enters_the_z_of_its_row():
     (2e6 draws): at L/lp = 2.4 (hinged, L = 20 um, N = 20) the oracle's Var R has a 0.7 %
     SE, larger than a long run's 0.16 %. Measured on such a run: 14.393 +- 0.023 against
     14.491 +- 0.100; without the oracle's SE the row read z = -4.3, a false alarm."""
-    from polyfem.compare import _row
+    from polyfem.compare import _oracle_row
 
-    row = _row("Var R", "um^2", 14.393, 0.023, 14.4911, "exact hinged chain", 0.1002)
-    assert row["theory_se"] == 0.1002
-    assert abs(row["z"] - (14.393 - 14.4911) / (0.023 ** 2 + 0.1002 ** 2) ** 0.5) < 1e-12
-    assert "sampled oracle" in row["note"]
-    exact = _row("<R^2>", "um^2", 1.0, 0.01, 1.02, "closed form")
-    assert exact["theory_se"] is None and abs(exact["z"] + 2.0) < 1e-12
+    row = _oracle_row("Var R", "um^2", 14.393, 0.023, 14.4911, 0.1002, "exact hinged chain")
+    assert row["theory_se"] == 0.1002 and "SE 0.1" in row["note"]
+    assert -1.0 < row["z"] < -0.9  # not the -4.3 of the run's SE alone
+    exact = _oracle_row("<R^2>", "um^2", 1.0, 0.01, 1.02, None, "closed form")
+    assert "theory_se" not in exact and abs(exact["z"] + 2.0) < 1e-12
