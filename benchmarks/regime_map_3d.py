@@ -295,9 +295,20 @@ def format_row(r):
               f"{r['cpu_s']:6.1f}")
 
 
+#: a run whose realizations accept fewer steps than this on average has hardly moved from
+#: its exact initial draws: its estimates are those of ~4 draws, and the blocking SE of a
+#: nearly constant series is meaningless (usually flagged 'u')
+FROZEN_ACCEPTED = 100
+
+
+def accepted_per_realization(r):
+    return r["acceptance"] * r["steps_per_realization"]
+
+
 def summary(rows):
-    """Counts (within 4 SE, SE <= target) per kind of estimate, the acceptance collapse, the
-    cost, and the estimates beyond 4 SE (largest |z| first)."""
+    """Counts (within 4 SE, SE <= target, SE flagged unreliable) per kind of estimate and
+    dt, the frozen runs and the acceptance collapse, the cost, and the estimates beyond
+    4 SE (largest |z| first; those of frozen runs listed apart)."""
     ok = [r for r in rows if "error" not in r]
     kinds = {"equilibrium": [(n, n + "_se") for n in EQUILIBRIUM]}
     for g in LAGS:
@@ -312,22 +323,30 @@ def summary(rows):
                 if bias is None:
                     continue
                 se = r[se_name]
-                c = per_dt.setdefault(r["per_tau"], [0, 0, 0])
+                frozen = accepted_per_realization(r) < FROZEN_ACCEPTED
+                c = per_dt.setdefault(r["per_tau"], [0, 0, 0, 0, 0])
                 c[0] += 1
                 c[1] += abs(bias) <= Z_LIMIT * se
                 c[2] += se <= SE_TARGET
+                c[3] += bool(r.get(name + "_unreliable", False))
+                c[4] += frozen
                 if abs(bias) > Z_LIMIT * se:
-                    beyond.append((abs(bias) / se if se > 0 else np.inf, name, bias, se, r))
+                    beyond.append((abs(bias) / se if se > 0 else np.inf, name, bias, se, r,
+                                   frozen))
         for k in sorted(per_dt):
-            n, within, small = per_dt[k]
+            n, within, small, bad, frozen = per_dt[k]
             lines.append(f"  {kind:>15}, dt = tau_1/{k:<4}: {n:3d} estimates, {within:3d} "
-                         f"within {Z_LIMIT:g} SE, {small:3d} with SE <= {100 * SE_TARGET:.1f} %")
+                         f"within {Z_LIMIT:g} SE, {small:3d} with SE <= {100 * SE_TARGET:.1f} %, "
+                         f"{bad:3d} SEs flagged unreliable, {frozen:3d} of frozen runs")
     low = sorted((r for r in ok if r["acceptance"] < 0.1), key=lambda r: r["acceptance"])
-    lines.append(f"acceptance < 0.1 in {len(low)} runs:")
+    lines.append(f"acceptance < 0.1 in {len(low)} runs (frozen: fewer than {FROZEN_ACCEPTED} "
+                 "accepted steps per realization):")
     for r in low:
         lines.append(f"  {r['boundary']:>7} L/lp {r['L_over_lp']:<5g} N {r['elements']:>2} "
-                     f"dt tau_1/{r['per_tau']:<4}: {r['acceptance']:.4f} (>pi/2: "
-                     f"{r['chart_rejections']:.3f})")
+                     f"dt tau_1/{r['per_tau']:<4}: {r['acceptance']:.2e} (>pi/2: "
+                     f"{r['chart_rejections']:.3f}; {accepted_per_realization(r):.0f} accepted "
+                     "per realization" + (", frozen)" if accepted_per_realization(r)
+                                          < FROZEN_ACCEPTED else ")"))
     if ok:
         walls = np.array([r["wall_s"] for r in ok])
         lines.append(f"wall per run {walls.min():.1f}-{walls.max():.1f} s, total "
@@ -335,11 +354,17 @@ def summary(rows):
                          f"{n}: {np.median([r['us_per_step'] for r in ok if r['elements'] == n]):.0f}"
                          for n in sorted({r['elements'] for r in ok})))
     beyond.sort(key=lambda c: -c[0])
-    lines.append(f"{len(beyond)} estimates beyond {Z_LIMIT:g} SE:")
-    for z, name, bias, se, r in beyond:
-        lines.append(f"  {name:>9} {r['boundary']:>7} L/lp {r['L_over_lp']:<5g} N "
-                     f"{r['elements']:>2} dt tau_1/{r['per_tau']:<4} acc {r['acceptance']:.4f}: "
-                     f"{100 * bias:+.3g} +- {100 * se:.2g} % (z = {bias / se:+.1f})")
+    for frozen in (False, True):
+        these = [c for c in beyond if c[5] == frozen]
+        lines.append(f"{len(these)} estimates beyond {Z_LIMIT:g} SE in "
+                     + ("frozen runs (not a test: ~4 exact draws, SE meaningless):" if frozen
+                        else "runs that moved:"))
+        for z, name, bias, se, r, _ in these:
+            unrel = " u" if r.get(name + "_unreliable") else ""
+            lines.append(f"  {name:>9} {r['boundary']:>7} L/lp {r['L_over_lp']:<5g} N "
+                         f"{r['elements']:>2} dt tau_1/{r['per_tau']:<4} acc "
+                         f"{r['acceptance']:.2e}: {100 * bias:+.3g} +- {100 * se:.2g} % "
+                         f"(z = {bias / se if se > 0 else np.inf:+.1f}{unrel})")
     return lines
 
 
@@ -364,6 +389,8 @@ def parse(argv=None):
     ap.add_argument("--out", default=str(DEFAULT_OUT),
                     help="file stem of the results (.json and .txt are written)")
     ap.add_argument("--resume", action="store_true", help="keep the runs already in <out>.json")
+    ap.add_argument("--report", action="store_true",
+                    help="run nothing: rewrite <out>.txt (table and summary) from <out>.json")
     a = ap.parse_args(argv)
     grid = dict(QUICK if a.quick else FULL)
     for axis, conv in (("ratios", _floats), ("ns", _ints), ("dts", _ints)):
@@ -400,6 +427,13 @@ def main(argv=None):
         argv if argv is not None else sys.argv[1:])
     rows = []
     path = Path(stem + ".json")
+    if a.report:
+        stored = json.loads(path.read_text())
+        rows = attach_msd_references(stored["runs"])
+        table = "\n".join([HEADER] + [format_row(r) for r in rows] + [""] + summary(rows))
+        _write(stem, stored["meta"], rows, table)
+        print(table)
+        return 0
     if a.resume and path.exists():
         stored = json.loads(path.read_text())
         rows = stored["runs"]
