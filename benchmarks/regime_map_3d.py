@@ -364,7 +364,7 @@ def summary(rows):
             lines.append(f"  {name:>9} {r['boundary']:>7} L/lp {r['L_over_lp']:<5g} N "
                          f"{r['elements']:>2} dt tau_1/{r['per_tau']:<4} acc "
                          f"{r['acceptance']:.2e}: {100 * bias:+.3g} +- {100 * se:.2g} % "
-                         f"(z = {bias / se if se > 0 else np.inf:+.1f}{unrel})")
+                         f"(z = {bias / se if se > 0 else math.copysign(np.inf, bias):+.1f}{unrel})")
     return lines
 
 
