@@ -3,6 +3,7 @@ simulation of a scene point; only the observables the scene asks for are built."
 from __future__ import annotations
 
 import logging
+import math
 from typing import TYPE_CHECKING
 
 from ..errors import ParameterError
@@ -25,6 +26,9 @@ KICK_ADVICE = 1.0
 #: `run` say that the uncorrected shear channel makes the theta step's equilibrium depend
 #: on dt (chi >= 3 for the microtubule at N = 10-20).
 SHEAR_ADVICE_PHI = 0.3
+#: the end-to-end MSD notes the dt-dependent stretch share (docs/reproduction.md 6a) when
+#: the stretch 2 kT L/EA is at least this fraction of the bending plateau L^4/(90 lp^2)
+STRETCH_ADVICE_SHARE = 0.005
 
 
 def step_advice(point: ScenePoint) -> list:
@@ -36,7 +40,9 @@ def step_advice(point: ScenePoint) -> list:
     * shear-soft elements (12 EI/(k_sGA l0^2) >= :data:`SHEAR_ADVICE_PHI`) whose shear
       channel has no discrete-FDT correction;
     * a step whose rms thermal displacement sqrt(2 kT dt/(zeta l0)) exceeds
-      :data:`KICK_ADVICE` element lengths."""
+      :data:`KICK_ADVICE` element lengths;
+    * an end-to-end MSD (free, hinged ends) whose axial stretch relaxes faster than dt
+      without the axial correction (its sampled share depends on dt)."""
     v, ph = point.values, point.physics
     if point.dimension != 2 or ph["mode"] != "brownian" or v["run"]["integrator"] != "theta":
         return []
@@ -60,6 +66,22 @@ def step_advice(point: ScenePoint) -> list:
             "chi = 3, L/lp = 1e-3: <kappa^2> -8 % at tau/1000; docs/chi3_curvature_bias.md); "
             "run.equilibrium_correction = 'bending+shear' measured (Rayleigh rotations) +0.05 +- 0.43 % and "
             "-0.07 +- 0.45 % there, and run.integrator = 'metropolis' is exact at any dt")
+    corrected = {"bending": (), "none": (), "bending+shear": (),
+                 "all": ("axial",)}[v["run"]["equilibrium_correction"]]
+    if ("end_to_end_msd" in v["observe"] and v["boundary"]["kind"] in ("free", "hinged")
+            and "axial" not in corrected):
+        length, ea = v["filament"]["length"], ph["axial_stiffness"]
+        tau_axial = ph["drag_coefficient"] * length ** 2 / (math.pi ** 2 * ea)
+        plateau = length ** 4 / (90.0 * ph["persistence_length"] ** 2)
+        share = 2.0 * ph["kT"] * length / ea / plateau
+        if dt > tau_axial and share >= STRETCH_ADVICE_SHARE:
+            notes.append(
+                f"observe.end_to_end_msd: the axial stretch (2 kT L/EA, {100 * share:.2g} % of "
+                f"the MSD plateau) relaxes in {tau_axial:.2g} s, faster than run.dt = {dt:.3g} s; "
+                "the theta step samples a dt-dependent share of it, so the MSD at lags <= 0.1 "
+                "tau_c depends on dt (free, L = 10 um: -5.5 % at 0.1 tau_c from tau_c/10^4 to "
+                "tau_c/300, docs/reproduction.md section 6a); the summary's 'discretised model' "
+                "row is the reference at this dt and states the sampled share")
     from ..dynamics.drag import thermal_kick
 
     kick = thermal_kick(ph["kT"], dt, ph["drag_coefficient"], l0)
