@@ -201,18 +201,22 @@ def run_point(ratio, elements, per_tau, step, budget, seed=17, chi="iso", bounda
     return row
 
 
-def attach_msd_references(rows):
-    """MSD bias of each run against the run of the same point at the finest dt."""
+def _point_key(r):
+    return (r["boundary"], r["L_over_lp"], r["chi"], r["elements"], r["step"])
+
+
+def attach_msd_references(rows, key=_point_key, lags=LAGS):
+    """MSD bias of each run against the run of the same point (``key``) at the finest dt,
+    at the lags ``lags`` (tau_1); benchmarks/regime_map_3d.py passes its own key."""
     groups = {}
     for r in rows:
         if "error" in r:
             continue
-        key = (r["boundary"], r["L_over_lp"], r["chi"], r["elements"], r["step"])
-        groups.setdefault(key, []).append(r)
+        groups.setdefault(key(r), []).append(r)
     for group in groups.values():
         ref = max(group, key=lambda r: r["per_tau"])
         for r in group:
-            for lag in LAGS:
+            for lag in lags:
                 name = f"msd_{lag}"
                 for suffix in ("_bias", "_bias_se", "_ref_per_tau"):
                     r.pop(name + suffix, None)

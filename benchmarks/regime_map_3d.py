@@ -49,6 +49,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import regime_map  # noqa: E402  (the 2-D map: its MSD-reference bookkeeping)
+
 from polyfem.rod3d.brownian import BrownianRod3D, slender_body_drag
 from polyfem.rod3d.equilibrium import sample_states
 from polyfem.rod3d.rod import Rod3D, RodState
@@ -230,26 +233,10 @@ def run_point(ratio, elements, per_tau, boundary, budget, seed=29, oracle_sample
 
 
 def attach_msd_references(rows):
-    """MSD bias of each run against the run of the same point at the finest dt."""
-    groups = {}
-    for r in rows:
-        if "error" not in r:
-            groups.setdefault((r["boundary"], r["L_over_lp"], r["elements"]), []).append(r)
-    for group in groups.values():
-        ref = max(group, key=lambda r: r["per_tau"])
-        for r in group:
-            for lag in LAGS:
-                name = f"msd_{lag}"
-                for suffix in ("_bias", "_bias_se", "_ref_per_tau"):
-                    r.pop(name + suffix, None)
-                if r is ref or name not in r or name not in ref:
-                    continue
-                r[name + "_bias"] = r[name] / ref[name] - 1
-                r[name + "_bias_se"] = float(math.hypot(r[name + "_se"] / ref[name],
-                                                        r[name] * ref[name + "_se"]
-                                                        / ref[name] ** 2))
-                r[name + "_ref_per_tau"] = ref["per_tau"]
-    return rows
+    """MSD bias of each run against the run of the same point at the finest dt
+    (benchmarks/regime_map.py's, with the 3-D grid's point key)."""
+    return regime_map.attach_msd_references(
+        rows, key=lambda r: (r["boundary"], r["L_over_lp"], r["elements"]), lags=LAGS)
 
 
 EQUILIBRIUM = ("R2", "tip_y2", "tip_z2")

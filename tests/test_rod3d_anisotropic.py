@@ -15,17 +15,16 @@ import math
 
 import numpy as np
 import pytest
+from rod3d_chain import free_chain_mean_square
 
 from polyfem.cli import main
 from polyfem.errors import ParameterError
 from polyfem.rod3d import friction as fr
 from polyfem.rod3d import stepper
 from polyfem.rod3d.brownian import BrownianRod3D, slender_body_drag
-from polyfem.rod3d.equilibrium import sample_states
-from polyfem.rod3d.rod import Rod3D, RodState, band_to_dense
+from polyfem.rod3d.rod import Rod3D, band_to_dense
 from polyfem.scene import build_task, parse_scene
 from polyfem.section import Rectangle, SolidCircle
-from polyfem.theory import chain3d as chain
 
 KT = 4.1e-3  # pN um
 
@@ -137,30 +136,9 @@ def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction():
     instead of C(y) (the friction treated as constant over the step) gives 0.98852 +-
     0.00110, 10 SE low. Marked long: a quarter of the run gave SE 0.51 %, not 0.2 %
     (<R^2> decorrelates over a large part of such a run), so it cannot be shortened."""
-    length, n, l_over_lp, steps = 2.0, 10, 2.0, 80000
-    ei = KT * length / l_over_lp
-    l0 = length / n
-    ea = (0.1 * math.pi ** 2 * ei / l0 ** 1.5) ** 2 / KT
-    stiffness = (ea, 0.5 * ea, 0.5 * ea, ei / 1.3, ei, ei)
-    rod = Rod3D(length, n, stiffness, SolidCircle(radius=0.008), boundary="free")
-    zeta = slender_body_drag(1e-3, length, rod.section.diameter)
-    dt = 0.3 * zeta / (ei * (4.73 / length) ** 4)
-    per, accepted = [], 0
-    for ss in np.random.SeedSequence(41).spawn(16):
-        rng = np.random.default_rng(ss)
-        x, q = sample_states(rod, KT, 1, rng)
-        bd = BrownianRod3D(rod, KT, dt, seed=rng, friction="anisotropic",
-                           parallel_drag_ratio=0.5,
-                           rotational_drag_per_length=100 * zeta * l0 ** 2 / 12)
-        _, r2 = bd.run(RodState(np.ascontiguousarray(x[0]), np.ascontiguousarray(q[0])), steps,
-                       observe=lambda s: np.sum((s.positions[-1] - s.positions[0]) ** 2))
-        per.append(r2.mean())
-        accepted += bd.stats.accepted
-    per = np.array(per)
-    value, se = per.mean(), per.std(ddof=1) / math.sqrt(per.size)
-    exact = chain.free_chain_mean_square_end_to_end(n, length, KT, stiffness)
-    continuum = chain.wlc_mean_square_end_to_end_3d(length, ei / KT)
-    acceptance = accepted / (16 * steps)
+    l_over_lp = 2.0
+    value, se, exact, continuum, acceptance = free_chain_mean_square(
+        l_over_lp, 0.3, 80000, 41, friction="anisotropic", parallel_drag_ratio=0.5)
     print(f"anisotropic, L/lp = {l_over_lp}: <R^2>/exact = {value / exact:.5f} +- "
           f"{se / exact:.5f}, acceptance {acceptance:.3f}")
     assert se / exact <= 0.0025, se / exact
