@@ -243,6 +243,13 @@ def msd_predictions(t, boundary, length, bending_stiffness, axial_stiffness, dra
     }
 
 
+#: The summary holds an end-to-end MSD against the continuum mode sum without the axial
+#: stretch when the step samples at most this share of the stretch plateau 2 kT L/EA, and
+#: against the mode sum with it when it samples at least 1 - this share; in between, only
+#: the discretised model's row is valid.
+STRETCH_SAMPLED_NONE = 0.01
+
+
 #: Below this |deflection|/L the linear cantilever is the reference for a tip force.
 LINEAR_DEFLECTION = 0.01
 
@@ -465,24 +472,39 @@ def comparison_rows(point: Mapping) -> list:
         ref = np.asarray(tm["value"], float)
         disc = tm.get("value_discrete")
         disc = None if disc is None or np.size(disc) != t.size else np.asarray(disc, float)
+        sampled = tm.get("stretch_sampled")
+        # the continuum mode sum is valid beside the measurement only where the step samples
+        # none or all of the axial stretch (whose modes relax below any resolved lag)
+        continuum, name = None, None
+        if sampled is None or sampled <= STRETCH_SAMPLED_NONE:
+            continuum, name = ref, "mode sum, no stretch (T2.3)"
+        elif sampled >= 1.0 - STRETCH_SAMPLED_NONE and tm.get("value_with_stretch") is not None:
+            continuum = np.asarray(tm["value_with_stretch"], float)
+            name = "mode sum with the axial stretch (T2.2, T2.3)"
         tau = point.get("tau_c")
         if tau:
             for frac in MSD_REPORT_LAGS:
                 i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
                 if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
-                    rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i], se[i],
-                                     ref[i], "mode sum, no stretch (T2.3)"))
+                    if continuum is not None:
+                        rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
+                                         se[i], continuum[i], name))
                     if disc is not None:
                         rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
                                          se[i], disc[i], "discretised model, exact linear "
                                          f"response ({tm.get('discrete_model', '')})"))
-        sampled = tm.get("stretch_sampled")
         share = ("not sampled" if sampled is None else
-                 f"this step samples {100 * sampled:.2g} % of it; the discretised-model rows "
+                 f"this step samples {100 * sampled:.3g} % of it; the discretised-model rows "
                  "include that share")
+        last = ref[-1] if continuum is None else continuum[-1]
+        plateau = (tm["plateau_with_stretch"] if continuum is not None and continuum is not ref
+                   else tm["plateau"])
         rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
-                         ref[-1], f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
-                         f"{100 * tm['stretch_share']:.2g} % ({share})"))
+                         last if continuum is not None else None,
+                         f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
+                         f"{100 * tm['stretch_share']:.2g} % ({share}); theory: "
+                         + (name if continuum is not None else "none valid at this share")
+                         + f" (plateau {plateau:.4g})"))
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]

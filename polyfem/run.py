@@ -252,6 +252,12 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
     tm = (out.get("theory") or {}).get("end_to_end_msd")
     msd = out.get("end_to_end_msd")
     dt = getattr(getattr(task, "schedule", None), "dt", None)
+    channels = getattr(getattr(getattr(task, "model", None), "integrator", None),
+                       "equilibrium_correction", ())
+    if tm is not None and "axial" in channels:
+        # the axial channel's correction samples the whole stretch at any dt (its linear
+        # modes are exact, docs/model.md section 5)
+        tm["stretch_sampled"] = 1.0
     if (tm is None or msd is None or point.values["run"]["schedule"] != "constant"
             or not dt or not hasattr(task, "model")):
         return

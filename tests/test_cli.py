@@ -278,14 +278,16 @@ def test_check_says_when_the_plain_theta_step_samples_the_rigid_measure(capsys):
 
 def test_check_says_that_the_free_msd_samples_a_dt_dependent_share_of_the_stretch(capsys):
     """ex01 (free microtubule, L = 10 um): the stretch 2 kT L/EA is 5.1 % of the MSD plateau
-    and relaxes in ~5e-8 s, below any dt; the theta step samples 2/(2 + lambda h) of it, so
-    the MSD at short lags moves with dt (docs/reproduction.md 6a). check says so; with the
-    axial channel corrected (exact at any dt) it does not."""
+    and relaxes in ~5e-8 s, below any dt; with the bending-only correction the theta step
+    samples 2/(2 + lambda h) of it, so the MSD at short lags moves with dt
+    (docs/reproduction.md 6a). check says so, naming the default that samples all of it;
+    with the default (the axial channel corrected, exact at any dt) it says nothing."""
     from pathlib import Path
 
     scene = Path(__file__).resolve().parents[1] / "examples" / "ex01_free_msd.toml"
-    assert main(["check", str(scene)]) == 0
+    assert main(["check", str(scene), "--set", "run.equilibrium_correction=bending"]) == 0
     out = capsys.readouterr().out
     assert "note: observe.end_to_end_msd: the axial stretch (2 kT L/EA, 5.1 %" in out
-    assert main(["check", str(scene), "--set", "run.equilibrium_correction=all"]) == 0
+    assert "run.equilibrium_correction = 'all' (the default) samples all of it" in out
+    assert main(["check", str(scene)]) == 0
     assert "axial stretch" not in capsys.readouterr().out

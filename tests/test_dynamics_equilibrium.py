@@ -114,8 +114,8 @@ def test_default_drag_thermalizes_rotations_only_when_the_shear_is_soft():
 
 def test_split_steps_keep_their_brownian_path():
     """A step whose Newton solve fails is split in halves whose Wiener increments
-    come from the Brownian bridge of the original increment: forcing ~90 % of the
-    steps to split (two Newton iterations allowed) leaves the trajectory of the
+    come from the Brownian bridge of the original increment: forcing most steps to
+    split (two Newton iterations allowed) leaves the trajectory of the
     same seed almost unchanged (the same noise path integrated with finer steps;
     redrawing the noise would decorrelate it completely) and the equilibrium
     exact (chi = 6, L = 5 um)."""
@@ -126,8 +126,9 @@ def test_split_steps_keep_their_brownian_path():
     dt = grafted_relaxation_time(fil, zeta) / 200
     tip = [3 * fil.elements + 1]
     model_a, rec_a = run(fil, dt, 40_000, realizations=2, seed=3, record_every=20, record_dofs=tip)
-    strict = ThetaMethod(max_newton=2, max_safeguarded=2, position_tolerance=1e-5,
-                         rotation_tolerance=1e-5)
+    # two Newton iterations to the default tolerance: ~1.9 splits per step with the default
+    # correction (its axial predictor converges faster than a start from q0)
+    strict = ThetaMethod(max_newton=2, max_safeguarded=2)
     model_b, rec_b = run(fil, dt, 40_000, realizations=2, seed=3, record_every=20, record_dofs=tip,
                          integrator=strict)
     stats = model_b.realizations[0].statistics

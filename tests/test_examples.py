@@ -28,11 +28,13 @@ def run_example(name, tmp_path, **overrides):
 
 
 def msd_row(summary, fraction):
-    """Measured MSD, SE and theory at the lag closest to fraction * tau_c."""
+    """Measured MSD, SE and theory at the lag closest to fraction * tau_c: the mode sum with
+    the axial stretch, which the default step samples whole at any dt (docs/model.md 5)."""
     m, th = summary["end_to_end_msd"], summary["theory"]["end_to_end_msd"]
+    assert th["stretch_sampled"] == pytest.approx(1.0, abs=1e-3)
     i = int(np.argmin(np.abs(np.log(m["t"] / (fraction * summary["tau_c"])))))
     assert abs(math.log(m["t"][i] / (fraction * summary["tau_c"]))) < math.log(1.5)
-    return i, m["value"][i], m["se"][i], th["value"][i]
+    return i, m["value"][i], m["se"][i], th["value_with_stretch"][i]
 
 
 MSD_SMALL = {"run.dt": "tau/1000", "run.duration": "20 tau", "run.equilibration": "1 tau",
@@ -41,8 +43,8 @@ MSD_SMALL = {"run.dt": "tau/1000", "run.duration": "20 tau", "run.equilibration"
 
 @pytest.mark.parametrize("name", ["ex01_free_msd.toml", "ex02_hinged_msd.toml"])
 def test_end_to_end_msd_follows_the_exact_mode_sum(name, tmp_path):
-    """F(t) against the exact mode sums (THEORY.md 2.3), without the axial stretch
-    term, whose modes are below the time resolution (docs/model.md 5)."""
+    """F(t) against the exact mode sums (THEORY.md 2.3) with the axial stretch term (2.2),
+    whose modes relax far below dt and which the default correction samples whole."""
     s = run_example(name, tmp_path, **MSD_SMALL)
     for fraction in (0.01, 0.1, 1.0):
         _, value, se, theory = msd_row(s, fraction)
@@ -56,7 +58,7 @@ def test_end_to_end_msd_follows_the_exact_mode_sum(name, tmp_path):
     wrong = compare.msd_predictions(s["end_to_end_msd"]["t"], ph["boundary"], ph["length"],
                                     ph["bending_stiffness"], ph["axial_stiffness"],
                                     2 * ph["drag_coefficient"], ph["kT"])
-    assert abs(value - wrong["value"][i]) > 4 * se
+    assert abs(value - wrong["value_with_stretch"][i]) > 4 * se
 
 
 def test_grafted_tip_variance_matches_equipartition(tmp_path):

@@ -7,15 +7,17 @@ variance for every linear mode, but undamped stiff and near-undamped modes:
 THEORY.md section 6 "Caution"), 1 is backward Euler (L-stable). Solver details
 and the Brownian-bridge step splitting are in :mod:`polyfem.kernels.stepper`.
 
-``equilibrium_correction`` (default: the bending channel) adds the discrete
+``equilibrium_correction`` (default: every strain channel) adds the discrete
 fluctuation-dissipation term (2 theta - 1) kT h^2 K of the named strain
 channels ("axial", "shear", "bending") to the impulse covariance, which makes
 the discrete stationary distribution of every linear mode of those channels
 exactly kT K^-1 whatever lambda h (docs/model.md section 5); without it
 backward Euler cools a mode of rate lambda by 1/(1 + lambda h/2)
-(THEORY.md section 6). Only bending is corrected by default: a resampled axial
-or shear force would act on the slow modes as a random geometric stiffness
-(the measured effect is in docs/model.md section 5).
+(THEORY.md section 6). The axial and shear channels' terms are held in the
+implicit step as stress offsets (a random shift of the rest strains, the
+follower form), so that a large axial force does not act on the bending modes
+as a random geometric stiffness; bending enters as a dead impulse (its strain
+is linear in the DOFs, so both forms agree).
 """
 from __future__ import annotations
 
@@ -37,7 +39,7 @@ class ThetaMethod:
     theta : float in [0.5, 1]
     equilibrium_correction : tuple of {"axial", "shear", "bending"}
         Strain channels that get the discrete-FDT impulse term (exact linear equilibrium
-        of those channels at any dt); default ("bending",).
+        of those channels at any dt); default ("axial", "shear", "bending").
     position_tolerance : float
         Newton stops when every translational correction is below this times
         the mean element length (dimensionless).
@@ -58,7 +60,7 @@ class ThetaMethod:
     """
 
     theta: float = 1.0
-    equilibrium_correction: tuple = ("bending",)
+    equilibrium_correction: tuple = ("axial", "shear", "bending")
     position_tolerance: float = 1e-6
     rotation_tolerance: float = 1e-6
     max_newton: int = 8

@@ -521,10 +521,10 @@ class BrownianFilament:
                     why = (f"run.theta = {theta}: theta near 1/2 leaves the stiff axial and "
                            "rotational modes undamped; use theta > 0.5, e.g. 1, or a smaller dt")
                 elif set(channels) - {"bending"}:
-                    why = (f"run.equilibrium_correction = {'+'.join(channels)!r}: the correction "
-                           "noise of a stiff channel, held over a coarse step, destabilises the "
-                           "nonlinear beam; use 'bending' for shear-stiff elements, or a "
-                           "smaller dt")
+                    why = (f"run.equilibrium_correction = {'+'.join(channels)!r}: the step "
+                           "became unstable with the correction of the stiff axial or shear "
+                           "channel; use a smaller run.dt, or run.equilibrium_correction = "
+                           "'bending' (which cools the axial stretch and the shear)")
                 else:
                     why = f"run.theta = {theta}; use a smaller run.dt"
                 raise ConvergenceError(

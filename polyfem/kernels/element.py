@@ -99,9 +99,12 @@ _linear = njit(cache=True, nogil=True)(_linear_response_py)
 
 
 @njit(cache=True, nogil=True)
-def _element_fast(q, e, l0, params, want_tangent, fz, kz, strain, c, s):
+def _element_fast(q, e, l0, params, want_tangent, fz, kz, strain, c, s, o0=0.0, o1=0.0,
+                  o2=0.0):
     """:func:`_element` for Reissner strains with the built-in linear law (MODE_FAST),
-    written out: N = EA (a - 1), V = kGA b, M = EI kappa, D = diag(EA, kGA, EI).
+    written out: N = EA (a - 1), V = kGA b, M = EI kappa, D = diag(EA, kGA, EI), less
+    the stress offsets (o0, o1, o2) of :func:`add_stress_offset` (pN, pN, pN um; the
+    energy gains -l0 o . strain).
     Small enough to be inlined into the assembly loops (a larger element
     function is called out of line, with its arguments copied, which is much
     slower: docs/benchmarks.md, "Design measurements")."""
@@ -116,9 +119,9 @@ def _element_fast(q, e, l0, params, want_tangent, fz, kz, strain, c, s):
     ga = params[1]
     ei = params[2]
     kap = (q[i0 + 5] - q[i0 + 2]) * inv
-    pa = ea * (a - 1.0)
-    pb = ga * b
-    m = ei * kap
+    pa = ea * (a - 1.0) - o0
+    pb = ga * b - o1
+    m = ei * kap - o2
     strain[0] = a - 1.0
     strain[1] = b
     strain[2] = kap
@@ -146,7 +149,8 @@ def _element_fast(q, e, l0, params, want_tangent, fz, kz, strain, c, s):
         kz[3, 0] = 0.0
         kz[3, 1] = 0.0
         kz[3, 2] = 0.0
-    return 0.5 * l0 * (ea * (a - 1.0) ** 2 + ga * b * b + ei * kap * kap)
+    return l0 * (0.5 * (ea * (a - 1.0) ** 2 + ga * b * b + ei * kap * kap)
+                 - (o0 * (a - 1.0) + o1 * b + o2 * kap))
 
 
 @njit(cache=True, nogil=True)
@@ -371,6 +375,33 @@ def beam_force_tangent(q, l0, params, response, measure, f, band, work):
 
 
 @njit(cache=True, nogil=True)
+def beam_force_tangent_offset(q, cpb, spb, l0, params, response, measure, offset, f, band,
+                              work):
+    """:func:`beam_force_tangent_cs` plus the stress offsets offset[:, :3] of
+    :func:`add_stress_offset` (inline for MODE_FAST)."""
+    if measure != MODE_FAST:
+        e = beam_force_tangent_cs(q, cpb, spb, l0, params, response, measure, f, band, work)
+        return e + add_stress_offset(q, cpb, spb, l0, measure, offset, f, band, work)
+    nel = l0.shape[0]
+    fz = work[6]
+    kz = work[7]
+    n = f.shape[0]
+    for i in range(n):
+        f[i] = 0.0
+    for k in range(band.shape[0]):
+        for j in range(n):
+            band[k, j] = 0.0
+    e = 0.0
+    strain = work[1]
+    for el in range(nel):
+        e += _element_fast(q, el, l0[el], params[el], True, fz, kz, strain, cpb[el], spb[el],
+                           offset[el, 0], offset[el, 1], offset[el, 2])
+        _scatter_force(fz, 3 * el, f)
+        _scatter_tangent(kz, 3 * el, band)
+    return e
+
+
+@njit(cache=True, nogil=True)
 def beam_force_tangent_cs(q, cpb, spb, l0, params, response, measure, f, band, work):
     """:func:`beam_force_tangent` with cos/sin of every element's psibar given
     (cpb, spb: (nel,)), as kept by the stepper's curvilinear updates."""
@@ -393,6 +424,97 @@ def beam_force_tangent_cs(q, cpb, spb, l0, params, response, measure, f, band, w
                           cpb[el], spb[el])
         _scatter_force(fz, 3 * el, f)
         _scatter_tangent(kz, 3 * el, band)
+    return e
+
+
+@njit(cache=True, nogil=True)
+def add_stress_offset(q, cpb, spb, l0, measure, offset, f, band, work):
+    """Add the energy -sum_e l0 s_e . strain_e(q) of the per-element stress offsets
+    s_e = offset[e] (pN, pN, pN um: axial, shear, bending) to the force f and the
+    tangent band at q (cpb, spb: cos/sin of psibar); returns that energy (pN um).
+
+    A constant stress offset is a shift of the rest strains, D^-1 s_e, for the linear
+    law: the stepper's follower form of the discrete-FDT impulse (docs/model.md
+    section 5), whose force stays along the element's strain gradients at the new
+    state. Strains and their derivatives come from the element's strain measure."""
+    nel = l0.shape[0]
+    fz = work[6]
+    kz = work[7]
+    g = work[0]
+    e = 0.0
+    for el in range(nel):
+        i0 = 3 * el
+        le = l0[el]
+        c = cpb[el]
+        s = spb[el]
+        inv = 1.0 / le
+        a = ((q[i0 + 3] - q[i0]) * c + (q[i0 + 4] - q[i0 + 1]) * s) * inv
+        b = (-(q[i0 + 3] - q[i0]) * s + (q[i0 + 4] - q[i0 + 1]) * c) * inv
+        if measure & MODE_CHORD:
+            chord_measure(a, b, g)
+        else:
+            reissner_measure(a, b, g)
+        s0 = -offset[el, 0]
+        s1 = -offset[el, 1]
+        s2 = -offset[el, 2]
+        kap = (q[i0 + 5] - q[i0 + 2]) * inv
+        e += le * (s0 * g[0] + s1 * g[1] + s2 * kap)
+        pa = s0 * g[2] + s1 * g[4]
+        pb = s0 * g[3] + s1 * g[5]
+        fz[0] = pa * c - pb * s
+        fz[1] = pa * s + pb * c
+        fz[2] = le * (pa * b - pb * a)
+        fz[3] = s2
+        # tangent: only the stress terms (the offset has no material stiffness)
+        daa = s0 * g[6] + s1 * g[9]
+        dab = s0 * g[7] + s1 * g[10]
+        dbb = s0 * g[8] + s1 * g[11]
+        a0, a1, a2 = c, s, le * b
+        b0, b1, b2 = -s, c, -le * a
+        kz[0, 0] = inv * (daa * a0 * a0 + 2.0 * dab * a0 * b0 + dbb * b0 * b0)
+        kz[0, 1] = inv * (daa * a0 * a1 + dab * (a0 * b1 + b0 * a1) + dbb * b0 * b1)
+        kz[1, 1] = inv * (daa * a1 * a1 + 2.0 * dab * a1 * b1 + dbb * b1 * b1)
+        kz[0, 2] = (inv * (daa * a0 * a2 + dab * (a0 * b2 + b0 * a2) + dbb * b0 * b2)
+                    + (-pa * s - pb * c))
+        kz[1, 2] = (inv * (daa * a1 * a2 + dab * (a1 * b2 + b1 * a2) + dbb * b1 * b2)
+                    + (pa * c - pb * s))
+        kz[2, 2] = (inv * (daa * a2 * a2 + 2.0 * dab * a2 * b2 + dbb * b2 * b2)
+                    - le * (pa * a + pb * b))
+        kz[0, 3] = 0.0
+        kz[1, 3] = 0.0
+        kz[2, 3] = 0.0
+        kz[3, 3] = 0.0
+        kz[1, 0] = kz[0, 1]
+        kz[2, 0] = kz[0, 2]
+        kz[2, 1] = kz[1, 2]
+        kz[3, 0] = 0.0
+        kz[3, 1] = 0.0
+        kz[3, 2] = 0.0
+        _scatter_force(fz, i0, f)
+        _scatter_tangent(kz, i0, band)
+    return e
+
+
+@njit(cache=True, nogil=True)
+def stress_offset_energy(q, l0, measure, offset, work):
+    """The energy -sum_e l0 s_e . strain_e(q) of :func:`add_stress_offset` alone."""
+    g = work[0]
+    e = 0.0
+    for el in range(l0.shape[0]):
+        i0 = 3 * el
+        le = l0[el]
+        pbar = 0.5 * (q[i0 + 2] + q[i0 + 5])
+        c = math.cos(pbar)
+        s = math.sin(pbar)
+        inv = 1.0 / le
+        a = ((q[i0 + 3] - q[i0]) * c + (q[i0 + 4] - q[i0 + 1]) * s) * inv
+        b = (-(q[i0 + 3] - q[i0]) * s + (q[i0 + 4] - q[i0 + 1]) * c) * inv
+        if measure & MODE_CHORD:
+            chord_measure(a, b, g)
+        else:
+            reissner_measure(a, b, g)
+        kap = (q[i0 + 5] - q[i0 + 2]) * inv
+        e -= le * (offset[el, 0] * g[0] + offset[el, 1] * g[1] + offset[el, 2] * kap)
     return e
 
 

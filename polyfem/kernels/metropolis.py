@@ -364,6 +364,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     xr = np.zeros(n)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
+    no_offset = np.zeros((0, 4))  # the theta step's stress offsets: none here
     cr = np.zeros(nel)
     sr = np.zeros(nel)
     h = dt
@@ -393,7 +394,8 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
         solved, its, safe = _solve_step(x, fx, eta, h, 1.0, fext, cx, free, l0, params,
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, False, y, fdummy, ws, kscratch,
-                                        hscratch, work, cpb, spb, cn, sn, ctmp, stmp)
+                                        hscratch, work, cpb, spb, cn, sn, ctmp, stmp,
+                                        no_offset)
         counters[b, C_NEWTON] += its
         if safe:
             counters[b, C_SAFE] += 1
@@ -460,7 +462,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
                                                       rot_tol, pos_limit, max_full, max_safe,
                                                       False, xr, fdummy, ws, kscratch,
                                                       hscratch, work, cn, sn, cr, sr, ctmp,
-                                                      stmp)
+                                                      stmp, no_offset)
                         counters[b, C_NEWTON] += itr
                         back = okr
                         if okr:

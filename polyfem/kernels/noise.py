@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .banded import lower_matvec
@@ -77,7 +78,7 @@ def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, ou
     for i in range(out.shape[0]):
         out[i] = 0.0
     if measure == MODE_FAST and channels[0] == 0.0 and channels[1] == 0.0:
-        # the default (bending only, linear law): B_kappa = (0,0,-1/l0,0,0,1/l0), L = sqrt(EI)
+        # bending only (linear law): B_kappa = (0,0,-1/l0,0,0,1/l0), L = sqrt(EI)
         for e in range(nel):
             v = amp * math.sqrt(l0[e] * params[e, 2]) * channels[2] * z[3 * e + 2] / l0[e]
             out[3 * e + 2] -= v
@@ -85,23 +86,74 @@ def _fdt_impulse(q, h, theta, kT, l0, params, response, measure, channels, z, ou
         return
     for e in range(nel):
         element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
-        for i in range(3):
-            for j in range(3):
-                stiff[i, j] *= channels[i] * channels[j]
-        # Cholesky of the 3x3 section tangent (clipped to its positive part)
-        l00 = math.sqrt(max(stiff[0, 0], 0.0))
-        l10 = stiff[1, 0] / l00 if l00 > 0 else 0.0
-        l11 = math.sqrt(max(stiff[1, 1] - l10 * l10, 0.0))
-        l20 = stiff[2, 0] / l00 if l00 > 0 else 0.0
-        l21 = (stiff[2, 1] - l20 * l10) / l11 if l11 > 0 else 0.0
-        l22 = math.sqrt(max(stiff[2, 2] - l20 * l20 - l21 * l21, 0.0))
-        z0 = z[3 * e]
-        z1 = z[3 * e + 1]
-        z2 = z[3 * e + 2]
-        s0 = l00 * z0
-        s1 = l10 * z0 + l11 * z1
-        s2 = l20 * z0 + l21 * z1 + l22 * z2
+        s0, s1, s2 = _channel_factor_times(stiff, channels, z[3 * e], z[3 * e + 1],
+                                           z[3 * e + 2])
         scale = amp * math.sqrt(l0[e])
         i0 = 3 * e
         for i in range(6):
             out[i0 + i] += scale * (grad[0, i] * s0 + grad[1, i] * s1 + grad[2, i] * s2)
+
+
+@njit(cache=True, nogil=True)
+def _channel_cholesky(stiff, channels):
+    """Lower Cholesky factor (l00, l10, l11, l20, l21, l22) of the section tangent
+    ``stiff`` (3 x 3, clipped to its positive part) restricted to the strain channels
+    with channels[i] = 1 (stiff is overwritten with the restriction)."""
+    for i in range(3):
+        for j in range(3):
+            stiff[i, j] *= channels[i] * channels[j]
+    l00 = math.sqrt(max(stiff[0, 0], 0.0))
+    l10 = stiff[1, 0] / l00 if l00 > 0 else 0.0
+    l11 = math.sqrt(max(stiff[1, 1] - l10 * l10, 0.0))
+    l20 = stiff[2, 0] / l00 if l00 > 0 else 0.0
+    l21 = (stiff[2, 1] - l20 * l10) / l11 if l11 > 0 else 0.0
+    l22 = math.sqrt(max(stiff[2, 2] - l20 * l20 - l21 * l21, 0.0))
+    return l00, l10, l11, l20, l21, l22
+
+
+@njit(cache=True, nogil=True)
+def _channel_factor_times(stiff, channels, z0, z1, z2):
+    """L z for L the Cholesky factor of :func:`_channel_cholesky`."""
+    l00, l10, l11, l20, l21, l22 = _channel_cholesky(stiff, channels)
+    return (l00 * z0, l10 * z0 + l11 * z1, l20 * z0 + l21 * z1 + l22 * z2)
+
+
+@njit(cache=True, nogil=True)
+def _fdt_stress_offset(q, theta, kT, l0, params, response, measure, channels, z, offset,
+                       work, grad, stiff):
+    """The discrete-FDT correction in follower form: per-element stress offsets
+    s_e = sqrt((2 theta - 1) kT/l0) L_e z_e/theta (pN; pN um for bending) into
+    offset[:, :3], L_e L_e^T = D_e the section tangent at q restricted to the corrected
+    channels, and the rest-strain shift (D_e^-1 s_e)_eps of the axial strain into
+    offset[:, 3] (NaN if the axial channel is not corrected; the implicit step's
+    predictor).
+    Held in the implicit step's energy as -l0 s_e . strain_e(q') (the rest strains
+    shifted by D_e^-1 s_e), they give the impulse h theta l0 B_e(q')^T s_e: the dead
+    impulse of :func:`_fdt_impulse` to first order, but along the strain gradients at
+    the new state, so a large axial or shear offset does not act on the bending modes
+    as a random geometric stiffness (docs/model.md section 5)."""
+    nel = l0.shape[0]
+    amp = math.sqrt(max(2.0 * theta - 1.0, 0.0) * kT) / theta
+    if measure == MODE_FAST:
+        # the linear law: D = diag(EA, kGA, EI), s_i = amp sqrt(D_ii/l0) z_i
+        for e in range(nel):
+            scale = amp / math.sqrt(l0[e])
+            for i in range(3):
+                offset[e, i] = (scale * math.sqrt(params[e, i]) * channels[i] * z[3 * e + i])
+            offset[e, 3] = (offset[e, 0] / params[e, 0] if channels[0] != 0.0 else np.nan)
+        return
+    for e in range(nel):
+        element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
+        l00, l10, l11, l20, l21, l22 = _channel_cholesky(stiff, channels)
+        scale = amp / math.sqrt(l0[e])
+        w0 = scale * z[3 * e] if l00 > 0 else 0.0
+        w1 = scale * z[3 * e + 1] if l11 > 0 else 0.0
+        w2 = scale * z[3 * e + 2] if l22 > 0 else 0.0
+        offset[e, 0] = l00 * w0
+        offset[e, 1] = l10 * w0 + l11 * w1
+        offset[e, 2] = l20 * w0 + l21 * w1 + l22 * w2
+        # D^-1 s = L^-T w (its axial component)
+        r2 = w2 / l22 if l22 > 0 else 0.0
+        r1 = (w1 - l21 * r2) / l11 if l11 > 0 else 0.0
+        r0 = (w0 - l10 * r1 - l20 * r2) / l00 if l00 > 0 else 0.0
+        offset[e, 3] = r0 if channels[0] != 0.0 else np.nan

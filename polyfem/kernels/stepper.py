@@ -58,10 +58,13 @@ from .element import (
     beam_energy,
     beam_force,
     beam_force_tangent_cs,
+    beam_force_tangent_offset,
     mean_rotation_trig,
+    stress_offset_energy,
 )
 from .fixman import fixman_force, fixman_work
-from .noise import _anisotropic_impulse, _fdt_impulse, _impulse, _unit_impulse
+from .noise import (_anisotropic_impulse, _fdt_impulse, _fdt_stress_offset, _impulse,
+                    _unit_impulse)
 from .rng import fill_normals
 
 __all__ = ["COUNTER_NAMES", "N_COUNTERS", "STATUS_OK", "STATUS_FAILED", "StepperConfig",
@@ -185,7 +188,8 @@ def _build_system(q, q0, cvec, cband, kband, f, h, theta, free, r, hband, tmpa):
 
 
 @njit(cache=True, nogil=True)
-def _merit(q, q0, cvec, cband, h, theta, free, l0, params, response, measure, work, tmpa, tmpb):
+def _merit(q, q0, cvec, cband, h, theta, free, l0, params, response, measure, work, tmpa, tmpb,
+           offset):
     n = q.shape[0]
     for i in range(n):
         tmpa[i] = q[i] - q0[i] if free[i] else 0.0
@@ -194,7 +198,10 @@ def _merit(q, q0, cvec, cband, h, theta, free, l0, params, response, measure, wo
     for i in range(n):
         if free[i]:
             pi += 0.5 * tmpa[i] * tmpb[i] + cvec[i] * q[i]
-    return pi + h * theta * beam_energy(q, l0, params, response, measure, work)
+    energy = beam_energy(q, l0, params, response, measure, work)
+    if offset.shape[0] > 0:
+        energy += stress_offset_energy(q, l0, measure, offset, work)
+    return pi + h * theta * energy
 
 
 @njit(cache=True, nogil=True)
@@ -250,12 +257,51 @@ def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
 
 
 @njit(cache=True, nogil=True)
+def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
+    """out = q0 with every element's axial strain set to its shifted rest value
+    (offset[:, 3]; NaN keeps the strain), shear strains and rotations kept, the chain
+    rebuilt from node 0; fixed DOFs other than node 0's keep their values (the Newton
+    iteration removes the mismatch). It is the stiff limit (lambda h >> 1) of the axial
+    channel's response to its stress offset: starting there, the net axial force of the
+    first Newton iterate is small, so its geometric stiffness stays that of the slow
+    modes (without it, Newton needed 4-7 iterations per step instead of 2-3 and at
+    chi = 6 fell back to the safeguarded iteration). The shear strain is not predicted:
+    where the shear is soft its target is not its stiff limit (measured: more
+    iterations at chi = 6). c0, s0: cos/sin of psibar at q0."""
+    n = q0.shape[0]
+    nel = l0.shape[0]
+    for i in range(0, n, 3):
+        out[i + 2] = q0[i + 2]
+    out[0] = q0[0]
+    out[1] = q0[1]
+    for e in range(nel):
+        i0 = 3 * e
+        c = c0[e]
+        s = s0[e]
+        inv = 1.0 / l0[e]
+        dx = q0[i0 + 3] - q0[i0]
+        dy = q0[i0 + 4] - q0[i0 + 1]
+        a = (dx * c + dy * s) * inv
+        b = (-dx * s + dy * c) * inv
+        if not math.isnan(offset[e, 3]):
+            a = 1.0 + offset[e, 3]
+        out[i0 + 3] = out[i0] + l0[e] * (a * c - b * s)
+        out[i0 + 4] = out[i0 + 1] + l0[e] * (a * s + b * c)
+    for i in range(n):
+        if not free[i]:
+            out[i] = q0[i]
+
+
+@njit(cache=True, nogil=True)
 def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, measure,
                 pos_tol, rot_tol, pos_limit, max_full, max_safe, need_force,
-                q, fq, ws, kband, hband, work, c0, s0, cq, sq, ct, st):
+                q, fq, ws, kband, hband, work, c0, s0, cq, sq, ct, st, offset):
     """One implicit step; returns (ok, iterations, used_safeguard). On success q
-    holds the new state and (if need_force) fq = f(q). c0, s0: cos/sin of the
-    elements' psibar at q0 (in); cq, sq: at the returned q (out); ct, st: scratch."""
+    holds the new state and (if need_force) fq = f(q), without the offsets. c0, s0:
+    cos/sin of the elements' psibar at q0 (in); cq, sq: at the returned q (out); ct,
+    st: scratch; offset (nel, 4) the step's stress offsets and axial rest-strain shift
+    (:func:`polyfem.kernels.noise._fdt_stress_offset`), or (0, 4) for none; with
+    offsets, plain Newton starts from the predictor :func:`_rest_strain_predictor`."""
     n = q0.shape[0]
     cvec = ws[0]
     r = ws[1]
@@ -268,16 +314,23 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
         cvec[i] = h * (1.0 - theta) * fq0[i] - h * fext[i] - xi[i]
     iterations = 0
     nel = l0.shape[0]
-    # phase 1: plain Newton from q0
-    for i in range(n):
-        q[i] = q0[i]
+    # phase 1: plain Newton from q0 (or from the offsets' predictor)
+    if offset.shape[0] > 0:
+        _rest_strain_predictor(q0, c0, s0, l0, free, offset, q)
+    else:
+        for i in range(n):
+            q[i] = q0[i]
     for e in range(nel):
         cq[e] = c0[e]
         sq[e] = s0[e]
     ok = False
     previous = np.inf
     for it in range(max_full):
-        beam_force_tangent_cs(q, cq, sq, l0, params, response, measure, ftmp, kband, work)
+        if offset.shape[0] > 0:
+            beam_force_tangent_offset(q, cq, sq, l0, params, response, measure, offset, ftmp,
+                                      kband, work)
+        else:
+            beam_force_tangent_cs(q, cq, sq, l0, params, response, measure, ftmp, kband, work)
         _build_system(q, q0, cvec, cband, kband, ftmp, h, theta, free, r, hband, tmpa)
         iterations += 1
         if not cholesky(hband):
@@ -319,9 +372,14 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
             cq[e] = c0[e]
             sq[e] = s0[e]
         pi = _merit(q, q0, cvec, cband, h, theta, free, l0, params, response, measure, work,
-                    tmpa, tmpb)
+                    tmpa, tmpb, offset)
         for it in range(max_safe):
-            beam_force_tangent_cs(q, cq, sq, l0, params, response, measure, ftmp, kband, work)
+            if offset.shape[0] > 0:
+                beam_force_tangent_offset(q, cq, sq, l0, params, response, measure, offset,
+                                          ftmp, kband, work)
+            else:
+                beam_force_tangent_cs(q, cq, sq, l0, params, response, measure, ftmp, kband,
+                                      work)
             _build_system(q, q0, cvec, cband, kband, ftmp, h, theta, free, r, hband, tmpa)
             iterations += 1
             mu = 0.0
@@ -352,7 +410,7 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
             for ls in range(40):
                 _curvilinear_update(q, dq, alpha, l0, free, qt, cq, sq, ct, st)
                 pit = _merit(qt, q0, cvec, cband, h, theta, free, l0, params, response, measure,
-                             work, tmpa, tmpb)
+                             work, tmpa, tmpb, offset)
                 if math.isfinite(pit) and pit <= pi + 1e-4 * alpha * slope:
                     accepted = True
                     break
@@ -458,6 +516,10 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
     ffix = np.zeros(n)
     ffix2 = np.zeros(n)
     fwork = fixman_work(nel if fixman else 1)
+    # the axial and shear channels of the FDT correction act as stress offsets held in the
+    # implicit step (follower form, _fdt_stress_offset); bending alone as a dead impulse
+    follower = fdt and theta > 0.5 and (fdt_channels[0] != 0.0 or fdt_channels[1] != 0.0)
+    offset = np.zeros((nel if follower else 0, 4))
     status[b] = STATUS_OK
     st[0] = bridge_state[b]
     qb = q[b]
@@ -493,10 +555,14 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
                         zb[i] = noise[b, k, nth + i]
                 else:
                     fill_normals(st, zb[:3 * nel])
-                _fdt_impulse(qb, h, theta, kT, l0, params, response, measure, fdt_channels,
-                             zb[:3 * nel], xi, work, grad, stiff)
-                for i in range(n):
-                    tmp[i] += xi[i]
+                if follower:
+                    _fdt_stress_offset(qb, theta, kT, l0, params, response, measure,
+                                       fdt_channels, zb[:3 * nel], offset, work, grad, stiff)
+                else:
+                    _fdt_impulse(qb, h, theta, kT, l0, params, response, measure,
+                                 fdt_channels, zb[:3 * nel], xi, work, grad, stiff)
+                    for i in range(n):
+                        tmp[i] += xi[i]
             first = False
             if fixman:
                 fixman_force(qb, l0, fixman_cinv, kT, free, ffix, fwork[0], fwork[1], fwork[2],
@@ -506,7 +572,7 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
             ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fstep, cstep, free, l0, params,
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, need_force, qn, fn, ws, kband,
-                                        hband, work, cpb, spb, cn, sn, ctmp, stmp)
+                                        hband, work, cpb, spb, cn, sn, ctmp, stmp, offset)
             if ok and fixman:
                 # the Fixman force of the step: the mean of its values at both ends (the
                 # end from a first solve with the force at the start), then re-solved
@@ -519,7 +585,7 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
                                             params, response, measure, pos_tol, rot_tol,
                                             pos_limit, max_full, max_safe, need_force, qn, fn,
                                             ws, kband, hband, work, cpb, spb, cn, sn, ctmp,
-                                            stmp)
+                                            stmp, offset)
             counters[b, C_NEWTON] += its
             if safe:
                 counters[b, C_SAFE] += 1

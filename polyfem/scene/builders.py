@@ -64,8 +64,9 @@ def step_advice(point: ScenePoint) -> list:
             f"= {v['run']['equilibrium_correction']!r} the shear channel's discrete noise is "
             "uncorrected and the equilibrium depends on dt (chi = 6, tau_c/10: tip <y^2> -9.5 %; "
             "chi = 3, L/lp = 1e-3: <kappa^2> -8 % at tau/1000; docs/chi3_curvature_bias.md); "
-            "run.equilibrium_correction = 'bending+shear' measured (Rayleigh rotations) +0.05 +- 0.43 % and "
-            "-0.07 +- 0.45 % there, and run.integrator = 'metropolis' is exact at any dt")
+            "run.equilibrium_correction = 'all' (the default) measured +0.25 +- 0.24 % at chi = "
+            "6, tau_c/10 (Rayleigh rotations), and run.integrator = 'metropolis' is exact at any "
+            "dt")
     corrected = {"bending": (), "none": (), "bending+shear": (),
                  "all": ("axial",)}[v["run"]["equilibrium_correction"]]
     if ("end_to_end_msd" in v["observe"] and v["boundary"]["kind"] in ("free", "hinged")
@@ -78,10 +79,11 @@ def step_advice(point: ScenePoint) -> list:
             notes.append(
                 f"observe.end_to_end_msd: the axial stretch (2 kT L/EA, {100 * share:.2g} % of "
                 f"the MSD plateau) relaxes in {tau_axial:.2g} s, faster than run.dt = {dt:.3g} s; "
-                "the theta step samples a dt-dependent share of it, so the MSD at lags <= 0.1 "
+                f"with run.equilibrium_correction = {v['run']['equilibrium_correction']!r} the "
+                "theta step samples a dt-dependent share of it, so the MSD at lags <= 0.1 "
                 "tau_c depends on dt (free, L = 10 um: -5.5 % at 0.1 tau_c from tau_c/10^4 to "
-                "tau_c/300, docs/reproduction.md section 6a); the summary's 'discretised model' "
-                "row is the reference at this dt and states the sampled share")
+                "tau_c/300, docs/reproduction.md section 6a); run.equilibrium_correction = "
+                "'all' (the default) samples all of it at any dt")
     from ..dynamics.drag import thermal_kick
 
     kick = thermal_kick(ph["kT"], dt, ph["drag_coefficient"], l0)

@@ -244,12 +244,15 @@ KEYS: Tuple[Key, ...] = (
        "s", **_POS, default_doc="'tau/100' (paper)"),
     _K("run.steps_per_decade", "integer", None, "'paper' schedule only: steps per decade of "
        "collection time.", low=1, high=10 ** 7, default_doc="90 (paper)"),
-    _K("run.equilibrium_correction", "choice", "bending",
-       "Strain channels whose discrete-FDT correction is on (docs/model.md section 5): "
-       "'bending' (default: exact equilibrium of every bending mode at any dt), 'none' (plain "
+    _K("run.equilibrium_correction", "choice", "all",
+       "Strain channels whose discrete-FDT correction is on (docs/model.md section 5): 'all' "
+       "(default: every linear mode of the axial, shear and bending strains has its exact "
+       "equilibrium at any dt, so the axial stretch and the shear are sampled whatever modes "
+       "the step resolves), 'bending+shear', 'bending' (the default before 2026-12-22: axial "
+       "stretch cooled by 1/(1 + lambda dt/2), shear likewise), or 'none' (plain "
        "fluctuation-dissipation noise; with rotational_drag = 'rayleigh' this is the seed "
-       "paper's 'rotations damped, not thermalized'), 'bending+shear', or 'all' (exact for the "
-       "linear regime only).", choices=("bending", "none", "bending+shear", "all"),
+       "paper's 'rotations damped, not thermalized').",
+       choices=("bending", "none", "bending+shear", "all"),
        dimensions=(2,)),
     _K("run.fixman_correction", "boolean", False,
        "'theta' only: add the Fixman force -(kBT/2) grad ln det Z of the axial and shear "
