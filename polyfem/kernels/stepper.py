@@ -63,8 +63,7 @@ from .element import (
     stress_offset_energy,
 )
 from .fixman import fixman_force, fixman_work
-from .noise import (_anisotropic_impulse, _fdt_impulse, _fdt_stress_offset, _impulse,
-                    _unit_impulse)
+from .noise import _anisotropic_impulse, _fdt_impulse, _fdt_stress_offset, _impulse, _unit_impulse
 from .rng import fill_normals
 
 __all__ = ["COUNTER_NAMES", "N_COUNTERS", "STATUS_OK", "STATUS_FAILED", "StepperConfig",
