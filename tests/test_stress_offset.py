@@ -27,7 +27,7 @@ def _filament(measure="reissner"):
 def _offsets(fil, rng, theta=1.0, kT=0.7, channels=CHANNELS, measure=None, q=None):
     nel = fil.elements
     z = rng.standard_normal(3 * nel)
-    out = np.zeros((nel, 4))
+    out = np.zeros((nel, 5))
     work = kel.make_work()
     code = fil.measure_code if measure is None else measure
     q = fil.reference_state() if q is None else q
@@ -111,6 +111,16 @@ def test_offsets_fast_path_equals_the_section_cholesky_path(channels):
         np.testing.assert_allclose(a[:, 3], a[:, 0] / fil.params[:, 0], rtol=1e-13)
     else:
         assert np.isnan(a[:, 3]).all()
+    # the shear predictor only where 12 EI/(k_sGA l0^2) < 1 (here 12 * 3/(5 * 0.11) = 65)
+    assert np.isnan(a[:, 4]).all()
+    stiff = Filament(2.0, 6, LinearLaw(50.0, 500.0, 0.3))
+    c, _ = _offsets(stiff, np.random.default_rng(2), channels=ch, measure=kel.MODE_FAST)
+    d, _ = _offsets(stiff, np.random.default_rng(2), channels=ch, measure=kel.MODE_CUSTOM_LAW)
+    np.testing.assert_allclose(c, d, rtol=1e-13, atol=0)
+    if ch[1]:
+        np.testing.assert_allclose(c[:, 4], c[:, 1] / stiff.params[:, 1], rtol=1e-13)
+    else:
+        assert np.isnan(c[:, 4]).all()
 
 
 def test_offset_impulse_is_the_dead_fdt_impulse_to_first_order():

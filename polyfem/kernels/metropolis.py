@@ -364,7 +364,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
     xr = np.zeros(n)
     ctmp = np.zeros(nel)
     stmp = np.zeros(nel)
-    no_offset = np.zeros((0, 4))  # the theta step's stress offsets: none here
+    no_offset = np.zeros((0, 5))  # the theta step's stress offsets: none here
     cr = np.zeros(nel)
     sr = np.zeros(nel)
     h = dt

@@ -118,15 +118,23 @@ def _channel_factor_times(stiff, channels, z0, z1, z2):
     return (l00 * z0, l10 * z0 + l11 * z1, l20 * z0 + l21 * z1 + l22 * z2)
 
 
+#: The implicit step's predictor sets an element's shear strain to its shifted rest value
+#: where the shear is stiffer than the bending at the element scale, Timoshenko parameter
+#: 12 EI/(k_sGA l0^2) below this (the stiff limit holds there; where the shear is soft its
+#: target is not where the step ends).
+SHEAR_PREDICTOR_PHI = 1.0
+
+
 @njit(cache=True, nogil=True)
 def _fdt_stress_offset(q, theta, kT, l0, params, response, measure, channels, z, offset,
                        work, grad, stiff):
     """The discrete-FDT correction in follower form: per-element stress offsets
     s_e = sqrt((2 theta - 1) kT/l0) L_e z_e/theta (pN; pN um for bending) into
     offset[:, :3], L_e L_e^T = D_e the section tangent at q restricted to the corrected
-    channels, and the rest-strain shift (D_e^-1 s_e)_eps of the axial strain into
-    offset[:, 3] (NaN if the axial channel is not corrected; the implicit step's
-    predictor).
+    channels, and the rest-strain shifts (D_e^-1 s_e) of the axial strain into
+    offset[:, 3] and of the shear strain into offset[:, 4], the implicit step's predictor
+    (NaN where the channel is not corrected, and for the shear of an element with
+    12 EI/(k_sGA l0^2) >= :data:`SHEAR_PREDICTOR_PHI`).
     Held in the implicit step's energy as -l0 s_e . strain_e(q') (the rest strains
     shifted by D_e^-1 s_e), they give the impulse h theta l0 B_e(q')^T s_e: the dead
     impulse of :func:`_fdt_impulse` to first order, but along the strain gradients at
@@ -141,6 +149,9 @@ def _fdt_stress_offset(q, theta, kT, l0, params, response, measure, channels, z,
             for i in range(3):
                 offset[e, i] = (scale * math.sqrt(params[e, i]) * channels[i] * z[3 * e + i])
             offset[e, 3] = (offset[e, 0] / params[e, 0] if channels[0] != 0.0 else np.nan)
+            stiff_shear = 12.0 * params[e, 2] < SHEAR_PREDICTOR_PHI * params[e, 1] * l0[e] ** 2
+            offset[e, 4] = (offset[e, 1] / params[e, 1] if channels[1] != 0.0 and stiff_shear
+                            else np.nan)
         return
     for e in range(nel):
         element_strain_gradients(q, e, l0[e], params[e], response, measure, grad, stiff, work)
@@ -157,3 +168,5 @@ def _fdt_stress_offset(q, theta, kT, l0, params, response, measure, channels, z,
         r1 = (w1 - l21 * r2) / l11 if l11 > 0 else 0.0
         r0 = (w0 - l10 * r1 - l20 * r2) / l00 if l00 > 0 else 0.0
         offset[e, 3] = r0 if channels[0] != 0.0 else np.nan
+        stiff_shear = 12.0 * stiff[2, 2] < SHEAR_PREDICTOR_PHI * stiff[1, 1] * l0[e] ** 2
+        offset[e, 4] = r1 if channels[1] != 0.0 and stiff_shear else np.nan

@@ -257,16 +257,14 @@ def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
 
 @njit(cache=True, nogil=True)
 def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
-    """out = q0 with every element's axial strain set to its shifted rest value
-    (offset[:, 3]; NaN keeps the strain), shear strains and rotations kept, the chain
-    rebuilt from node 0; fixed DOFs other than node 0's keep their values (the Newton
-    iteration removes the mismatch). It is the stiff limit (lambda h >> 1) of the axial
-    channel's response to its stress offset: starting there, the net axial force of the
-    first Newton iterate is small, so its geometric stiffness stays that of the slow
-    modes (without it, Newton needed 4-7 iterations per step instead of 2-3 and at
-    chi = 6 fell back to the safeguarded iteration). The shear strain is not predicted:
-    where the shear is soft its target is not its stiff limit (measured: more
-    iterations at chi = 6). c0, s0: cos/sin of psibar at q0."""
+    """out = q0 with the axial strain of every element, and the shear strain of every
+    shear-stiff one, set to the shifted rest values offset[:, 3], offset[:, 4] (NaN keeps
+    the strain), the rotations kept and the chain rebuilt from node 0; fixed DOFs other
+    than node 0's keep their values (the Newton iteration removes the mismatch). It is
+    the stiff limit (lambda h >> 1) of those channels' response to their stress offsets:
+    starting there, the net axial and shear forces of the first Newton iterate are small,
+    so its geometric stiffness stays that of the slow modes (docs/model.md section 5
+    has the iteration counts with and without it). c0, s0: cos/sin of psibar at q0."""
     n = q0.shape[0]
     nel = l0.shape[0]
     for i in range(0, n, 3):
@@ -284,6 +282,8 @@ def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
         b = (-dx * s + dy * c) * inv
         if not math.isnan(offset[e, 3]):
             a = 1.0 + offset[e, 3]
+        if not math.isnan(offset[e, 4]):
+            b = offset[e, 4]
         out[i0 + 3] = out[i0] + l0[e] * (a * c - b * s)
         out[i0 + 4] = out[i0 + 1] + l0[e] * (a * s + b * c)
     for i in range(n):
@@ -298,8 +298,8 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
     """One implicit step; returns (ok, iterations, used_safeguard). On success q
     holds the new state and (if need_force) fq = f(q), without the offsets. c0, s0:
     cos/sin of the elements' psibar at q0 (in); cq, sq: at the returned q (out); ct,
-    st: scratch; offset (nel, 4) the step's stress offsets and axial rest-strain shift
-    (:func:`polyfem.kernels.noise._fdt_stress_offset`), or (0, 4) for none; with
+    st: scratch; offset (nel, 5) the step's stress offsets and rest-strain shifts
+    (:func:`polyfem.kernels.noise._fdt_stress_offset`), or (0, 5) for none; with
     offsets, plain Newton starts from the predictor :func:`_rest_strain_predictor`."""
     n = q0.shape[0]
     cvec = ws[0]
@@ -518,7 +518,7 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
     # the axial and shear channels of the FDT correction act as stress offsets held in the
     # implicit step (follower form, _fdt_stress_offset); bending alone as a dead impulse
     follower = fdt and theta > 0.5 and (fdt_channels[0] != 0.0 or fdt_channels[1] != 0.0)
-    offset = np.zeros((nel if follower else 0, 4))
+    offset = np.zeros((nel if follower else 0, 5))
     status[b] = STATUS_OK
     st[0] = bridge_state[b]
     qb = q[b]
