@@ -259,8 +259,10 @@ def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
 def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
     """out = q0 with the axial strain of every element, and the shear strain of every
     shear-stiff one, set to the shifted rest values offset[:, 3], offset[:, 4] (NaN keeps
-    the strain), the rotations kept and the chain rebuilt from node 0; fixed DOFs other
-    than node 0's keep their values (the Newton iteration removes the mismatch). It is
+    the strain), the rotations kept and the chain rebuilt from node 0; a held position of
+    the last node (hinged ends) has the rebuilt chain's mismatch there spread linearly
+    over the nodes, and every fixed DOF keeps its value (the Newton iteration removes any
+    mismatch left). It is
     the stiff limit (lambda h >> 1) of those channels' response to their stress offsets:
     starting there, the net axial and shear forces of the first Newton iterate are small,
     so its geometric stiffness stays that of the slow modes (docs/model.md section 5
@@ -286,6 +288,14 @@ def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
             b = offset[e, 4]
         out[i0 + 3] = out[i0] + l0[e] * (a * c - b * s)
         out[i0 + 4] = out[i0 + 1] + l0[e] * (a * s + b * c)
+    # a held end position (hinged ends): spread the rebuilt chain's mismatch there linearly
+    # along the nodes instead of leaving it all in the last element
+    last = n - 3
+    for comp in range(2):
+        if not free[last + comp]:
+            miss = out[last + comp] - q0[last + comp]
+            for i in range(1, nel + 1):
+                out[3 * i + comp] -= miss * i / nel
     for i in range(n):
         if not free[i]:
             out[i] = q0[i]
