@@ -248,6 +248,11 @@ def msd_predictions(t, boundary, length, bending_stiffness, axial_stiffness, dra
 #: against the mode sum with it when it samples at least 1 - this share; in between, only
 #: the discretised model's row is valid.
 STRETCH_SAMPLED_NONE = 0.01
+#: ... and only at lags where the discretised model's exact linear response (this mesh, this
+#: dt) is within this fraction of that continuum mode sum: elsewhere the continuum is not
+#: what the model converges to at this resolution, and the row would flag the mesh, not
+#: the simulation
+MSD_CONTINUUM_AGREEMENT = 0.02
 
 
 #: Below this |deflection|/L the linear cantilever is the reference for a tip force.
@@ -486,25 +491,36 @@ def comparison_rows(point: Mapping) -> list:
             for frac in MSD_REPORT_LAGS:
                 i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
                 if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
-                    if continuum is not None:
+                    # the continuum is a reference only where this mesh and dt reproduce it
+                    gap = (None if disc is None or continuum is None
+                           else disc[i] / continuum[i] - 1.0)
+                    if continuum is not None and (gap is None
+                                                  or abs(gap) <= MSD_CONTINUUM_AGREEMENT):
                         rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
                                          se[i], continuum[i], name))
                     if disc is not None:
+                        extra = ("" if gap is None or abs(gap) <= MSD_CONTINUUM_AGREEMENT
+                                 else f"; the continuum {name.split(' (')[0]} differs from it "
+                                 f"by {100 * gap:+.3g} % here, not shown")
                         rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
                                          se[i], disc[i], "discretised model, exact linear "
-                                         f"response ({tm.get('discrete_model', '')})"))
+                                         f"response ({tm.get('discrete_model', '')}){extra}"))
         share = ("not sampled" if sampled is None else
                  f"this step samples {100 * sampled:.3g} % of it; the discretised-model rows "
                  "include that share")
-        last = ref[-1] if continuum is None else continuum[-1]
         plateau = (tm["plateau_with_stretch"] if continuum is not None and continuum is not ref
                    else tm["plateau"])
+        if disc is not None:
+            last, against = disc[-1], "discretised model, exact linear response"
+        elif continuum is not None:
+            last, against = continuum[-1], name
+        else:
+            last, against = None, "none valid at this share"
         rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
-                         last if continuum is not None else None,
-                         f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
-                         f"{100 * tm['stretch_share']:.2g} % ({share}); theory: "
-                         + (name if continuum is not None else "none valid at this share")
-                         + f" (plateau {plateau:.4g})"))
+                         last, f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
+                         f"{100 * tm['stretch_share']:.2g} % ({share}); theory: {against}"
+                         + (f" (continuum plateau {plateau:.4g})" if continuum is not None
+                            else "")))
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]
