@@ -62,8 +62,9 @@ def test_fixman_hinged_mean_square_end_to_end_at_L_0_6_lp():
 
 @pytest.mark.long
 def test_fixman_hinged_at_L_2_lp():
-    """L = 2 lp, N = 10, dt = tau_1/100, 4 x 3200 tau_1 (~10 min): <R^2> and <kappa^2> to
-    4 SE at SE <= 0.25 %; the 1/R weight moves <R^2> by -5.1 % from the free chain."""
-    r2, k2, exact = _run(2.0, 10, 100, 3200, seed=22)
+    """L = 2 lp, N = 10, dt = tau_1/100, 4 x 4000 tau_1 (~13 min): <R^2> and <kappa^2> to
+    4 SE at SE <= 0.25 %; the 1/R weight moves <R^2> by -5.1 % from the free chain. (At
+    4 x 3200 tau_1 the <kappa^2> SE came out 0.27 % with the default correction 'all'.)"""
+    r2, k2, exact = _run(2.0, 10, 100, 4000, seed=22)
     _check(r2, exact["mean_square"], 0.0025)
     _check(k2, exact["mean_square_curvature"], 0.0025)
