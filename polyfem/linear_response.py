@@ -12,7 +12,7 @@ For C-orthonormal modes (lambda_j, phi_j) of K phi = lambda C phi, the theta
 method makes each mode an AR(1) process with one-step correlation
 rho_j = (1 - (1 - theta) h_j)/(1 + theta h_j), h_j = lambda_j dt (T§6), and
 stationary variance kT/lambda_j if its strain channel carries the discrete-FDT
-correction (``equilibrium_correction``: bending by default; axial, shear) or
+correction (``equilibrium_correction``: all three by default, or any of axial, shear, bending) or
 (kT/lambda_j)/(1 + (theta - 1/2) h_j) otherwise; a mode's variance is interpolated by the
 share of its strain energy in the corrected channels.
 
