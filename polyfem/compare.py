@@ -521,6 +521,18 @@ def comparison_rows(point: Mapping) -> list:
                          f"{100 * tm['stretch_share']:.2g} % ({share}); theory: {against}"
                          + (f" (continuum plateau {plateau:.4g})" if continuum is not None
                             else "")))
+    elif msd and not tm and np.size(msd.get("t", [])) and point.get("tau_c"):
+        # no MSD theory holds here (nonlinear deflections, or grafted ends): the measurement
+        # is shown at the report lags with no theory beside it
+        t = np.asarray(msd["t"], float)
+        tau = point["tau_c"]
+        for frac in MSD_REPORT_LAGS:
+            i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
+            if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
+                rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", msd["value"][i],
+                                 msd["se"][i], None, "no theory holds here (the mode sums are "
+                                 f"linear in the deflection: L/lp <= {LINEAR_MSD_LIMIT:g}, "
+                                 "free or hinged ends)"))
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]

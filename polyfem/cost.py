@@ -131,7 +131,9 @@ def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
     steps = int(sum(seg.steps for seg in build_schedule(point).segments()))
     n = max(0, int(point.values["ensemble"]["realizations"]) - int(done))
     integrator = point.values["run"].get("integrator", "theta")
-    if integrator == "theta" and point.values["run"].get("fixman_correction"):
+    from .scene.builders import fixman_force_on
+
+    if integrator == "theta" and fixman_force_on(point):
         integrator = "theta+fixman"  # the trapezoidal force solves each step twice
     one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el, integrator,
                                                          int(point.physics.get("dimension", 2)))

@@ -265,8 +265,17 @@ def test_check_says_when_the_plain_theta_step_samples_the_rigid_measure(capsys):
     scene = Path(__file__).resolve().parents[1] / "examples" / "ex09_free_actin_fixman.toml"
     assert main(["check", str(scene), "--set", "run.fixman_correction=false"]) == 0
     out = capsys.readouterr().out
-    assert "note: L/lp = 4: the plain theta step" in out and "run.fixman_correction = true" in out
+    assert "note: L/lp = 4: the plain theta step" in out
+    assert "run.fixman_correction = 'auto' (the default)" in out
     assert main(["check", str(scene)]) == 0
+    assert "note:" not in capsys.readouterr().out
+    assert main(["check", str(scene), "--set", "run.fixman_correction=auto"]) == 0
+    assert "note:" not in capsys.readouterr().out
+    # grafted ends: the force is not validated there, so 'auto' leaves it off and says so
+    assert main(["check", str(scene), "--set", "boundary.kind=grafted", "--set",
+                 "run.fixman_correction=auto"]) == 0
+    out = capsys.readouterr().out
+    assert "not validated for grafted ends" in out and "run.integrator = 'metropolis'" in out
     assert "note:" not in capsys.readouterr().out
     assert main(["check", "--default"]) == 0
     assert "note:" not in capsys.readouterr().out

@@ -262,3 +262,52 @@ def test_flexible_msd_at_L_4_lp_does_not_move_when_dt_is_halved_below_the_kick_r
     se = math.hypot(se_c, se_f)
     assert se <= 0.0025 * fine, (coarse, fine, se)
     assert abs(coarse - fine) <= 4 * se, (coarse, fine, se)
+
+
+@pytest.mark.parametrize("extra, ratio, on", [
+    ("", 4.0, True),                                    # free actin, L = 4 lp: on
+    ("", 0.6, True),
+    ("", 0.01, False),                                  # stiff: the bias is < 0.1 %
+    ("[run]\nfixman_correction = false\n", 4.0, False),  # as given
+    ("[run]\nintegrator = 'metropolis'\n", 4.0, False),  # exact without it
+    ("[fluid]\ndrag_matrix = 'consistent'\n", 4.0, False),
+    ("[fluid]\nrotational_drag = 'thermalized'\n", 4.0, False),
+    ("[fluid]\nfriction = 'anisotropic'\n", 4.0, False),
+])
+def test_auto_fixman_force_is_on_for_flexible_filaments_where_the_model_accepts_it(
+        extra, ratio, on):
+    """run.fixman_correction = 'auto' (the default) turns the force on for L/lp >=
+    FIXMAN_AUTO_RATIO where the step accepts it, and off elsewhere, without an error; the
+    step line of the work record says which ran, and `check` no longer advises the force
+    for a flexible filament that has it."""
+    from polyfem.scene import build_simulation, parse_scene
+    from polyfem.scene.builders import step_advice
+
+    text = ("[filament]\nlength = 10.0\nelements = 10\n[material]\nmodel = 'isotropic'\n"
+            f"persistence_length = {10.0 / ratio}\nnu = 0.3\n[boundary]\nkind = 'free'\n"
+            "[observe]\nend_to_end = {}\n")
+    head, _, tail = text.partition("[observe]")
+    scene = parse_scene(head + extra + "[observe]" + tail)
+    sim = build_simulation(scene.points[0])
+    assert sim.model.fixman is on
+    assert sim.model.integrator.describe().get("fixman_correction", False) is on
+    if on:
+        assert sim.model.drag.rotational == "rayleigh"
+        assert not any("rigid-constraint" in a for a in step_advice(scene.points[0]))
+
+
+def test_auto_fixman_force_is_off_for_shear_soft_filaments():
+    """A flexible shear-soft filament (chi = 3, L = 2 lp: thermal shear angle ~0.2 rad >
+    0.03): 'auto' leaves the force off (the step cannot take it) instead of refusing the
+    scene, and `check` names the Metropolis step for it."""
+    from polyfem.scene import build_simulation, parse_scene
+    from polyfem.scene.builders import step_advice
+
+    text = ("[filament]\nlength = 10.0\nelements = 10\n[material]\n"
+            "model = 'transversely-isotropic'\nE1 = 1.2e6\nnu = 0.3\nchi = 3\n"
+            "[boundary]\nkind = 'free'\n[observe]\nend_to_end = {}\n")
+    point = parse_scene(text).points[0]
+    assert point.values["filament"]["length"] / point.physics["persistence_length"] > 1.5
+    sim = build_simulation(point)
+    assert not sim.model.fixman
+    assert any("run.integrator = 'metropolis'" in a for a in step_advice(point))

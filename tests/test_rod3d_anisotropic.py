@@ -124,6 +124,25 @@ def test_bad_friction_arguments_are_refused():
 
 
 # -- equilibrium -------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_free_chain_at_0_6_lp_is_exact_with_anisotropic_friction():
+    """The default-suite version of the long test below: free circular rod, L = 0.6 lp,
+    N = 10, zeta_par = zeta_perp/2 about each node's director, dt = 1/lambda_1, 16
+    realizations of 12000 compiled chain-proposal steps from exact draws (as the isotropic
+    test in tests/test_rod3d_free_chain.py). <R^2> against the exact discrete chain, 4 SE,
+    SE <= 0.25 % (measured 0.99891 +- 0.00084, acceptance 0.572, ~17 s). Power: a 1 %
+    error is 12 SE; the continuum worm-like chain is > 4 SE away. The friction's shape
+    dependence matters less here than at L/lp = 2 (the long test's negative control)."""
+    value, se, exact, continuum, acceptance = free_chain_mean_square(
+        0.6, 1.0, 12000, 43, friction="anisotropic", parallel_drag_ratio=0.5)
+    print(f"anisotropic, L/lp = 0.6: <R^2>/exact = {value / exact:.5f} +- "
+          f"{se / exact:.5f}, acceptance {acceptance:.3f}")
+    assert se / exact <= 0.0025, se / exact
+    assert abs(value - exact) < 4 * se, (value / exact, se / exact)
+    assert abs(value - continuum) > 4 * se
+    assert acceptance > 0.1
+
+
 @pytest.mark.long
 def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction():
     """Free circular rod, L = 2 um = 2 lp, N = 10 (as tests/test_rod3d_free_chain.py),

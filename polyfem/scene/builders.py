@@ -17,6 +17,16 @@ if TYPE_CHECKING:  # pragma: no cover
 #: per-cent level (docs/model.md section 10.4): `check` and `run` say so.
 RIGID_MEASURE_ADVICE_RATIO = 0.5
 
+#: From this L/lp on, ``run.fixman_correction = "auto"`` turns the Fixman force on where the
+#: model accepts it (docs/model.md section 10.4): the plain step's <kappa^2> is measured
+#: +0.35 to +0.5 % hot at L/lp = 0.1 and +1.5 to +2 % at 0.6 (docs/benchmarks.md, regime
+#: map), and the force doubles the cost of a step, which a stiff filament does not need.
+FIXMAN_AUTO_RATIO = 0.02
+#: the ends for which the automatic Fixman force is measured against the exact chain
+#: (grafted ends: not yet; at L = 2 lp, N = 5, tau_c/1000 the plain step's tip <y^2> is
+#: +3.9 +- 0.4 % and the corrected one's -4.5 +- 0.4 %, docs/model.md section 10.4)
+FIXMAN_AUTO_BOUNDARIES = ("free", "hinged")
+
 
 #: Above this rms thermal displacement per step (element lengths) `check` and `run` say
 #: that the theta step is far from its continuum (docs/benchmarks.md, the issue-10 grid).
@@ -29,6 +39,38 @@ SHEAR_ADVICE_PHI = 0.3
 #: the end-to-end MSD notes the dt-dependent stretch share (docs/reproduction.md 6a) when
 #: the stretch 2 kT L/EA is at least this fraction of the bending plateau L^4/(90 lp^2)
 STRETCH_ADVICE_SHARE = 0.005
+
+
+def fixman_force_on(point: ScenePoint) -> bool:
+    """Whether the theta step of a 2-D Brownian point carries the Fixman force: ``true``
+    as given, ``false`` as given, and ``"auto"`` (the default) on where it applies and the
+    filament needs it: L/lp >= :data:`FIXMAN_AUTO_RATIO`, ends in
+    :data:`FIXMAN_AUTO_BOUNDARIES`, a lumped isotropic drag without shear-rate damping, a
+    physical rotational drag ('auto', 'rayleigh' or a number > 0 pN s) and small thermal
+    shear angles sqrt(kBT/(k_sGA l0)) <= FIXMAN_SHEAR_LIMIT (rad)."""
+    v, ph = point.values, point.physics
+    run = v["run"]
+    given = run.get("fixman_correction", "auto")
+    if given is not True and given != "auto":
+        return False
+    if given is True:
+        return True
+    if (point.dimension != 2 or ph["mode"] != "brownian"
+            or run.get("integrator", "theta") != "theta"):
+        return False
+    from ..dynamics.model import FIXMAN_SHEAR_LIMIT
+
+    fluid = v["fluid"]
+    rot = fluid["rotational_drag"]
+    physical_rotation = rot in ("auto", "rayleigh") or (
+        not isinstance(rot, str) and float(rot) > 0.0)
+    shear_angle = math.sqrt(ph["kT"] / (ph["shear_stiffness"] * ph["element_length"]))
+    return bool(v["filament"]["length"] / ph["persistence_length"] >= FIXMAN_AUTO_RATIO
+                and v["boundary"]["kind"] in FIXMAN_AUTO_BOUNDARIES
+                and fluid.get("drag_matrix", "lumped") == "lumped"
+                and fluid.get("friction", "isotropic") == "isotropic"
+                and float(fluid.get("shear_damping_time", 0.0) or 0.0) == 0.0
+                and physical_rotation and shear_angle <= FIXMAN_SHEAR_LIMIT)
 
 
 def step_advice(point: ScenePoint) -> list:
@@ -48,17 +90,23 @@ def step_advice(point: ScenePoint) -> list:
         return []
     notes = []
     ratio = v["filament"]["length"] / ph["persistence_length"]
-    if ratio >= RIGID_MEASURE_ADVICE_RATIO and not v["run"]["fixman_correction"]:
+    fixman = fixman_force_on(point)
+    if ratio >= RIGID_MEASURE_ADVICE_RATIO and not fixman:
         notes.append(
             f"L/lp = {ratio:.3g}: the plain theta step freezes the axial and shear strains and "
             "samples the rigid-constraint measure, not the model's (free ends: <R^2> -0.4 % at "
-            "L/lp = 0.6, -5 % at 4; hinged: midpoint <y^2> -13 % at 0.6; docs/model.md section "
-            "10.4); set run.fixman_correction = true and fluid.rotational_drag = 'rayleigh', or "
-            "run.integrator = 'metropolis'")
+            "L/lp = 0.6, -5 % at 4; hinged: midpoint <y^2> -13 % at 0.6; grafted: tip <y^2> "
+            "+3.9 % at L/lp = 2, N = 5; docs/model.md section 10.4); "
+            + ("the Fixman force is not validated for grafted ends (it overshoots to -4.5 % "
+               "there); use run.integrator = 'metropolis' (exact at any dt)"
+               if v["boundary"]["kind"] == "grafted" else
+               "run.fixman_correction = 'auto' (the default) adds the Fixman force where the "
+               "drag is lumped and isotropic, the rotational drag physical and the shear "
+               "stiff, or use run.integrator = 'metropolis' (exact at any dt)"))
     dt, l0 = point.seconds["run.dt"], ph["element_length"]
     phi = 12.0 * ph["bending_stiffness"] / (ph["shear_stiffness"] * l0 ** 2)
     if (phi >= SHEAR_ADVICE_PHI and "shear" not in v["run"]["equilibrium_correction"]
-            and v["run"]["equilibrium_correction"] != "all" and not v["run"]["fixman_correction"]):
+            and v["run"]["equilibrium_correction"] != "all" and not fixman):
         notes.append(
             f"shear-soft elements (12 EI/(k_sGA l0^2) = {phi:.3g}): with run.equilibrium_correction "
             f"= {v['run']['equilibrium_correction']!r} the shear channel's discrete noise is "
@@ -135,7 +183,7 @@ def build_drag(point: ScenePoint, filament):
                  parallel_ratio=fluid["parallel_drag_ratio"])
     run = point.values["run"]
     if rot == "auto" and (run.get("integrator", "theta") != "theta"
-                          or run.get("fixman_correction", False)):
+                          or fixman_force_on(point)):
         # the exact-equilibrium steps need no friction tuned to dt: the physical one
         rot = "rayleigh"
     if rot == "thermalized":
@@ -213,7 +261,7 @@ def build_simulation(point: ScenePoint):
     else:
         integrator = ThetaMethod(theta=point.values["run"]["theta"],
                                  equilibrium_correction=channels,
-                                 fixman_correction=point.values["run"]["fixman_correction"])
+                                 fixman_correction=fixman_force_on(point))
     model = BrownianFilament(filament, drag, point.values["fluid"]["kT"], integrator,
                              loads=_load_vector(point, filament))
     for advice in step_advice(point):

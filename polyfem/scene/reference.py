@@ -42,6 +42,8 @@ def keys_markdown() -> str:
             allowed = (">= 0" if not key.low_open else "> 0") + " (time expression)"
         if key.kind == "boolean":
             allowed = "true, false"
+        if key.kind == "boolean-or-choice":
+            allowed = "true, false, " + ", ".join(f"'{c}'" for c in key.choices)
         doc = key.doc.replace("<", "&lt;").replace(">", "&gt;")
         if key.dimensions != (2, 3):
             doc = f"**{key.dimensions[0]}-D only.** " + doc

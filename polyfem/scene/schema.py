@@ -254,13 +254,17 @@ KEYS: Tuple[Key, ...] = (
        "paper's 'rotations damped, not thermalized').",
        choices=("bending", "none", "bending+shear", "all"),
        dimensions=(2,)),
-    _K("run.fixman_correction", "boolean", False,
+    _K("run.fixman_correction", "boolean-or-choice", "auto",
        "'theta' only: add the Fixman force -(kBT/2) grad ln det Z of the axial and shear "
        "strains that the implicit step freezes, so that it samples the flexible Boltzmann "
        "distribution of the discretised model, not the rigid-constraint one (docs/THEORY.md "
-       "section 10, docs/model.md section 10.4). Needs fluid.drag_matrix = 'lumped', "
-       "isotropic friction and a physical rotational drag ('auto' then means 'rayleigh').",
-       dimensions=(2,)),
+       "section 10, docs/model.md section 10.4). true needs fluid.drag_matrix = 'lumped', "
+       "isotropic friction, a physical rotational drag ('auto' then means 'rayleigh') and "
+       "thermal shear angles <= 0.03 rad per element. 'auto': on where those hold, the ends "
+       "are free or hinged (grafted ends: not yet validated) and L/lp >= 0.02 (below, the "
+       "bias it removes is estimated under 0.1 % and it would double the cost of a step), "
+       "off elsewhere; the summary's step line says which ran.",
+       choices=("auto",), dimensions=(2,)),
     _K("run.initial", "choice", "equilibrium",
        "Initial state: 'equilibrium' (a draw from the discrete model's equilibrium; exact for "
        "free and grafted ends, linearised for hinged; in 3-D the exact chain) or 'straight' "

@@ -59,6 +59,7 @@ def _expected(key: Key) -> str:
             "number-or-vector": f"a number (2-D) or three numbers [x, y, z] (3-D) ({key.unit})",
             "integer": f"an integer in {_range_phrase(key)}",
             "integer-or-choice": f"an integer in {_range_phrase(key)}{alt}",
+            "boolean-or-choice": f"true or false{alt}",
             }.get(key.kind, f"a number in {_range_phrase(key)}{alt}")
 
 
@@ -75,7 +76,7 @@ def _check_value(key: Key, value, path: Optional[str] = None):
     real = isinstance(value, Real) and not isinstance(value, bool)
     if kind == "string":
         ok = isinstance(value, str)
-    elif kind == "boolean":
+    elif kind == "boolean" or (kind == "boolean-or-choice" and not isinstance(value, str)):
         ok = isinstance(value, bool)
     elif kind in ("pair", "vector") or (kind == "number-or-vector"
                                         and isinstance(value, (list, tuple))):
@@ -472,7 +473,7 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
     fluid = data["fluid"]
     frictions = _each(fluid.get("friction", "isotropic"))
     matrices = _each(fluid.get("drag_matrix", "lumped"))
-    if run.get("fixman_correction"):
+    if any(f is True for f in _each(run.get("fixman_correction", "auto"))):
         if run.get("integrator") != "theta":
             errors.append("run.fixman_correction: only for run.integrator = 'theta' (the other "
                           f"steps are exact without it); got {run.get('integrator')!r}")
