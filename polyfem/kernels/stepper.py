@@ -250,19 +250,84 @@ def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
         sout[e] = sn
         out[i0 + 3] = out[i0] + l0[e] * (an * cn - bn * sn)
         out[i0 + 4] = out[i0 + 1] + l0[e] * (an * sn + bn * cn)
+    _hold_far_end_by_rotation(q, dq, alpha, free, out, cout, sout)
     for i in range(n):
         if not free[i]:
             out[i] = q[i] + alpha * dq[i]
 
 
 @njit(cache=True, nogil=True)
-def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
+def _hold_far_end_by_rotation(q, dq, alpha, free, out, cout, sout):
+    """Hinged ends (one position component of the last node held, rotations and interior
+    nodes free; node 0 stays where the rebuild put it): turn the rebuilt chain ``out``
+    rigidly about node 0, rotations and
+    cos/sin of psibar included, so that the held component lands on q + alpha dq. A rigid
+    rotation leaves every strain unchanged, so the O(dq^2) mismatch of the rebuilt chain at
+    the held end is not put into the last element's axial or shear strain (where EA or
+    k_sGA made the next Newton iterate diverge for flexible chains); the turn is O(dq^2),
+    so the update still agrees with q + alpha dq to first order. Any other pattern of
+    fixed DOFs: nothing."""
+    n = q.shape[0]
+    last = n - 3
+    if (free[last] and free[last + 1]) or not (free[last] or free[last + 1]):
+        return
+    for i in range(3, last):
+        if not free[i]:
+            return
+    if not free[2] or not free[last + 2]:
+        return
+    comp = 1 if not free[last + 1] else 0
+    target = q[last + comp] + alpha * dq[last + comp]
+    x0 = out[0]
+    y0 = out[1]
+    dx = out[last] - x0
+    dy = out[last + 1] - y0
+    r = math.sqrt(dx * dx + dy * dy)
+    if comp == 1:
+        ratio = (target - y0) / r if r > 0.0 else 2.0
+        if abs(ratio) >= 1.0:
+            return
+        phi = math.atan2(dy, dx)
+        # the turn closest to zero that puts the far end's y on the target
+        d1 = math.asin(ratio) - phi
+        d2 = math.pi - math.asin(ratio) - phi
+    else:
+        ratio = (target - x0) / r if r > 0.0 else 2.0
+        if abs(ratio) >= 1.0:
+            return
+        phi = math.atan2(dy, dx)
+        d1 = math.acos(ratio) - phi
+        d2 = -math.acos(ratio) - phi
+    d1 = math.atan2(math.sin(d1), math.cos(d1))
+    d2 = math.atan2(math.sin(d2), math.cos(d2))
+    delta = d1 if abs(d1) <= abs(d2) else d2
+    if delta == 0.0 or abs(delta) > 0.5:
+        return
+    c = math.cos(delta)
+    s = math.sin(delta)
+    for i in range(3, n, 3):
+        px = out[i] - x0
+        py = out[i + 1] - y0
+        out[i] = x0 + c * px - s * py
+        out[i + 1] = y0 + s * px + c * py
+    for i in range(2, n, 3):
+        out[i] += delta
+    for e in range(cout.shape[0]):
+        ce = cout[e]
+        se = sout[e]
+        cout[e] = ce * c - se * s
+        sout[e] = se * c + ce * s
+
+
+@njit(cache=True, nogil=True)
+def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out, cout, sout):
     """out = q0 with the axial strain of every element, and the shear strain of every
     shear-stiff one, set to the shifted rest values offset[:, 3], offset[:, 4] (NaN keeps
     the strain), the rotations kept and the chain rebuilt from node 0; a held position of
-    the last node (hinged ends) has the rebuilt chain's mismatch there spread linearly
-    over the nodes, and every fixed DOF keeps its value (the Newton iteration removes any
-    mismatch left). It is the stiff limit (lambda h >> 1) of those channels' response to
+    the last node (hinged ends) is met by turning the rebuilt chain about node 0
+    (:func:`_hold_far_end_by_rotation`; cout, sout: cos/sin of psibar at ``out``), a
+    mismatch left is spread linearly over the nodes, and every fixed DOF keeps its value
+    (the Newton iteration removes any mismatch left). It is the stiff limit (lambda h >> 1) of those channels' response to
     their stress offsets: starting there, the net axial and shear forces of the first
     Newton iterate are small, so its geometric stiffness stays that of the slow modes
     (docs/model.md section 5 has the iteration counts with and without it). c0, s0:
@@ -288,8 +353,13 @@ def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out):
             b = offset[e, 4]
         out[i0 + 3] = out[i0] + l0[e] * (a * c - b * s)
         out[i0 + 4] = out[i0 + 1] + l0[e] * (a * s + b * c)
-    # a held end position (hinged ends): spread the rebuilt chain's mismatch there linearly
-    # along the nodes instead of leaving it all in the last element
+    # a held end position (hinged ends): turn the rebuilt chain about node 0 onto it (no
+    # strain changes); any other held position: spread the mismatch linearly along the
+    # nodes instead of leaving it all in the last element
+    for e in range(nel):
+        cout[e] = c0[e]
+        sout[e] = s0[e]
+    _hold_far_end_by_rotation(q0, q0, 0.0, free, out, cout, sout)
     last = n - 3
     for comp in range(2):
         if not free[last + comp]:
@@ -325,13 +395,13 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
     nel = l0.shape[0]
     # phase 1: plain Newton from q0 (or from the offsets' predictor)
     if offset.shape[0] > 0:
-        _rest_strain_predictor(q0, c0, s0, l0, free, offset, q)
+        _rest_strain_predictor(q0, c0, s0, l0, free, offset, q, cq, sq)
     else:
         for i in range(n):
             q[i] = q0[i]
-    for e in range(nel):
-        cq[e] = c0[e]
-        sq[e] = s0[e]
+        for e in range(nel):
+            cq[e] = c0[e]
+            sq[e] = s0[e]
     ok = False
     previous = np.inf
     for it in range(max_full):
