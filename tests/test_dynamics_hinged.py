@@ -62,9 +62,12 @@ def test_fixman_hinged_mean_square_end_to_end_at_L_0_6_lp():
 
 @pytest.mark.long
 def test_fixman_hinged_at_L_2_lp():
-    """L = 2 lp, N = 10, dt = tau_1/100, 4 x 4000 tau_1 (~13 min): <R^2> and <kappa^2> to
-    4 SE at SE <= 0.25 %; the 1/R weight moves <R^2> by -5.1 % from the free chain. (At
-    4 x 3200 tau_1 the <kappa^2> SE came out 0.27 % with the default correction 'all'.)"""
-    r2, k2, exact = _run(2.0, 10, 100, 4000, seed=22)
+    """L = 2 lp, N = 10, dt = tau_1/300 (a thermal kick of 0.37 element lengths), 4 x 4000
+    tau_1 (~2.5 min): <R^2> and <kappa^2> to 4 SE at SE <= 0.25 %; the 1/R weight moves <R^2>
+    by -5.1 % from the free chain. Measured (seed 22): <R^2> 0.99856 +- 0.00205, <kappa^2>
+    1.00430 +- 0.00169. The step's first-order remainder in <kappa^2>: +1.20 +- 0.19 % at
+    tau_1/100 (kick 0.64; this test ran there until the hinged Newton update was fixed, when
+    half of its steps took the safeguarded iteration), -0.11 +- 0.30 % at tau_1/1000."""
+    r2, k2, exact = _run(2.0, 10, 300, 4000, seed=22)
     _check(r2, exact["mean_square"], 0.0025)
     _check(k2, exact["mean_square_curvature"], 0.0025)

@@ -327,11 +327,11 @@ def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out, cout, sout):
     the last node (hinged ends) is met by turning the rebuilt chain about node 0
     (:func:`_hold_far_end_by_rotation`; cout, sout: cos/sin of psibar at ``out``), a
     mismatch left is spread linearly over the nodes, and every fixed DOF keeps its value
-    (the Newton iteration removes any mismatch left). It is the stiff limit (lambda h >> 1) of those channels' response to
-    their stress offsets: starting there, the net axial and shear forces of the first
-    Newton iterate are small, so its geometric stiffness stays that of the slow modes
-    (docs/model.md section 5 has the iteration counts with and without it). c0, s0:
-    cos/sin of psibar at q0."""
+    (the Newton iteration removes any mismatch left). It is the stiff limit (lambda h >> 1)
+    of those channels' response to their stress offsets: starting there, the net axial
+    and shear forces of the first Newton iterate are small, so its geometric stiffness
+    stays that of the slow modes (docs/model.md section 5 has the iteration counts with
+    and without it). c0, s0: cos/sin of psibar at q0."""
     n = q0.shape[0]
     nel = l0.shape[0]
     for i in range(0, n, 3):
