@@ -95,7 +95,9 @@ def _cores() -> int:
 #: benchmarks/bench_step.py, measured in docs/benchmarks.md, "Cost of the
 #: Metropolis-adjusted step"; the equilibrium sampler draws only the recorded states,
 #: its factor an upper bound; "theta+fixman", the theta step with run.fixman_correction,
-#: solves twice: 1.7-2.0 x measured in docs/model.md section 10.4)
+#: solves twice, the second solve from the first one's end: 1.5-1.65 x the plain step of
+#: the same flexible chain, measured in docs/model.md section 10.4; kept at 2 because
+#: flexible chains take ~4 Newton iterations per plain step against 2-3 for stiff ones)
 INTEGRATOR_FACTOR = {"theta": 1.0, "theta+fixman": 2.0, "metropolis": 1.7, "equilibrium": 0.05}
 
 

@@ -83,8 +83,11 @@ def _free_chain(elements=5, length_over_lp=2.0):
 
 
 def test_theta_step_adds_the_trapezoidal_kernel_force_to_the_dead_loads():
-    """One step with fixman_correction is bitwise the plain step whose dead loads are
-    F + (F_F(q0) + F_F(q1))/2, q1 the end of the plain step with loads F + F_F(q0)."""
+    """One step with fixman_correction is the plain step whose dead loads are
+    F + (F_F(q0) + F_F(q1))/2, q1 the end of the plain step with loads F + F_F(q0): to the
+    Newton tolerance (1e-6 um, 1e-6 rad), since the second solve starts from q1 and the
+    plain one from q0 (measured: 9e-11); the start-of-step force alone ends > 100
+    tolerances away (measured: 7.6e-3)."""
     from polyfem.dynamics.drag import Drag
     from polyfem.dynamics.integrator import ThetaMethod
     from polyfem.dynamics.model import BrownianFilament
@@ -113,8 +116,8 @@ def test_theta_step_adds_the_trapezoidal_kernel_force_to_the_dead_loads():
     q1 = plain_step(f0)
     expected = plain_step(0.5 * (f0 + force(q1)))
     with_f.advance([r1], 1, dt)
-    assert np.array_equal(r1.q, expected)
-    assert not np.array_equal(r1.q, q1)
+    assert np.abs(r1.q - expected).max() <= 1e-6, np.abs(r1.q - expected).max()
+    assert np.abs(q1 - expected).max() > 100e-6, np.abs(q1 - expected).max()
     assert with_f.integrator.describe()["fixman_correction"] is True
 
 

@@ -395,7 +395,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, False, y, fdummy, ws, kscratch,
                                         hscratch, work, cpb, spb, cn, sn, ctmp, stmp,
-                                        no_offset)
+                                        no_offset, False)
         counters[b, C_NEWTON] += its
         if safe:
             counters[b, C_SAFE] += 1
@@ -462,7 +462,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
                                                       rot_tol, pos_limit, max_full, max_safe,
                                                       False, xr, fdummy, ws, kscratch,
                                                       hscratch, work, cn, sn, cr, sr, ctmp,
-                                                      stmp, no_offset)
+                                                      stmp, no_offset, False)
                         counters[b, C_NEWTON] += itr
                         back = okr
                         if okr:

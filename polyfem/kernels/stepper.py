@@ -374,13 +374,16 @@ def _rest_strain_predictor(q0, c0, s0, l0, free, offset, out, cout, sout):
 @njit(cache=True, nogil=True)
 def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, measure,
                 pos_tol, rot_tol, pos_limit, max_full, max_safe, need_force,
-                q, fq, ws, kband, hband, work, c0, s0, cq, sq, ct, st, offset):
+                q, fq, ws, kband, hband, work, c0, s0, cq, sq, ct, st, offset, warm):
     """One implicit step; returns (ok, iterations, used_safeguard). On success q
     holds the new state and (if need_force) fq = f(q), without the offsets. c0, s0:
     cos/sin of the elements' psibar at q0 (in); cq, sq: at the returned q (out); ct,
     st: scratch; offset (nel, 5) the step's stress offsets and rest-strain shifts
     (:func:`polyfem.kernels.noise._fdt_stress_offset`), or (0, 5) for none; with
-    offsets, plain Newton starts from the predictor :func:`_rest_strain_predictor`."""
+    offsets, plain Newton starts from the predictor :func:`_rest_strain_predictor`.
+    warm: plain Newton starts from q (cq, sq its cos/sin) as given instead, e.g. the
+    solution of the same step with slightly different loads (the Fixman force's second
+    solve); the safeguarded iteration still starts from q0."""
     n = q0.shape[0]
     cvec = ws[0]
     r = ws[1]
@@ -394,7 +397,9 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
     iterations = 0
     nel = l0.shape[0]
     # phase 1: plain Newton from q0 (or from the offsets' predictor)
-    if offset.shape[0] > 0:
+    if warm:
+        pass
+    elif offset.shape[0] > 0:
         _rest_strain_predictor(q0, c0, s0, l0, free, offset, q, cq, sq)
     else:
         for i in range(n):
@@ -651,10 +656,12 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
             ok, its, safe = _solve_step(qb, fb, tmp, h, theta, fstep, cstep, free, l0, params,
                                         response, measure, pos_tol, rot_tol, pos_limit,
                                         max_full, max_safe, need_force, qn, fn, ws, kband,
-                                        hband, work, cpb, spb, cn, sn, ctmp, stmp, offset)
+                                        hband, work, cpb, spb, cn, sn, ctmp, stmp, offset,
+                                        False)
             if ok and fixman:
                 # the Fixman force of the step: the mean of its values at both ends (the
-                # end from a first solve with the force at the start), then re-solved
+                # end from a first solve with the force at the start), then re-solved from
+                # that end (the loads differ by a kT-scale force)
                 fixman_force(qn, l0, fixman_cinv, kT, free, ffix2, fwork[0], fwork[1],
                              fwork[2], fwork[3], fwork[4], fwork[5], fwork[6], fwork[7])
                 for i in range(n):
@@ -664,7 +671,7 @@ def _run_one(b, config, response, q, fq, bridge_state, counters, noise, dt, reco
                                             params, response, measure, pos_tol, rot_tol,
                                             pos_limit, max_full, max_safe, need_force, qn, fn,
                                             ws, kband, hband, work, cpb, spb, cn, sn, ctmp,
-                                            stmp, offset)
+                                            stmp, offset, True)
             counters[b, C_NEWTON] += its
             if safe:
                 counters[b, C_SAFE] += 1
