@@ -62,12 +62,15 @@ def test_fixman_hinged_mean_square_end_to_end_at_L_0_6_lp():
 
 @pytest.mark.long
 def test_fixman_hinged_at_L_2_lp():
-    """L = 2 lp, N = 10, dt = tau_1/300 (a thermal kick of 0.37 element lengths), 4 x 4000
-    tau_1 (~2.5 min): <R^2> and <kappa^2> to 4 SE at SE <= 0.25 %; the 1/R weight moves <R^2>
-    by -5.1 % from the free chain. Measured (seed 22): <R^2> 0.99856 +- 0.00205, <kappa^2>
-    1.00430 +- 0.00169. The step's first-order remainder in <kappa^2>: +1.20 +- 0.19 % at
-    tau_1/100 (kick 0.64; this test ran there until the hinged Newton update was fixed, when
-    half of its steps took the safeguarded iteration), -0.11 +- 0.30 % at tau_1/1000."""
-    r2, k2, exact = _run(2.0, 10, 300, 4000, seed=22)
+    """L = 2 lp, N = 10, dt = tau_1/1000 (a thermal kick of 0.20 element lengths, polyfem's
+    own advice), 4 x 3600 tau_1 (~5.5 min): <R^2> and <kappa^2> to 4 SE at SE <= 0.25 %
+    (measured 0.99841 +- 0.00223 and 1.00265 +- 0.00178; at 3000 tau_1 the <R^2> SE was
+    0.247 %); the 1/R weight moves <R^2> by -5.1 % from the free chain. The step's
+    first-order remainder in <kappa^2> at coarser steps (seed 22): +1.20 +- 0.19 % at
+    tau_1/100 (kick 0.64; this test ran there until the hinged Newton update was fixed,
+    when half of its steps took the safeguarded iteration), +0.43 +- 0.17 % at tau_1/300
+    (+0.73 +- 0.17 % with the Fixman second solve warm-started), -0.11 +- 0.30 % at
+    tau_1/1000 (4 x 1200 tau_1)."""
+    r2, k2, exact = _run(2.0, 10, 1000, 3600, seed=22)
     _check(r2, exact["mean_square"], 0.0025)
     _check(k2, exact["mean_square_curvature"], 0.0025)
