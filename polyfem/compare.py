@@ -433,6 +433,17 @@ def _oracle_row(quantity, unit, measured, se, oracle, oracle_se, note):
     return row
 
 
+def _report_lag_indices(t, tau) -> list:
+    """Indices of the lags t (s) nearest to each of MSD_REPORT_LAGS x tau (s), those within
+    a factor 1.5 of it."""
+    out = []
+    for frac in MSD_REPORT_LAGS:
+        i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
+        if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
+            out.append(i)
+    return out
+
+
 def comparison_rows(point: Mapping) -> list:
     """Rows "quantity | measured +- SE | theory | z" of a point summary.
 
@@ -488,23 +499,21 @@ def comparison_rows(point: Mapping) -> list:
             name = "mode sum with the axial stretch (T2.2, T2.3)"
         tau = point.get("tau_c")
         if tau:
-            for frac in MSD_REPORT_LAGS:
-                i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
-                if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
-                    # the continuum is a reference only where this mesh and dt reproduce it
-                    gap = (None if disc is None or continuum is None
-                           else disc[i] / continuum[i] - 1.0)
-                    if continuum is not None and (gap is None
-                                                  or abs(gap) <= MSD_CONTINUUM_AGREEMENT):
-                        rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
-                                         se[i], continuum[i], name))
-                    if disc is not None:
-                        extra = ("" if gap is None or abs(gap) <= MSD_CONTINUUM_AGREEMENT
-                                 else f"; the continuum {name.split(' (')[0]} differs from it "
-                                 f"by {100 * gap:+.3g} % here, not shown")
-                        rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
-                                         se[i], disc[i], "discretised model, exact linear "
-                                         f"response ({tm.get('discrete_model', '')}){extra}"))
+            for i in _report_lag_indices(t, tau):
+                # the continuum is a reference only where this mesh and dt reproduce it
+                gap = (None if disc is None or continuum is None
+                       else disc[i] / continuum[i] - 1.0)
+                if continuum is not None and (gap is None
+                                              or abs(gap) <= MSD_CONTINUUM_AGREEMENT):
+                    rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
+                                     se[i], continuum[i], name))
+                if disc is not None:
+                    extra = ("" if gap is None or abs(gap) <= MSD_CONTINUUM_AGREEMENT
+                             else f"; the continuum {name.split(' (')[0]} differs from it "
+                             f"by {100 * gap:+.3g} % here, not shown")
+                    rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
+                                     se[i], disc[i], "discretised model, exact linear "
+                                     f"response ({tm.get('discrete_model', '')}){extra}"))
         share = ("not sampled" if sampled is None else
                  f"this step samples {100 * sampled:.3g} % of it; the discretised-model rows "
                  "include that share")
@@ -526,13 +535,11 @@ def comparison_rows(point: Mapping) -> list:
         # is shown at the report lags with no theory beside it
         t = np.asarray(msd["t"], float)
         tau = point["tau_c"]
-        for frac in MSD_REPORT_LAGS:
-            i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
-            if abs(math.log(t[i] / (frac * tau))) < math.log(1.5):
-                rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", msd["value"][i],
-                                 msd["se"][i], None, "no theory holds here (the mode sums are "
-                                 f"linear in the deflection: L/lp <= {LINEAR_MSD_LIMIT:g}, "
-                                 "free or hinged ends)"))
+        for i in _report_lag_indices(t, tau):
+            rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", msd["value"][i],
+                             msd["se"][i], None, "no theory holds here (the mode sums are "
+                             f"linear in the deflection: L/lp <= {LINEAR_MSD_LIMIT:g}, "
+                             "free or hinged ends)"))
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]

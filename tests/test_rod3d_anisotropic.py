@@ -124,40 +124,30 @@ def test_bad_friction_arguments_are_refused():
 
 
 # -- equilibrium -------------------------------------------------------------------------------
-@pytest.mark.slow
-def test_free_chain_at_0_6_lp_is_exact_with_anisotropic_friction():
-    """The default-suite version of the long test below: free circular rod, L = 0.6 lp,
-    N = 10, zeta_par = zeta_perp/2 about each node's director, dt = 1/lambda_1, 16
-    realizations of 12000 compiled chain-proposal steps from exact draws (as the isotropic
-    test in tests/test_rod3d_free_chain.py). <R^2> against the exact discrete chain, 4 SE,
-    SE <= 0.25 % (measured 0.99891 +- 0.00084, acceptance 0.572, ~17 s). Power: a 1 %
-    error is 12 SE; the continuum worm-like chain is > 4 SE away. The friction's shape
-    dependence matters less here than at L/lp = 2 (the long test's negative control)."""
-    value, se, exact, continuum, acceptance = free_chain_mean_square(
-        0.6, 1.0, 12000, 43, friction="anisotropic", parallel_drag_ratio=0.5)
-    print(f"anisotropic, L/lp = 0.6: <R^2>/exact = {value / exact:.5f} +- "
-          f"{se / exact:.5f}, acceptance {acceptance:.3f}")
-    assert se / exact <= 0.0025, se / exact
-    assert abs(value - exact) < 4 * se, (value / exact, se / exact)
-    assert abs(value - continuum) > 4 * se
-    assert acceptance > 0.1
-
-
-@pytest.mark.long
-def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction():
-    """Free circular rod, L = 2 um = 2 lp, N = 10 (as tests/test_rod3d_free_chain.py),
+@pytest.mark.parametrize("l_over_lp, dt_factor, steps, seed", [
+    pytest.param(0.6, 1.0, 12000, 43, marks=pytest.mark.slow),
+    pytest.param(2.0, 0.3, 80000, 41, marks=pytest.mark.long),
+])
+def test_free_chain_mean_square_end_to_end_is_exact_with_anisotropic_friction(
+        l_over_lp, dt_factor, steps, seed):
+    """Free circular rod, L = 2 um, N = 10 (as tests/test_rod3d_free_chain.py),
     zeta_par = zeta_perp/2 about each node's director, rotational drag 100 zeta l0^2/12,
-    dt = 0.3/lambda_1, 16 realizations of 80000 compiled chain-proposal steps from exact
+    dt = dt_factor/lambda_1, 16 realizations of compiled chain-proposal steps from exact
     draws (SE over realizations). <R^2> against the quadrature of the exact discrete chain,
-    4 SE, SE <= 0.25 % (measured 0.99843 +- 0.00103, acceptance 0.337, ~85 s). Power: the
-    continuum worm-like chain (12 % below the N = 10 chain) is > 4 SE away; negative
-    control (run once, not kept): the same run with the reverse density taken with C(x)
-    instead of C(y) (the friction treated as constant over the step) gives 0.98852 +-
-    0.00110, 10 SE low. Marked long: a quarter of the run gave SE 0.51 %, not 0.2 %
-    (<R^2> decorrelates over a large part of such a run), so it cannot be shortened."""
-    l_over_lp = 2.0
+    4 SE, SE <= 0.25 %. Power: a 1 % error is > 4 SE in both; the continuum worm-like chain
+    (12 % below the N = 10 chain at L/lp = 2) is > 4 SE away.
+
+    * L/lp = 0.6, dt = 1/lambda_1, 12000 steps (slow, default suite): measured 0.99891 +-
+      0.00084, acceptance 0.572, ~17 s. The friction's shape dependence matters less here
+      than at L/lp = 2.
+    * L/lp = 2, dt = 0.3/lambda_1, 80000 steps (long): measured 0.99843 +- 0.00103,
+      acceptance 0.337, ~85 s. Negative control (run once, not kept): the same run with the
+      reverse density taken with C(x) instead of C(y) (the friction treated as constant over
+      the step) gives 0.98852 +- 0.00110, 10 SE low. A quarter of the run gave SE 0.51 %,
+      not 0.2 % (<R^2> decorrelates over a large part of such a run), so it cannot be
+      shortened."""
     value, se, exact, continuum, acceptance = free_chain_mean_square(
-        l_over_lp, 0.3, 80000, 41, friction="anisotropic", parallel_drag_ratio=0.5)
+        l_over_lp, dt_factor, steps, seed, friction="anisotropic", parallel_drag_ratio=0.5)
     print(f"anisotropic, L/lp = {l_over_lp}: <R^2>/exact = {value / exact:.5f} +- "
           f"{se / exact:.5f}, acceptance {acceptance:.3f}")
     assert se / exact <= 0.0025, se / exact

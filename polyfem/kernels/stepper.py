@@ -260,8 +260,8 @@ def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
 def _hold_far_end_by_rotation(q, dq, alpha, free, out, cout, sout):
     """Hinged ends (one position component of the last node held, rotations and interior
     nodes free; node 0 stays where the rebuild put it): turn the rebuilt chain ``out``
-    rigidly about node 0, rotations and
-    cos/sin of psibar included, so that the held component lands on q + alpha dq. A rigid
+    rigidly about node 0, rotations and cos/sin of psibar included, so that the held
+    component lands on q + alpha dq. A rigid
     rotation leaves every strain unchanged, so the O(dq^2) mismatch of the rebuilt chain at
     the held end is not put into the last element's axial or shear strain (where EA or
     k_sGA made the next Newton iterate diverge for flexible chains); the turn is O(dq^2),
@@ -396,12 +396,10 @@ def _solve_step(q0, fq0, xi, h, theta, fext, cband, free, l0, params, response, 
         cvec[i] = h * (1.0 - theta) * fq0[i] - h * fext[i] - xi[i]
     iterations = 0
     nel = l0.shape[0]
-    # phase 1: plain Newton from q0 (or from the offsets' predictor)
-    if warm:
-        pass
-    elif offset.shape[0] > 0:
+    # phase 1: plain Newton from q0 (or from the offsets' predictor, or warm from q)
+    if not warm and offset.shape[0] > 0:
         _rest_strain_predictor(q0, c0, s0, l0, free, offset, q, cq, sq)
-    else:
+    elif not warm:
         for i in range(n):
             q[i] = q0[i]
         for e in range(nel):

@@ -51,10 +51,8 @@ def fixman_force_on(point: ScenePoint) -> bool:
     v, ph = point.values, point.physics
     run = v["run"]
     given = run.get("fixman_correction", "auto")
-    if given is not True and given != "auto":
-        return False
-    if given is True:
-        return True
+    if given != "auto":
+        return given is True
     if (point.dimension != 2 or ph["mode"] != "brownian"
             or run.get("integrator", "theta") != "theta"):
         return False
