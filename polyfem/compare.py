@@ -37,7 +37,7 @@ __all__ = [
     "static_predictions", "predictions", "comparison_rows", "z_score", "tip_y_pdf",
     "tip_x_pdf", "persistence_length_models", "MSD_REPORT_LAGS", "predictions_3d",
     "static_predictions_3d", "comparison_rows_3d", "chain3d_tip_statistics", "LINEAR_3D_LIMIT",
-    "tip_msd_predictions_3d", "chain3d_hinged_statistics",
+    "tip_msd_predictions_3d", "chain3d_hinged_statistics", "msd_predictions_3d",
 ]
 
 #: t / tau_c at which the comparison table reports the end-to-end MSD.
@@ -444,42 +444,12 @@ def _report_lag_indices(t, tau) -> list:
     return out
 
 
-def comparison_rows(point: Mapping) -> list:
-    """Rows "quantity | measured +- SE | theory | z" of a point summary.
-
-    ``point`` holds the measured parts (``tip``, ``persistence_length``,
-    ``end_to_end``, ``end_to_end_msd``, ``static``) and ``theory`` from
-    :func:`predictions`; the point's ``tau_c`` (s) places the MSD rows.
-    """
-    th = point.get("theory", {})
-    if th.get("dimension", 2) == 3:
-        return comparison_rows_3d(point)
+def _end_to_end_msd_rows(point: Mapping, th: Mapping) -> list:
+    """MSD rows of R = |r_N - r_0| (2-D and 3-D): at the report lags against the
+    continuum mode sum (where the step samples none or all of the stretch, and where this
+    mesh and dt reproduce it) and against the discretised model's exact linear response;
+    the largest lag against the plateau; with no theory beside them where none holds."""
     rows = []
-    tip, tt = point.get("tip"), th.get("tip")
-    if tip and tip.get("samples", 0) and tt:
-        rows.append(_row("<y_tip^2>", "um^2", tip["y_mean_square"], tip["y_mean_square_se"],
-                         tt["y_var"], "exact discrete chain (T3.3)"))
-        lp = point.get("persistence_length") or {}
-        rows.append(_row("lp = L^3/(3<y^2>)", "um", lp.get("value"), lp.get("se"),
-                         tt["persistence_length_chain"], "chain; static Timoshenko: "
-                         f"{tt['persistence_length_static']:.5g}, EI/kT: "
-                         f"{tt['persistence_length']:.5g}"))
-        rows.append(_row("<y_tip>", "um", tip["y_mean"], tip["y_mean_se"], 0.0))
-        rows.append(_row("<x_tip>", "um", tip["x_mean"], tip["x_mean_se"], tt["x_mean"],
-                         "chain; L - L^2/(4lp) = "
-                         f"{point['physics']['length'] - tt['shortening_mean_continuum']:.7g}"
-                         if "physics" in point else "chain"))
-        rows.append(_row("Var x_tip", "um^2", tip["x_var"], tip["x_var_se"], tt["x_var"],
-                         f"chain; + stretch kT L/EA = {tt['x_var_stretch']:.3g} not sampled"))
-    e2e, te = point.get("end_to_end"), th.get("end_to_end")
-    if e2e and e2e.get("samples", 0) and te:
-        ref = te.get("reference", "discrete chain (T7)")
-        rows.append(_oracle_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"),
-                                te.get("mean_se"), ref))
-        rows.append(_oracle_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"),
-                                te.get("var_se"), ref))
-        rows.append(_oracle_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
-                                te["mean_square"], te.get("mean_square_se"), ref))
     msd, tm = point.get("end_to_end_msd"), th.get("end_to_end_msd")
     if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])):
         t = np.asarray(msd["t"], float)
@@ -526,7 +496,8 @@ def comparison_rows(point: Mapping) -> list:
         else:
             last, against = None, "none valid at this share"
         rows.append(_row(f"MSD(t = {t[-1]:.3g} s, largest lag)", "um^2", value[-1], se[-1],
-                         last, f"plateau L^4/(90lp^2) = {tm['plateau']:.4g}; stretch adds "
+                         last, f"plateau {tm.get('plateau_label', 'L^4/(90lp^2)')} = "
+                         f"{tm['plateau']:.4g}; stretch adds "
                          f"{100 * tm['stretch_share']:.2g} % ({share}); theory: {against}"
                          + (f" (continuum plateau {plateau:.4g})" if continuum is not None
                             else "")))
@@ -540,6 +511,46 @@ def comparison_rows(point: Mapping) -> list:
                              msd["se"][i], None, "no theory holds here (the mode sums are "
                              f"linear in the deflection: L/lp <= {LINEAR_MSD_LIMIT:g}, "
                              "free or hinged ends)"))
+    return rows
+
+
+def comparison_rows(point: Mapping) -> list:
+    """Rows "quantity | measured +- SE | theory | z" of a point summary.
+
+    ``point`` holds the measured parts (``tip``, ``persistence_length``,
+    ``end_to_end``, ``end_to_end_msd``, ``static``) and ``theory`` from
+    :func:`predictions`; the point's ``tau_c`` (s) places the MSD rows.
+    """
+    th = point.get("theory", {})
+    if th.get("dimension", 2) == 3:
+        return comparison_rows_3d(point)
+    rows = []
+    tip, tt = point.get("tip"), th.get("tip")
+    if tip and tip.get("samples", 0) and tt:
+        rows.append(_row("<y_tip^2>", "um^2", tip["y_mean_square"], tip["y_mean_square_se"],
+                         tt["y_var"], "exact discrete chain (T3.3)"))
+        lp = point.get("persistence_length") or {}
+        rows.append(_row("lp = L^3/(3<y^2>)", "um", lp.get("value"), lp.get("se"),
+                         tt["persistence_length_chain"], "chain; static Timoshenko: "
+                         f"{tt['persistence_length_static']:.5g}, EI/kT: "
+                         f"{tt['persistence_length']:.5g}"))
+        rows.append(_row("<y_tip>", "um", tip["y_mean"], tip["y_mean_se"], 0.0))
+        rows.append(_row("<x_tip>", "um", tip["x_mean"], tip["x_mean_se"], tt["x_mean"],
+                         "chain; L - L^2/(4lp) = "
+                         f"{point['physics']['length'] - tt['shortening_mean_continuum']:.7g}"
+                         if "physics" in point else "chain"))
+        rows.append(_row("Var x_tip", "um^2", tip["x_var"], tip["x_var_se"], tt["x_var"],
+                         f"chain; + stretch kT L/EA = {tt['x_var_stretch']:.3g} not sampled"))
+    e2e, te = point.get("end_to_end"), th.get("end_to_end")
+    if e2e and e2e.get("samples", 0) and te:
+        ref = te.get("reference", "discrete chain (T7)")
+        rows.append(_oracle_row("<R>", "um", e2e["mean"], e2e["mean_se"], te.get("mean"),
+                                te.get("mean_se"), ref))
+        rows.append(_oracle_row("Var R", "um^2", e2e["var"], e2e["var_se"], te.get("var"),
+                                te.get("var_se"), ref))
+        rows.append(_oracle_row("<R^2>", "um^2", e2e["mean_square"], e2e["mean_square_se"],
+                                te["mean_square"], te.get("mean_square_se"), ref))
+    rows.extend(_end_to_end_msd_rows(point, th))
     st, ts = point.get("static"), th.get("static")
     if st and ts and ts.get("reference"):
         x, y = st["tip_position"]
@@ -641,6 +652,13 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
     obs = p.get("observables", ())
     ea, k2ga, k3ga, gj, ei2, ei3 = stiffness
     ratio = L / out["persistence_length"]
+    if ("end_to_end_msd" in obs and p["boundary"] in ("free", "hinged")
+            and ratio <= LINEAR_MSD_LIMIT):
+        t = ((measured or {}).get("end_to_end_msd") or {}).get("t")
+        out["end_to_end_msd"] = msd_predictions_3d(
+            np.asarray([] if t is None else t, dtype=float), p["boundary"], L, stiffness,
+            p["drag_coefficient"], kT,
+            axial_drag_coefficient=p.get("axial_drag_coefficient"))
     if p["boundary"] == "hinged":
         return _hinged_predictions_3d(out, obs, L, N, kT, stiffness, ratio)
     if "tip" in obs:
@@ -668,6 +686,31 @@ def predictions_3d(physics: Mapping, measured: Optional[Mapping] = None) -> dict
                 L, out["persistence_length"])),
             "reference": "exact discrete 3-D chain (quadrature, docs/model3d.md section 4)"}
     return out
+
+
+def msd_predictions_3d(t, boundary, length, stiffness, drag_coefficient, kT,
+                       axial_drag_coefficient=None) -> dict:
+    """End-to-end MSD of a free or hinged 3-D rod at lags ``t`` (s): the 2-D keys of
+    :func:`msd_predictions` (``value`` without the stretch, ``value_with_stretch``,
+    ``plateau``, ``plateau_with_stretch``, ``stretch_share``), from
+    :func:`polyfem.theory.end_to_end_msd_3d` (both bending planes, docs/model3d.md
+    section 8.1; ``drag_coefficient`` across, ``axial_drag_coefficient`` along the axis,
+    pN s/um^2), and ``plateau_label``."""
+    L = float(length)
+    ea, _, _, _, ei2, ei3 = (float(v) for v in stiffness)
+    t = np.asarray(t, dtype=float)
+    planes = (ei2, ei3)
+    value = theory.end_to_end_msd_3d(t, boundary, L, planes, drag_coefficient, kT)
+    with_stretch = theory.end_to_end_msd_3d(t, boundary, L, planes, drag_coefficient, kT,
+                                            axial_stiffness=ea,
+                                            axial_drag_coefficient=axial_drag_coefficient)
+    plateau = float(sum(theory.end_to_end_msd_plateau(L, ei, kT) for ei in planes))
+    stretch = 2.0 * kT * L / ea
+    return {"t": t, "value": np.asarray(value, float),
+            "value_with_stretch": np.asarray(with_stretch, float),
+            "plateau": plateau, "plateau_with_stretch": plateau + stretch,
+            "stretch_share": float(stretch / plateau),
+            "plateau_label": "L^4/(90 lp2^2) + L^4/(90 lp3^2)"}
 
 
 def _hinged_predictions_3d(out, obs, L, N, kT, stiffness, ratio) -> dict:
@@ -797,6 +840,7 @@ def comparison_rows_3d(point: Mapping) -> list:
     msd, tm = (tip or {}).get("msd"), th.get("tip_msd")
     if msd and tm and np.size(msd.get("t", [])) and np.size(tm.get("t", [])) == np.size(msd["t"]):
         rows.extend(_tip_msd_rows_3d(msd, tm))
+    rows.extend(_end_to_end_msd_rows(point, th))
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
     if e2e and e2e.get("samples", 0) and te and te.get("hinged"):
         for label, key, unit in (("<R^2>", "mean_square", "um^2"), ("<R>", "mean", "um"),

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.linalg import eigh
 
 __all__ = ["discrete_end_to_end_msd", "discrete_linear_end_to_end_msd", "discrete_modes",
-           "rigid_rate_threshold", "discrete_tip_msd_3d"]
+           "rigid_rate_threshold", "discrete_tip_msd_3d", "discrete_end_to_end_msd_3d"]
 
 
 def rigid_rate_threshold(model) -> float:
@@ -189,3 +189,80 @@ def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
         w = phi[index[6 * n + offset]] ** 2 / lam
         out[key] = (2.0 * kT * (1.0 - decay) @ w).reshape(lags.shape)
     return out
+
+
+def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
+    """Second-order MSD of |R| (um^2) of a discretised free or hinged 3-D rod under the
+    backward-Euler (theta = 1) linear step of its chain proposal, for lags in whole steps.
+
+    The 3-D twin of :func:`discrete_end_to_end_msd` (docs/model3d.md section 8.1): K_mat at
+    the straight reference state and C = diag(``friction``) on the free DOFs, C-orthonormal
+    modes K phi = lam C phi (rigid modes, lam below 1e-6 EI_min/(zeta L^4), dropped), each
+    an AR(1) process with rho = 1/(1 + lam dt) and variance kT/lam. To second order
+    R = L + (u_N - u_0).E1 - delta_2 - delta_3, delta_k = 1/2 w_k^T D w_k the contraction
+    of the deflections w_k = u.E_k (k = 2, 3) with D = T^T (W - w w^T/L) T over the chord
+    slopes T, so
+
+        MSD(k) = 2 sum_j g_j^2 v_j (1 - rho_j^k) + sum_jl B_jl^2 v_j v_l (1 - rho_j^k rho_l^k),
+
+    g = Phi^T e (e picking the axial end separation), B = Phi^T (D_2 + D_3) Phi.
+    Metropolis rejections are not included (they slow the measurement by about the
+    rejected fraction).
+
+    Parameters
+    ----------
+    rod : Rod3D
+        Free or hinged.
+    friction : array (6 (N + 1),) or (6 (N + 1), 6 (N + 1))
+        Nodal friction (pN s/um translation, pN s um rotation): the diagonal of
+        :attr:`polyfem.rod3d.BrownianRod3D.friction`, or the whole matrix at the straight
+        state (anisotropic friction).
+    kT : float
+        pN um.
+    dt : float
+        s.
+    lags : array_like
+        Lags in whole steps (>= 1).
+
+    Returns
+    -------
+    numpy.ndarray
+        The shape of ``lags``, um^2.
+    """
+    from .rod3d.rotations import rotation_matrix
+
+    free = np.asarray(rod.free_dofs)
+    fr = np.asarray(friction, dtype=float)
+    c = np.diag(fr) if fr.ndim == 1 else fr
+    k = rod.material_stiffness(rod.reference_state())[np.ix_(free, free)]
+    lam, phi = eigh(k, c[np.ix_(free, free)])
+    zeta = float(np.min(np.diag(c)[0:3]) / rod.node_lengths()[0])
+    rigid = lam <= 1e-6 * min(rod.bending_stiffnesses) / (zeta * rod.length ** 4)
+    lam, phi = lam[~rigid], phi[:, ~rigid]
+    var = kT / lam
+    rho = 1.0 / (1.0 + lam * dt)
+    frame = rotation_matrix(rod.frame)
+    n_nodes, n_el = rod.n_nodes, rod.elements
+    l0 = np.asarray(rod.element_lengths, dtype=float)
+    # axial end separation (u_N - u_0).E1 on the free DOFs
+    e = np.zeros(rod.n_dofs)
+    e[6 * (n_nodes - 1):6 * (n_nodes - 1) + 3] += frame[:, 0]
+    e[0:3] -= frame[:, 0]
+    g = phi.T @ e[free]
+    w = l0
+    weight = np.diag(w) - np.outer(w, w) / l0.sum()
+    d_full = np.zeros((rod.n_dofs, rod.n_dofs))
+    for axis in (1, 2):
+        t = np.zeros((n_el, rod.n_dofs))  # chord slope of the deflection along E_axis
+        for el in range(n_el):
+            t[el, 6 * el:6 * el + 3] = -frame[:, axis] / l0[el]
+            t[el, 6 * (el + 1):6 * (el + 1) + 3] = frame[:, axis] / l0[el]
+        d_full += t.T @ weight @ t
+    b = phi.T @ d_full[np.ix_(free, free)] @ phi
+    vv = np.outer(var, var) * b ** 2
+    lags = np.asarray(lags, dtype=float)
+    out = np.empty(lags.size)
+    for i, kk in enumerate(lags.ravel()):
+        rk = rho ** kk
+        out[i] = 2.0 * np.sum(g ** 2 * var * (1.0 - rk)) + np.sum(vv * (1.0 - np.outer(rk, rk)))
+    return out.reshape(lags.shape)

@@ -304,6 +304,39 @@ def _add_discrete_tip_msd_3d(point: ScenePoint, task, out: dict) -> None:
     tm["discrete_model"] = f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler"
 
 
+def _add_discrete_msd_3d(point: ScenePoint, task, out: dict) -> None:
+    """Add to the 3-D end-to-end MSD theory the exact linear response of the discretised
+    rod (:func:`polyfem.linear_response.discrete_end_to_end_msd_3d`: this mesh, this time
+    step, backward Euler) at the measured lags as ``value_discrete`` (um^2), and
+    ``stretch_sampled`` = 1: every 3-D step is Metropolis-adjusted, so the stretch has its
+    exact variance, and its modes relax within one step. Up to
+    :data:`_DISCRETE_3D_MAX_ELEMENTS` elements."""
+    tm = (out.get("theory") or {}).get("end_to_end_msd")
+    msd = out.get("end_to_end_msd")
+    if tm is None or not hasattr(task, "rod"):
+        return
+    tm["stretch_sampled"] = 1.0
+    if (msd is None or not np.size(msd.get("t", []))
+            or point.physics["elements"] > _DISCRETE_3D_MAX_ELEMENTS):
+        return
+    from .linear_response import discrete_end_to_end_msd_3d
+    from .rod3d.rotations import rotation_matrix
+
+    dt = task.time_step
+    model = task._model(dt, 0)
+    friction = np.diag(model.friction)
+    if model.anisotropic:
+        # the straight state's translational friction l_i [zeta_perp I + (zeta_par - zeta_perp) t t^T]
+        axis = rotation_matrix(task.rod.frame)[:, 0]
+        extra = (model.parallel_drag - model.translational_drag) * np.outer(axis, axis)
+        for i, li in enumerate(task.rod.node_lengths()):
+            friction[6 * i:6 * i + 3, 6 * i:6 * i + 3] += li * extra
+    lags = np.maximum(1, np.rint(np.asarray(msd["t"], float) / dt))
+    tm["value_discrete"] = discrete_end_to_end_msd_3d(task.rod, friction, task.kT, dt, lags)
+    tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler; "
+                            "rejections slow the measurement by up to their fraction")
+
+
 def _summarize_naming_unreliable(point: ScenePoint, task, results) -> dict:
     """``task.summarize(results)``, with the statistics' "blocking" warnings (one per
     too-short series) folded into one that names the point's observables, the
@@ -381,6 +414,7 @@ def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dic
     out["theory"] = compare.predictions(point.physics, out)
     _add_discrete_msd(point, task, out)
     _add_discrete_tip_msd_3d(point, task, out)
+    _add_discrete_msd_3d(point, task, out)
     out["comparison"] = compare.comparison_rows(out)
     timing = spoint.read_timing()
     out["wall_time_s"] = float(sum(float(r.get("wall_s") or 0.0) for r in timing))

@@ -225,6 +225,10 @@ class ScenePoint:
             "torsional_modulus": float(self.material().torsional_modulus),
             "rotational_drag": float(zr),
             "rotational_drag_model": how,
+            # drag per length along the axis (pN s/um^2): zeta_par of anisotropic friction
+            "axial_drag_coefficient": float(
+                zeta * v["fluid"].get("parallel_drag_ratio", 0.5)
+                if v["fluid"].get("friction", "isotropic") == "anisotropic" else zeta),
             "integrator": v["run"]["integrator"],
             "proposal": ((("newton" if v["boundary"]["kind"] == "hinged" else "chain")
                           if proposal == "auto" else proposal)),

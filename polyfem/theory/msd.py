@@ -35,6 +35,7 @@ __all__ = [
     "SHORT_TIME_COEFFICIENT_FREE",
     "coupling_matrix",
     "end_to_end_msd",
+    "end_to_end_msd_3d",
     "rescaled_msd",
     "end_to_end_msd_plateau",
     "axial_stretch_msd",
@@ -325,6 +326,72 @@ def end_to_end_msd(t, boundary, length, bending_stiffness, drag_coefficient, kT,
     msd = length**4 / lp**2 * _bending_msd_dimensionless(t / tau_l, boundary, n_modes, step, theta)
     if axial_stiffness is not None:
         msd = msd + axial_stretch_msd(t, length, axial_stiffness, zeta, kT)
+    return msd
+
+
+def end_to_end_msd_3d(t, boundary, length, bending_stiffnesses, drag_coefficient, kT,
+                      n_modes=_DEFAULT_MODES, axial_stiffness=None, axial_drag_coefficient=None):
+    """Equilibrium MSD of the end-to-end distance |R| of a free or hinged 3-D filament, um^2.
+
+    To second order in the deflections (docs/model3d.md section 8.1)
+
+        R = L + [u(L) - u(0)] - delta_2 - delta_3,
+
+    where u is the axial displacement and delta_2, delta_3 are the contractions
+    (THEORY.md section 2.3) of the deflections along the section axes E2 (bent with
+    E I3) and E3 (bent with E I2). In the linear theory of a straight rod the stretch and
+    the two planes are independent Gaussian processes (the stiffness and the drag do not
+    couple them; twist enters only at third order), so the MSD of their sum is the sum of
+    their MSDs:
+
+        MSD_3D(t) = MSD_2D(t; E I3) + MSD_2D(t; E I2) [+ MSD_stretch(t)],
+
+    each plane the 2-D mode sum of :func:`end_to_end_msd` (both tend to L^4/(90 lp^2)
+    with lp = E I/kT of that plane), the stretch :func:`axial_stretch_msd` (tends to
+    2 kT L/EA).
+
+    Parameters
+    ----------
+    t : float or array_like
+        Lag time(s) >= 0, s.
+    boundary : {"free", "hinged"}
+        Hinged: a ball joint at each end (both planes hinged).
+    length : float
+        Contour length L, um.
+    bending_stiffnesses : (float, float)
+        (E I2, E I3), pN um^2, as :attr:`polyfem.rod3d.Rod3D.bending_stiffnesses`.
+    drag_coefficient : float
+        Drag per unit length across the axis, pN s/um^2.
+    kT : float
+        Thermal energy, pN um.
+    n_modes : int, optional
+        Bending modes summed explicitly per plane (:func:`end_to_end_msd`).
+    axial_stiffness : float, optional
+        EA, pN; None (default) leaves the stretch out.
+    axial_drag_coefficient : float, optional
+        Drag per unit length along the axis, pN s/um^2 (default ``drag_coefficient``).
+
+    Returns
+    -------
+    numpy.ndarray
+        Same shape as ``t``, um^2.
+
+    Examples
+    --------
+    >>> msd = end_to_end_msd_3d([0.0, 1e6], "hinged", 1.0, (1.0, 1.0), 1.0, 1.0)
+    >>> (msd * 45).round(6)
+    array([0., 1.])
+    """
+    try:
+        ei2, ei3 = (float(v) for v in bending_stiffnesses)
+    except (TypeError, ValueError):
+        raise ParameterError("bending_stiffnesses must be two numbers (E I2, E I3) in pN um^2; "
+                             f"got {bending_stiffnesses!r}") from None
+    msd = (end_to_end_msd(t, boundary, length, ei3, drag_coefficient, kT, n_modes=n_modes)
+           + end_to_end_msd(t, boundary, length, ei2, drag_coefficient, kT, n_modes=n_modes))
+    if axial_stiffness is not None:
+        zeta_ax = drag_coefficient if axial_drag_coefficient is None else axial_drag_coefficient
+        msd = msd + axial_stretch_msd(t, length, axial_stiffness, zeta_ax, kT)
     return msd
 
 
