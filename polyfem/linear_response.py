@@ -206,8 +206,8 @@ def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
         MSD(k) = 2 sum_j g_j^2 v_j (1 - rho_j^k) + sum_jl B_jl^2 v_j v_l (1 - rho_j^k rho_l^k),
 
     g = Phi^T e (e picking the axial end separation), B = Phi^T (D_2 + D_3) Phi.
-    Metropolis rejections are not included (they slow the measurement by about the
-    rejected fraction).
+    Metropolis rejections are not included (a rejected step does not move: they slow the
+    measurement by up to the rejected fraction).
 
     Parameters
     ----------
