@@ -134,13 +134,20 @@ def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
     d_full = t.T @ (np.diag(w) - np.outer(w, w) / big_l) @ t
     d = d_full[np.ix_(free, free)]
     b = phi.T @ d @ phi
-    lags = np.asarray(lags_steps, dtype=float)
-    out = np.empty(lags.size)
+    return _second_order_msd(g, var, rho, b, lags_steps)
+
+
+def _second_order_msd(g, var, rho, b, lags) -> np.ndarray:
+    """MSD(k) = 2 sum_j g_j^2 v_j (1 - rho_j^k) + sum_jl B_jl^2 v_j v_l (1 - rho_j^k rho_l^k)
+    (um^2) of R = L + g.a - 1/2 a^T B a over AR(1) modes a (variances v, one-step
+    correlations rho), for lags in steps; the shape of ``lags``."""
     vv = np.outer(var, var) * b ** 2
-    for i, k in enumerate(lags):
-        out[i] = (2.0 * np.sum(g ** 2 * var * (1.0 - rho ** k))
-                  + np.sum(vv * (1.0 - np.outer(rho ** k, rho ** k))))
-    return out
+    lags = np.asarray(lags, dtype=float)
+    out = np.empty(lags.size)
+    for i, k in enumerate(lags.ravel()):
+        rk = rho ** k
+        out[i] = 2.0 * np.sum(g ** 2 * var * (1.0 - rk)) + np.sum(vv * (1.0 - np.outer(rk, rk)))
+    return out.reshape(lags.shape)
 
 
 def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
@@ -259,10 +266,4 @@ def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
             t[el, 6 * (el + 1):6 * (el + 1) + 3] = frame[:, axis] / l0[el]
         d_full += t.T @ weight @ t
     b = phi.T @ d_full[np.ix_(free, free)] @ phi
-    vv = np.outer(var, var) * b ** 2
-    lags = np.asarray(lags, dtype=float)
-    out = np.empty(lags.size)
-    for i, kk in enumerate(lags.ravel()):
-        rk = rho ** kk
-        out[i] = 2.0 * np.sum(g ** 2 * var * (1.0 - rk)) + np.sum(vv * (1.0 - np.outer(rk, rk)))
-    return out.reshape(lags.shape)
+    return _second_order_msd(g, var, rho, b, lags)
