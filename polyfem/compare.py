@@ -701,9 +701,9 @@ def msd_predictions_3d(t, boundary, length, stiffness, drag_coefficient, kT,
     t = np.asarray(t, dtype=float)
     planes = (ei2, ei3)
     value = theory.end_to_end_msd_3d(t, boundary, L, planes, drag_coefficient, kT)
-    with_stretch = theory.end_to_end_msd_3d(t, boundary, L, planes, drag_coefficient, kT,
-                                            axial_stiffness=ea,
-                                            axial_drag_coefficient=axial_drag_coefficient)
+    zeta_ax = drag_coefficient if axial_drag_coefficient is None else axial_drag_coefficient
+    # end_to_end_msd_3d(..., axial_stiffness=ea) is this sum: the mode sums once, not twice
+    with_stretch = value + theory.axial_stretch_msd(t, L, ea, zeta_ax, kT)
     plateau = float(sum(theory.end_to_end_msd_plateau(L, ei, kT) for ei in planes))
     stretch = 2.0 * kT * L / ea
     return {"t": t, "value": np.asarray(value, float),
