@@ -30,6 +30,7 @@ import numpy as np
 from numba import njit
 
 from ..builtin_law import linear_response as _linear_response_py
+from .trig import cos_sin
 
 BANDWIDTH = 5  # half-bandwidth of the interleaved 3-DOF chain
 
@@ -332,13 +333,13 @@ def beam_energy(q, l0, params, response, measure, work):
     if measure == MODE_FAST:
         for el in range(nel):
             pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-            e += _element_fast(q, el, l0[el], params[el], False, fz, kz, strain,
-                               math.cos(pbar), math.sin(pbar))
+            c, s = cos_sin(pbar)
+            e += _element_fast(q, el, l0[el], params[el], False, fz, kz, strain, c, s)
         return e
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
-        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
-                      math.cos(pbar), math.sin(pbar))
+        c, s = cos_sin(pbar)
+        e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work, c, s)
     return e
 
 
@@ -354,12 +355,12 @@ def beam_force(q, l0, params, response, measure, f, work):
     strain = work[1]
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+        c, s = cos_sin(pbar)
         if measure == MODE_FAST:
-            e += _element_fast(q, el, l0[el], params[el], False, fz, kz, strain,
-                               math.cos(pbar), math.sin(pbar))
+            e += _element_fast(q, el, l0[el], params[el], False, fz, kz, strain, c, s)
         else:
             e += _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
-                          math.cos(pbar), math.sin(pbar))
+                          c, s)
         _scatter_force(fz, 3 * el, f)
     return e
 
@@ -504,8 +505,7 @@ def stress_offset_energy(q, l0, measure, offset, work):
         i0 = 3 * el
         le = l0[el]
         pbar = 0.5 * (q[i0 + 2] + q[i0 + 5])
-        c = math.cos(pbar)
-        s = math.sin(pbar)
+        c, s = cos_sin(pbar)
         inv = 1.0 / le
         a = ((q[i0 + 3] - q[i0]) * c + (q[i0 + 4] - q[i0 + 1]) * s) * inv
         b = (-(q[i0 + 3] - q[i0]) * s + (q[i0 + 4] - q[i0 + 1]) * c) * inv
@@ -524,8 +524,7 @@ def mean_rotation_trig(q, cpb, spb):
     nel = cpb.shape[0]
     for e in range(nel):
         pbar = 0.5 * (q[3 * e + 2] + q[3 * e + 5])
-        cpb[e] = math.cos(pbar)
-        spb[e] = math.sin(pbar)
+        cpb[e], spb[e] = cos_sin(pbar)
 
 
 @njit(cache=True, nogil=True)
@@ -549,12 +548,11 @@ def element_strain_gradients(q, el, l0, params, response, measure, grad, stiff, 
         tang[1, 1] = params[1]
         tang[2, 2] = params[2]
     else:
-        _element(q, el, l0, params, response, measure, False, fz, kz, work, math.cos(pb0),
-                 math.sin(pb0))
+        c0, s0 = cos_sin(pb0)
+        _element(q, el, l0, params, response, measure, False, fz, kz, work, c0, s0)
     i0 = 3 * el
     pbar = 0.5 * (q[i0 + 2] + q[i0 + 5])
-    c = math.cos(pbar)
-    s = math.sin(pbar)
+    c, s = cos_sin(pbar)
     inv = 1.0 / l0
     a = ((q[i0 + 3] - q[i0]) * c + (q[i0 + 4] - q[i0 + 1]) * s) * inv
     b = (-(q[i0 + 3] - q[i0]) * s + (q[i0 + 4] - q[i0 + 1]) * c) * inv
@@ -580,12 +578,11 @@ def element_strains(q, l0, params, response, measure, out, work):
     strain = work[1]
     for el in range(nel):
         pbar = 0.5 * (q[3 * el + 2] + q[3 * el + 5])
+        c, s = cos_sin(pbar)
         if measure == MODE_FAST:
-            _element_fast(q, el, l0[el], params[el], False, fz, kz, strain,
-                          math.cos(pbar), math.sin(pbar))
+            _element_fast(q, el, l0[el], params[el], False, fz, kz, strain, c, s)
         else:
-            _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work,
-                     math.cos(pbar), math.sin(pbar))
+            _element(q, el, l0[el], params[el], response, measure, False, fz, kz, work, c, s)
         out[el, 0] = strain[0]
         out[el, 1] = strain[1]
         out[el, 2] = strain[2]

@@ -30,6 +30,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .trig import cos_sin
+
 
 @njit(cache=True, nogil=True)
 def _inv2(m, out):
@@ -48,8 +50,7 @@ def constraint_gradients(q, l0, grad, trig):
     for e in range(l0.shape[0]):
         i0 = 3 * e
         pb = 0.5 * (q[i0 + 2] + q[i0 + 5])
-        c = math.cos(pb)
-        s = math.sin(pb)
+        c, s = cos_sin(pb)
         inv = 1.0 / l0[e]
         dx = q[i0 + 3] - q[i0]
         dy = q[i0 + 4] - q[i0 + 1]

@@ -68,16 +68,72 @@ STATUS_FAILED = 1
 POLAR = False
 
 
+# log det of a banded factor as one log of the product of its pivots, kept inside the
+# double range by exact rescaling with powers of two: with every node's product of three
+# pivots d in [LD_NODE_MIN, LD_NODE_MAX], the running product stays in [2^-300, 2^300]
+# before and within [2^-900, 2^900] after each factor, so no step under- or overflows;
+# a factor with any node outside that range takes one log per pivot instead
+LD_NODE_MIN = 2.0 ** -600
+LD_NODE_MAX = 2.0 ** 600
+_LD_LOW = 2.0 ** -300
+_LD_HIGH = 2.0 ** 300
+_LD_SCALE = 2.0 ** 600
+_LD_ISCALE = 2.0 ** -600
+_LD_LN_SCALE = 600.0 * math.log(2.0)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def log_det_step(p, k, d):
+    """One node's factor d of the product p = P 2^(600 k): returns (p d rescaled, k).
+    Branch-free (the batched kernel calls it in lane loops); the rescalings are exact."""
+    p = p * d
+    lo = p < _LD_LOW
+    hi = p > _LD_HIGH
+    p = p * (_LD_SCALE if lo else 1.0)
+    p = p * (_LD_ISCALE if hi else 1.0)
+    k = k + ((1.0 if hi else 0.0) - (1.0 if lo else 0.0))
+    return p, k
+
+
+@njit(cache=True, nogil=True, inline="always")
+def log_det_node_wild(d):
+    """True where a node's product of pivots d is outside [LD_NODE_MIN, LD_NODE_MAX] or
+    not a number: then the product form is not safe and the factor takes one log per pivot."""
+    return not ((d >= LD_NODE_MIN) & (d <= LD_NODE_MAX))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def log_det_finish(p, k):
+    """log det A = -2 log(P) of the rescaled product P = p 2^(600 k) of reciprocal pivots."""
+    return -2.0 * (math.log(p) + k * _LD_LN_SCALE)
+
+
+@njit(cache=True, nogil=True)
+def log_det_per_node(band):
+    """log det A from the factor of :func:`cholesky_block3`: one log per reciprocal
+    diagonal, any positive double (the fallback of :func:`_log_det_factor`)."""
+    s = 0.0
+    for j in range(band.shape[1]):
+        s -= 2.0 * math.log(band[0, j])
+    return s
+
+
 @njit(cache=True, nogil=True)
 def _log_det_factor(band):
     """log det A from the factor of :func:`cholesky_block3` (diagonal holds 1/L_ii): one
-    log per node, of the product of its three reciprocal diagonals (n = 3 nodes; each
-    factor is far inside the double range, so the product cannot under- or overflow)."""
-    s = 0.0
+    log of the product of all reciprocal diagonals, node by node (:func:`log_det_step`),
+    or one log per pivot where a node's product is out of range."""
+    p = 1.0
+    k = 0.0
+    wild = False
     for i in range(band.shape[1] // 3):
         j = 3 * i
-        s -= 2.0 * math.log(band[0, j] * band[0, j + 1] * band[0, j + 2])
-    return s
+        d = band[0, j] * band[0, j + 1] * band[0, j + 2]
+        wild = wild | log_det_node_wild(d)
+        p, k = log_det_step(p, k, d)
+    if wild:
+        return log_det_per_node(band)
+    return log_det_finish(p, k)
 
 
 @njit(cache=True, nogil=True)

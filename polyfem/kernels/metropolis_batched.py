@@ -27,16 +27,17 @@ Work done once per step instead of twice (exactly):
   their log dets summed node by node right behind the element loop (one pass over the
   bands instead of four); the factors at y become those at x on acceptance (as in the
   single kernel);
-* the chain update's cos/sin are taken over where the state's own mean rotation is
-  bitwise the same angle;
+* log det Sigma and log det J take one log each of the product of their pivots
+  (metropolis._log_det_factor: exact rescaling by powers of two), not one per node;
 * when every lane accepts, the proposal and state buffers are swapped, not copied.
 
 Scope: isotropic friction, Reissner strains with the built-in linear law (MODE_FAST),
 fixed DOFs on node 0 (free and grafted ends; the caller's ``strain_proposal``).
 Anything else (anisotropic friction, the chord measure, a custom law, the Cartesian
 Newton proposal) is passed on unchanged to :func:`polyfem.kernels.metropolis.run_block`.
-The transcendentals (cos, sin, the 2 n/3 logs of the log dets, erfc) stay libm calls per
-lane: a vector version would not be bitwise libm.
+cos and sin of the mean section rotations are polynomials (polyfem.kernels.trig, as in
+every 2-D kernel) evaluated in lane loops; the two logs of the log dets, and erfc and the
+log of the acceptance test, stay libm calls per lane.
 """
 from __future__ import annotations
 
@@ -47,7 +48,19 @@ from numba import get_num_threads, njit, prange
 
 from . import metropolis
 from .element import MODE_FAST
-from .metropolis import C_INDEF, C_NEWTON, C_REJECT, C_STEPS, N_COUNTERS, STATUS_FAILED, STATUS_OK
+from .metropolis import (
+    C_INDEF,
+    C_NEWTON,
+    C_REJECT,
+    C_STEPS,
+    N_COUNTERS,
+    STATUS_FAILED,
+    STATUS_OK,
+    log_det_finish,
+    log_det_node_wild,
+    log_det_step,
+)
+from .trig import REDUCE_LIMIT, cos_sin_reduced
 
 #: realizations per SIMD batch: the stride of the lane axis (a compile-time constant, so
 #: that every offset within a lane loop is a constant and LLVM can prove the lanes
@@ -73,69 +86,79 @@ E_CC, E_SC, E_CI, E_SI, E_HB, E_HA, E_C, E_S, E_FZ0, E_FZ1, E_FZ2, E_M, E_EN, E_
 _opts = dict(cache=True, nogil=True, error_model="numpy")
 
 
+@njit(**_opts, inline="always")
+def _cholesky_lane(ab, o, p, ln, i):
+    """Node i's step of :func:`polyfem.kernels.banded.cholesky_block3` for lane ln (node
+    i's columns at o, the previous node's at p; nodes 0 .. i - 1 factored already), in
+    place; returns False where a pivot is not positive (the factor is then garbage)."""
+    s00 = ab[o + ln]
+    s10 = ab[o + U(W) + ln]
+    s20 = ab[o + U(2 * W) + ln]
+    s11 = ab[o + U(6 * W) + ln]
+    s21 = ab[o + U(7 * W) + ln]
+    s22 = ab[o + U(12 * W) + ln]
+    if i > 0:
+        # previous diagonal factor (reciprocal diagonal) and the coupling block
+        i00 = ab[p + ln]
+        p10 = ab[p + U(W) + ln]
+        p20 = ab[p + U(2 * W) + ln]
+        i11 = ab[p + U(6 * W) + ln]
+        p21 = ab[p + U(7 * W) + ln]
+        i22 = ab[p + U(12 * W) + ln]
+        m00 = ab[p + U(3 * W) + ln] * i00
+        m01 = (ab[p + U(8 * W) + ln] - m00 * p10) * i11
+        m02 = (ab[p + U(13 * W) + ln] - m00 * p20 - m01 * p21) * i22
+        m10 = ab[p + U(4 * W) + ln] * i00
+        m11 = (ab[p + U(9 * W) + ln] - m10 * p10) * i11
+        m12 = (ab[p + U(14 * W) + ln] - m10 * p20 - m11 * p21) * i22
+        m20 = ab[p + U(5 * W) + ln] * i00
+        m21 = (ab[p + U(10 * W) + ln] - m20 * p10) * i11
+        m22 = (ab[p + U(15 * W) + ln] - m20 * p20 - m21 * p21) * i22
+        ab[p + U(3 * W) + ln] = m00
+        ab[p + U(8 * W) + ln] = m01
+        ab[p + U(13 * W) + ln] = m02
+        ab[p + U(4 * W) + ln] = m10
+        ab[p + U(9 * W) + ln] = m11
+        ab[p + U(14 * W) + ln] = m12
+        ab[p + U(5 * W) + ln] = m20
+        ab[p + U(10 * W) + ln] = m21
+        ab[p + U(15 * W) + ln] = m22
+        s00 -= m00 * m00 + m01 * m01 + m02 * m02
+        s10 -= m10 * m00 + m11 * m01 + m12 * m02
+        s20 -= m20 * m00 + m21 * m01 + m22 * m02
+        s11 -= m10 * m10 + m11 * m11 + m12 * m12
+        s21 -= m20 * m10 + m21 * m11 + m22 * m12
+        s22 -= m20 * m20 + m21 * m21 + m22 * m22
+    r00 = 1.0 / math.sqrt(s00)
+    l10 = s10 * r00
+    l20 = s20 * r00
+    t1 = s11 - l10 * l10
+    r11 = 1.0 / math.sqrt(t1)
+    l21 = (s21 - l20 * l10) * r11
+    t2 = s22 - l20 * l20 - l21 * l21
+    r22 = 1.0 / math.sqrt(t2)
+    ab[o + ln] = r00
+    ab[o + U(W) + ln] = l10
+    ab[o + U(2 * W) + ln] = l20
+    ab[o + U(6 * W) + ln] = r11
+    ab[o + U(7 * W) + ln] = l21
+    ab[o + U(12 * W) + ln] = r22
+    return (s00 > 0.0) & (t1 > 0.0) & (t2 > 0.0) & (t2 < np.inf)
+
+
 @njit(**_opts)
-def _cholesky_node(ab, i, ok, nl):
-    """Node i's step of :func:`polyfem.kernels.banded.cholesky_block3` (nodes 0 .. i - 1
-    factored already), lane by lane, in place; ok (W,) cleared where a pivot is not
-    positive (the lane's factor is then garbage)."""
+def _cholesky_nodes(sig, jac, i, ok_s, ok_j, nl):
+    """Node i's step of both factorisations, lane by lane, in one lane loop: each node's
+    step is a chain of dependent operations (three square roots and divisions in a row),
+    and the two independent chains interleave. ok_s, ok_j (W,) cleared where a pivot is
+    not positive."""
     o = U(18 * W * i)
     # the previous node (used only for i > 0; unconditional, so that every offset in the
     # lane loop is o plus a constant and the lanes provably independent)
     p = o - U(18 * W)
     for ln in range(U(nl)):
-        s00 = ab[o + ln]
-        s10 = ab[o + U(W) + ln]
-        s20 = ab[o + U(2 * W) + ln]
-        s11 = ab[o + U(6 * W) + ln]
-        s21 = ab[o + U(7 * W) + ln]
-        s22 = ab[o + U(12 * W) + ln]
-        if i > 0:
-            # previous diagonal factor (reciprocal diagonal) and the coupling block
-            i00 = ab[p + ln]
-            p10 = ab[p + U(W) + ln]
-            p20 = ab[p + U(2 * W) + ln]
-            i11 = ab[p + U(6 * W) + ln]
-            p21 = ab[p + U(7 * W) + ln]
-            i22 = ab[p + U(12 * W) + ln]
-            m00 = ab[p + U(3 * W) + ln] * i00
-            m01 = (ab[p + U(8 * W) + ln] - m00 * p10) * i11
-            m02 = (ab[p + U(13 * W) + ln] - m00 * p20 - m01 * p21) * i22
-            m10 = ab[p + U(4 * W) + ln] * i00
-            m11 = (ab[p + U(9 * W) + ln] - m10 * p10) * i11
-            m12 = (ab[p + U(14 * W) + ln] - m10 * p20 - m11 * p21) * i22
-            m20 = ab[p + U(5 * W) + ln] * i00
-            m21 = (ab[p + U(10 * W) + ln] - m20 * p10) * i11
-            m22 = (ab[p + U(15 * W) + ln] - m20 * p20 - m21 * p21) * i22
-            ab[p + U(3 * W) + ln] = m00
-            ab[p + U(8 * W) + ln] = m01
-            ab[p + U(13 * W) + ln] = m02
-            ab[p + U(4 * W) + ln] = m10
-            ab[p + U(9 * W) + ln] = m11
-            ab[p + U(14 * W) + ln] = m12
-            ab[p + U(5 * W) + ln] = m20
-            ab[p + U(10 * W) + ln] = m21
-            ab[p + U(15 * W) + ln] = m22
-            s00 -= m00 * m00 + m01 * m01 + m02 * m02
-            s10 -= m10 * m00 + m11 * m01 + m12 * m02
-            s20 -= m20 * m00 + m21 * m01 + m22 * m02
-            s11 -= m10 * m10 + m11 * m11 + m12 * m12
-            s21 -= m20 * m10 + m21 * m11 + m22 * m12
-            s22 -= m20 * m20 + m21 * m21 + m22 * m22
-        r00 = 1.0 / math.sqrt(s00)
-        l10 = s10 * r00
-        l20 = s20 * r00
-        t1 = s11 - l10 * l10
-        r11 = 1.0 / math.sqrt(t1)
-        l21 = (s21 - l20 * l10) * r11
-        t2 = s22 - l20 * l20 - l21 * l21
-        r22 = 1.0 / math.sqrt(t2)
-        ab[o + ln] = r00
-        ab[o + U(W) + ln] = l10
-        ab[o + U(2 * W) + ln] = l20
-        ab[o + U(6 * W) + ln] = r11
-        ab[o + U(7 * W) + ln] = l21
-        ab[o + U(12 * W) + ln] = r22
-        ok[ln] = ok[ln] & (s00 > 0.0) & (t1 > 0.0) & (t2 > 0.0) & (t2 < np.inf)
+        ok_s[ln] = ok_s[ln] & _cholesky_lane(sig, o, p, ln, i)
+        ok_j[ln] = ok_j[ln] & _cholesky_lane(jac, o, p, ln, i)
 
 
 @njit(**_opts)
@@ -257,7 +280,7 @@ def _symmetric_matvec(ab, x, y, n, nl):
 
 
 @njit(**_opts)
-def _factor_node(cb, c2, km, h, kth, free, i, n, nl, sig, jac, ok_s, ok_j, lds, ldj):
+def _factor_node(cb, c2, km, h, kth, free, i, n, nl, sig, jac, ok_s, ok_j, ldw):
     """Node i's columns of Sigma = kT h (2 C + h K_m) and J = C + h K_m (h K_m formed once
     for both; rows and columns of fixed DOFs those of the identity, as
     banded.identity_rows), their block-Cholesky step and log-det terms
@@ -278,42 +301,63 @@ def _factor_node(cb, c2, km, h, kth, free, i, n, nl, sig, jac, ok_s, ok_j, lds, 
                 for ln in range(U(nl)):
                     sig[o + ln] = d
                     jac[o + ln] = d
-    _cholesky_node(sig, i, ok_s, nl)
-    _cholesky_node(jac, i, ok_j, nl)
-    # one log per node of the product of its reciprocal diagonals (metropolis._log_det_factor)
+    _cholesky_nodes(sig, jac, i, ok_s, ok_j, nl)
+    # the node's product of reciprocal diagonals into the rescaled products of
+    # metropolis._log_det_factor: ldw holds p, k and the out-of-range flag for Sigma, then J
     o = U(18 * W * i)
     for ln in range(U(nl)):
-        lds[ln] -= 2.0 * math.log(sig[o + ln] * sig[o + U(6 * W) + ln] * sig[o + U(12 * W) + ln])
+        d = sig[o + ln] * sig[o + U(6 * W) + ln] * sig[o + U(12 * W) + ln]
+        if log_det_node_wild(d):
+            ldw[U(2 * W) + ln] = 1.0
+        ldw[ln], ldw[U(W) + ln] = log_det_step(ldw[ln], ldw[U(W) + ln], d)
     for ln in range(U(nl)):
-        ldj[ln] -= 2.0 * math.log(jac[o + ln] * jac[o + U(6 * W) + ln] * jac[o + U(12 * W) + ln])
+        d = jac[o + ln] * jac[o + U(6 * W) + ln] * jac[o + U(12 * W) + ln]
+        if log_det_node_wild(d):
+            ldw[U(5 * W) + ln] = 1.0
+        ldw[U(3 * W) + ln], ldw[U(4 * W) + ln] = log_det_step(ldw[U(3 * W) + ln],
+                                                              ldw[U(4 * W) + ln], d)
+
+
+@njit(**_opts)
+def _log_dets(sig, jac, ldw, n, nl, lds, ldj):
+    """log det Sigma and log det J of every lane from the products in ldw (as
+    metropolis._log_det_factor: one log, or one per pivot where a node is out of range)."""
+    for ln in range(U(nl)):
+        lds[ln] = log_det_finish(ldw[ln], ldw[U(W) + ln])
+        ldj[ln] = log_det_finish(ldw[U(3 * W) + ln], ldw[U(4 * W) + ln])
+    for ln in range(nl):
+        if ldw[2 * W + ln] != 0.0:
+            lds[ln] = _log_det_per_node(sig, n, ln)
+        if ldw[5 * W + ln] != 0.0:
+            ldj[ln] = _log_det_per_node(jac, n, ln)
+
+
+@njit(**_opts)
+def _log_det_per_node(band, n, ln):
+    """Lane ln's metropolis.log_det_per_node (one log per reciprocal diagonal)."""
+    s = 0.0
+    for i in range(n // 3):
+        o = 18 * W * i + ln
+        s -= 2.0 * math.log(band[o])
+        s -= 2.0 * math.log(band[o + 6 * W])
+        s -= 2.0 * math.log(band[o + 12 * W])
+    return s
 
 
 @njit(**_opts)
 def _trig(er, src, dst_c, dst_s, nel, nl):
-    """cos, sin of the element field src into the fields dst_c, dst_s (libm, as the single
-    kernel: a vector polynomial would not be bitwise equal)."""
+    """cos, sin of the element field src into the fields dst_c, dst_s, as trig.cos_sin:
+    the reduced polynomial in a lane loop that vectorises, then libm for any lane beyond
+    trig.REDUCE_LIMIT (bitwise the single kernel's numbers)."""
     for e in range(nel):
         o = U(NF * W * e)
         for ln in range(U(nl)):
-            a = er[o + src + ln]
-            er[o + dst_c + ln] = math.cos(a)
-            er[o + dst_s + ln] = math.sin(a)
-
-
-@njit(**_opts)
-def _state_trig(er, nel, nl):
-    """cos, sin of the state's own mean rotations (E_ANG) into E_C, E_S; where the angle
-    is bitwise the chain update's (E_PN, often), its cos and sin are taken over."""
-    for e in range(nel):
-        o = U(NF * W * e)
+            er[o + dst_c + ln], er[o + dst_s + ln] = cos_sin_reduced(er[o + src + ln])
         for ln in range(U(nl)):
-            a = er[o + E_ANG + ln]
-            if a == er[o + E_PN + ln]:
-                er[o + E_C + ln] = er[o + E_CC + ln]
-                er[o + E_S + ln] = er[o + E_SC + ln]
-            else:
-                er[o + E_C + ln] = math.cos(a)
-                er[o + E_S + ln] = math.sin(a)
+            if not abs(er[o + src + ln]) <= REDUCE_LIMIT:
+                a = er[o + src + ln]
+                er[o + dst_c + ln] = math.cos(a)
+                er[o + dst_s + ln] = math.sin(a)
 
 
 @njit(**_opts)
@@ -328,7 +372,7 @@ def _mean_rotation(x, er, nel, nl):
 
 @njit(**_opts)
 def _elements(y, er, l0, inv_l0, params, cb, c2, h, kth, free, n, nl, f, km, energy, sig,
-              jac, ok_s, ok_j, lds, ldj):
+              jac, ok_s, ok_j, ldw, lds, ldj):
     """Force f, elastic energy (per lane), the material band K_m and the strain-gradient
     data (E_CI, E_SI, E_HB, E_HA) of the Reissner chain with the linear law, from y and
     the cos, sin in E_C, E_S (element.beam_force, MODE_FAST, and metropolis.material_band:
@@ -370,8 +414,11 @@ def _elements(y, er, l0, inv_l0, params, cb, c2, h, kth, free, n, nl, f, km, ene
         energy[ln] = 0.0
         ok_s[ln] = True
         ok_j[ln] = True
-        lds[ln] = 0.0
-        ldj[ln] = 0.0
+    for a in range(2):
+        for ln in range(nl):
+            ldw[W * (3 * a) + ln] = 1.0
+            ldw[W * (3 * a + 1) + ln] = 0.0
+            ldw[W * (3 * a + 2) + ln] = 0.0
     for e in range(nel):
         o = U(NF * W * e)
         for ln in range(U(nl)):
@@ -448,8 +495,9 @@ def _elements(y, er, l0, inv_l0, params, cb, c2, h, kth, free, n, nl, f, km, ene
             km[bo + U(25 * W) + ln] += le * (a2 * si + b2 * ci)
             km[bo + U(30 * W) + ln] += le * (a2 * hb + b2 * -ha + k5 * inv)
         # node e is complete (elements e - 1 and e): its step of both factorisations
-        _factor_node(cb, c2, km, h, kth, free, e, n, nl, sig, jac, ok_s, ok_j, lds, ldj)
-    _factor_node(cb, c2, km, h, kth, free, nel, n, nl, sig, jac, ok_s, ok_j, lds, ldj)
+        _factor_node(cb, c2, km, h, kth, free, e, n, nl, sig, jac, ok_s, ok_j, ldw)
+    _factor_node(cb, c2, km, h, kth, free, nel, n, nl, sig, jac, ok_s, ok_j, ldw)
+    _log_dets(sig, jac, ldw, n, nl, lds, ldj)
 
 
 @njit(**_opts)
@@ -634,6 +682,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     en = np.zeros(W)
     ux = np.zeros(W)
     uy = np.zeros(W)
+    ldw = np.zeros(6 * W)
     ldsx = np.zeros(W)
     ldjx = np.zeros(W)
     ldsy = np.zeros(W)
@@ -653,7 +702,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     _trig(ex, E_ANG, E_C, E_S, nel, nl)
     _trig(ex, E_ANG, E_CC, E_SC, nel, nl)
     _elements(x, ex, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fx, km, en, sig_x,
-              jac_x, ok_s, ok_j, ldsx, ldjx)
+              jac_x, ok_s, ok_j, ldw, ldsx, ldjx)
     _potential(en, x, load_dofs, fext, nl, ux)
     failed = False
     for ln in range(nl):
@@ -688,9 +737,9 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey)
         # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
         _mean_rotation(y, ey, nel, nl)
-        _state_trig(ey, nel, nl)
+        _trig(ey, E_ANG, E_C, E_S, nel, nl)
         _elements(y, ey, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fy, km, en, sig_y,
-                  jac_y, ok_s, ok_j, ldsy, ldjy)
+                  jac_y, ok_s, ok_j, ldw, ldsy, ldjy)
         _potential(en, y, load_dofs, fext, nl, uy)
         # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
         _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, back)

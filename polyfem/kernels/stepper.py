@@ -65,6 +65,7 @@ from .element import (
 from .fixman import fixman_force, fixman_work
 from .noise import _anisotropic_impulse, _fdt_impulse, _fdt_stress_offset, _impulse, _unit_impulse
 from .rng import fill_normals
+from .trig import cos_sin
 
 __all__ = ["COUNTER_NAMES", "N_COUNTERS", "STATUS_OK", "STATUS_FAILED", "StepperConfig",
            "stepper_config", "run_block", "run_block_parallel",
@@ -244,8 +245,7 @@ def _curvilinear_update(q, dq, alpha, l0, free, out, cpb, spb, cout, sout):
         an = a + alpha * da
         bn = b + alpha * db
         pn = pb + alpha * dpb
-        cn = math.cos(pn)
-        sn = math.sin(pn)
+        cn, sn = cos_sin(pn)
         cout[e] = cn
         sout[e] = sn
         out[i0 + 3] = out[i0] + l0[e] * (an * cn - bn * sn)
