@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..kernels.pcg64 import fill_standard_normals_pcg64, is_pcg64
 from ..kernels.rng import fill_standard_normals
 
 #: normals per realization from which a block is drawn in compiled code (below, the
@@ -73,13 +74,16 @@ class NoiseLayout:
     def draw(self, realizations, steps: int) -> np.ndarray:
         """(B, steps, width) standard normals, row block i from realization i's generator.
 
-        Large blocks are drawn in compiled code (:func:`polyfem.kernels.rng.fill_standard_normals`:
-        bitwise numpy's numbers, a third of its cost); small ones by numpy, whose call
-        costs less than the compiled function's generator hand-over."""
+        Large blocks are drawn in compiled code, bitwise numpy's numbers: for PCG64 (the
+        default) with the stream inlined (:func:`polyfem.kernels.pcg64.fill_standard_normals_pcg64`),
+        otherwise through numba's generator (:func:`polyfem.kernels.rng.fill_standard_normals`);
+        small ones by numpy, whose call costs less than the hand-over of the generator."""
         noise = np.empty((len(realizations), steps, self.width))
         compiled = steps * self.width >= COMPILED_DRAW_MINIMUM and not numba.config.DISABLE_JIT
         for i, r in enumerate(realizations):
-            if compiled:
+            if compiled and is_pcg64(r.generator):
+                fill_standard_normals_pcg64(r.generator, noise[i])
+            elif compiled:
                 fill_standard_normals(r.generator, noise[i])
             else:
                 r.generator.standard_normal(out=noise[i])
