@@ -7,7 +7,7 @@ import itertools
 import json
 import os
 from pathlib import Path
-from typing import Any, List, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 try:  # Python >= 3.11
     import tomllib
@@ -46,14 +46,25 @@ class Scene:
         realization computes).
     """
 
-    def __init__(self, text: str, source: str, data: dict, sweep: List[Tuple[str, list]]):
+    def __init__(self, text: str, source: str, data: dict, sweep: List[Tuple[str, list]],
+                 by_dimension: Optional[Dict[int, Tuple[dict, list]]] = None):
         self.text = text
         self.source = source
         self.data = data
         self.sweep = sweep
-        combos = itertools.product(*[values for _, values in sweep]) if sweep else [()]
-        self.points = [ScenePoint(self, k, dict(zip([p for p, _ in sweep], combo)))
-                       for k, combo in enumerate(combos)]
+        self.by_dimension = by_dimension
+        if by_dimension is None:
+            combos = itertools.product(*[values for _, values in sweep]) if sweep else [()]
+            self.points = [ScenePoint(self, k, dict(zip([p for p, _ in sweep], combo)))
+                           for k, combo in enumerate(combos)]
+        else:
+            # one validated scene per dimension (filament.dimension is the outermost key)
+            self.points = []
+            for d, (base, rest) in by_dimension.items():
+                combos = itertools.product(*[values for _, values in rest]) if rest else [()]
+                for combo in combos:
+                    params = {"filament.dimension": d, **dict(zip([p for p, _ in rest], combo))}
+                    self.points.append(ScenePoint(self, len(self.points), params, base=base))
         from ..store import sha256_hex
 
         self.hash = sha256_hex(self.canonical_json())
@@ -74,17 +85,13 @@ class Scene:
         """Canonical JSON (sorted keys, no spaces); ``hashed_only`` drops the
         keys that do not change what a realization computes (title, ensemble
         size, executor, workers, stopping rule)."""
-        data = copy.deepcopy(self.data)
-        if hashed_only:
-            for key in KEYS:
-                if not key.hashed:
-                    node = data
-                    parts = key.path.split(".")
-                    for p in parts[:-1]:
-                        node = node.get(p, {})
-                    node.pop(parts[-1], None)
-        _drop_unused_dimension_keys(data)
-        body = {"format": SCENE_FORMAT, "scene": data}
+        if self.by_dimension is not None:
+            # a sweep over the dimension: each dimension's own canonical scene
+            body = {"format": SCENE_FORMAT, "scene_by_dimension": {
+                str(d): _canonical_data(dd, hashed_only) for d, (dd, _) in
+                self.by_dimension.items()}}
+        else:
+            body = {"format": SCENE_FORMAT, "scene": _canonical_data(self.data, hashed_only)}
         return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
     def to_dict(self) -> dict:
@@ -93,6 +100,22 @@ class Scene:
 
     def __repr__(self):
         return f"<Scene {self.title!r} from {self.source}: {len(self.points)} point(s)>"
+
+
+def _canonical_data(data: dict, hashed_only: bool) -> dict:
+    """A copy of the canonical scene ``data``; ``hashed_only`` drops the keys that do not
+    change what a realization computes."""
+    data = copy.deepcopy(data)
+    if hashed_only:
+        for key in KEYS:
+            if not key.hashed:
+                node = data
+                parts = key.path.split(".")
+                for p in parts[:-1]:
+                    node = node.get(p, {})
+                node.pop(parts[-1], None)
+    _drop_unused_dimension_keys(data)
+    return data
 
 
 def _drop_unused_dimension_keys(data: dict) -> None:
@@ -154,12 +177,19 @@ def parse_scene(text: str, source: str = "<string>",
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{source}: not valid TOML: {exc}") from None
     raw = _apply_overrides(raw, overrides)
-    data, sweeps = _validate(raw)
+    data, sweeps, by_dimension = _validate(raw)
     stored_text = text + (_override_comment(overrides) if overrides else "")
+    return Scene(stored_text, source, data, _ordered_sweep(sweeps),
+                 by_dimension={d: (dd, _ordered_sweep(sd)) for d, (dd, sd) in
+                               by_dimension.items()} if by_dimension else None)
+
+
+def _ordered_sweep(sweeps: dict) -> List[Tuple[str, list]]:
+    """The swept keys in schema order, then the plugin's material parameters."""
     sweep = [(k.path, sweeps[k.path]) for k in KEYS if k.path in sweeps]
     sweep += [(p, v) for p, v in sweeps.items() if p.startswith("material.") and p not in
               _BY_PATH]
-    return Scene(stored_text, source, data, sweep)
+    return sweep
 
 
 def load_stored_scene(text: str, source: str = "<results file>") -> "Scene":

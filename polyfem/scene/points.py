@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import copy
 import re
-from typing import TYPE_CHECKING, Any, Dict, List, Mapping
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, Optional
 
 from ..errors import ParameterError
 from .schema import _TIME_KEYS, OBSERVABLE_NAMES
@@ -40,11 +40,13 @@ class ScenePoint:
         (pN s/um^2), ``area`` (um^2), ``second_moment`` (um^4), ...
     """
 
-    def __init__(self, scene: "Scene", index: int, parameters: Dict[str, Any]):
+    def __init__(self, scene: "Scene", index: int, parameters: Dict[str, Any],
+                 base: Optional[dict] = None):
         self.scene = scene
         self.index = index
         self.parameters = dict(parameters)
-        self.values = _substitute(scene.data, parameters)
+        # base: the scene validated for this point's dimension (a sweep over the dimension)
+        self.values = _substitute(scene.data if base is None else base, parameters)
         self._resolve()
 
     # -- access ------------------------------------------------------------------

@@ -107,8 +107,10 @@ KEYS: Tuple[Key, ...] = (
     # [filament]
     _K("filament.dimension", "integer", 2,
        "2 (the plane Timoshenko/Reissner beam, docs/model.md) or 3 (the geometrically exact "
-       "Simo-Reissner rod with torsion and two bending planes, polyfem.rod3d, docs/model3d.md).",
-       low=2, high=3, sweep=False),
+       "Simo-Reissner rod with torsion and two bending planes, polyfem.rod3d, docs/model3d.md). "
+       "A sweep [2, 3] runs the scene once per dimension (each validated as its own scene; the "
+       "other swept keys must take the same values in both).",
+       low=2, high=3, sweep=True),
     _K("filament.length", "number", 10.0, "Contour length L.", "um", **_POS),
     _K("filament.elements", "integer", 20, "Number of two-node elements N (the seed paper: 20).",
        low=2, high=100000),

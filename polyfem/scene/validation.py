@@ -158,7 +158,56 @@ def _dimension_of(raw: dict) -> int:
     return dim if dim in (2, 3) and not isinstance(dim, bool) else 2
 
 
-def _validate(raw: dict) -> Tuple[dict, Dict[str, list]]:
+def _validate(raw: dict) -> Tuple[dict, Dict[str, list], Optional[Dict[int, tuple]]]:
+    """The canonical scene, its sweeps, and for a sweep over ``filament.dimension`` the
+    scene validated once per dimension ({d: (data_d, sweeps_d)}; None otherwise): keys,
+    defaults and vector lengths depend on the dimension, so each dimension is its own
+    scene, and the other swept keys must take the same values in every dimension."""
+    fil = raw.get("filament")
+    dims = fil.get("dimension") if isinstance(fil, dict) else None
+    if not isinstance(dims, list):
+        data, sweeps = _validate_one(raw)
+        return data, sweeps, None
+    if (not dims or any(isinstance(d, bool) or d not in (2, 3) for d in dims)
+            or len(set(dims)) != len(dims)):
+        raise ParameterError(f"filament.dimension: a sweep is a list of distinct values out of "
+                             f"2 and 3, e.g. [2, 3]; got {dims!r}")
+    by_dimension: Dict[int, tuple] = {}
+    found: Dict[int, List[str]] = {}
+    for d in dims:
+        one = copy.deepcopy(raw)
+        one["filament"]["dimension"] = d
+        data, sweeps, found[d] = _checked(one)
+        by_dimension[d] = (data, sweeps)
+    if any(found.values()):
+        # a problem of every dimension once; one of some dimensions named with them
+        common = [e for e in found[dims[0]] if all(e in found[d] for d in dims)]
+        errors = common + [f"with filament.dimension = {d}: {e}" for d in dims
+                           for e in found[d] if e not in common]
+        raise ParameterError("; ".join(errors))
+    first = by_dimension[dims[0]][1]
+    for d in dims[1:]:
+        other = by_dimension[d][1]
+        if list(other) != list(first) or any(other[k] != first[k] for k in first):
+            raise ParameterError(
+                "filament.dimension: in a sweep over the dimension the other swept keys must "
+                f"take the same values in each dimension; {dims[0]}-D sweeps {first!r}, "
+                f"{d}-D sweeps {other!r} (run one scene per dimension instead)")
+    data = copy.deepcopy(by_dimension[dims[0]][0])
+    data["filament"]["dimension"] = list(dims)
+    sweeps = {"filament.dimension": list(dims), **first}
+    return data, sweeps, by_dimension
+
+
+def _validate_one(raw: dict) -> Tuple[dict, Dict[str, list]]:
+    """The canonical scene and its sweeps for one dimension; every problem in one error."""
+    data, sweeps, errors = _checked(raw)
+    if errors:
+        raise ParameterError("; ".join(errors))
+    return data, sweeps
+
+
+def _checked(raw: dict) -> Tuple[dict, Dict[str, list], List[str]]:
     errors: List[str] = []
     dimension = _dimension_of(raw)
     sweeps: Dict[str, list] = {}
@@ -186,9 +235,7 @@ def _validate(raw: dict) -> Tuple[dict, Dict[str, list]]:
         _dimension_checks(data, raw, errors)
     if not errors:
         _cross_checks(data, raw, errors)
-    if errors:
-        raise ParameterError("; ".join(errors))
-    return data, sweeps
+    return data, sweeps, errors
 
 
 def _validate_table(table: str, given: dict, errors, sweeps, dimension: int = 2) -> dict:
