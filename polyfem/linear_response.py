@@ -31,7 +31,8 @@ import numpy as np
 from scipy.linalg import eigh
 
 __all__ = ["discrete_end_to_end_msd", "discrete_linear_end_to_end_msd", "discrete_modes",
-           "rigid_rate_threshold", "discrete_tip_msd_3d", "discrete_end_to_end_msd_3d"]
+           "rigid_rate_threshold", "discrete_tip_msd_3d", "discrete_end_to_end_msd_3d",
+           "msd_with_rejections"]
 
 
 def rigid_rate_threshold(model) -> float:
@@ -147,6 +148,32 @@ def _second_order_msd(g, var, rho, b, lags) -> np.ndarray:
     for i, k in enumerate(lags.ravel()):
         rk = rho ** k
         out[i] = 2.0 * np.sum(g ** 2 * var * (1.0 - rk)) + np.sum(vv * (1.0 - np.outer(rk, rk)))
+    return out.reshape(lags.shape)
+
+
+def msd_with_rejections(msd_steps, acceptance, lags) -> np.ndarray:
+    """The MSD of a chain that rejects a fraction 1 - ``acceptance`` of its steps at random,
+    independently of the state (a rejected step does not move): with K ~ Binomial(k, a)
+    accepted steps out of k, MSD_a(k) = sum_K C(k, K) a^K (1 - a)^(k - K) MSD(K)
+    (um^2, as ``msd_steps``).
+
+    Parameters
+    ----------
+    msd_steps : array_like
+        MSD(K) of the chain that accepts every step, for K = 0, 1, ..., max(lags)
+        (MSD(0) = 0), e.g. :func:`discrete_end_to_end_msd_3d` at those lags.
+    acceptance : float
+        The accepted fraction a of the steps, in (0, 1].
+    lags : array_like
+        Lags in whole steps.
+    """
+    from scipy.stats import binom
+
+    m = np.asarray(msd_steps, dtype=float)
+    lags = np.asarray(lags)
+    out = np.empty(lags.size)
+    for i, k in enumerate(lags.ravel()):
+        out[i] = np.dot(binom.pmf(np.arange(int(k) + 1), int(k), acceptance), m[:int(k) + 1])
     return out.reshape(lags.shape)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from polyfem import theory
-from polyfem.linear_response import discrete_end_to_end_msd_3d
+from polyfem.linear_response import discrete_end_to_end_msd_3d, msd_with_rejections
 from polyfem.material import make_material
 from polyfem.rod3d.brownian import BrownianRod3D
 from polyfem.rod3d.equilibrium import sample_states
@@ -146,6 +146,38 @@ def test_free_3d_end_to_end_msd_is_the_discrete_linear_response():
     assert np.all(np.abs(values - exact) < 4 * ses), (values / exact, ses / exact)
     assert abs(slow[1] - exact[1]) > 4 * ses[1] and abs(weak_twice[1] - exact[1]) > 4 * ses[1]
     assert acceptance > 0.97
+
+
+@pytest.mark.long
+def test_free_3d_end_to_end_msd_at_a_quarter_percent_is_the_response_slowed_by_rejections():
+    """The same dynamics at SE <= 0.25 % (96 x 20000 steps, ~4 min): at lags of 1, 2 and
+    5 steps (0.005-0.025 tau_1) the measured MSD is the discrete linear response of a chain
+    that rejects its steps at random with the run's own rejected fraction
+    (linear_response.msd_with_rejections; acceptance 0.981). That model is the whole
+    one-step deficit: a rejected step does not move, so the one-step MSD is a times the
+    response's, 1.9 % low, which the test sees at > 4 SE against the response that accepts
+    every step. Measured (seed 202): 0.9994 +- 0.0014, 1.0013 +- 0.0012, 1.0004 +- 0.0014
+    of the model at lags 1, 2, 5 (0.9806 of the every-step response at lag 1); seed 101:
+    z = +0.71, +0.68, +0.40, and 0.39 % SE at 0.1 tau_1."""
+    rod = rectangle_rod(10, "free")
+    zeta = BrownianRod3D(rod, KT, 1.0).translational_drag
+    dt = tau_1(rod, zeta) / 200
+    series, acceptance, bd = end_to_end_series(rod, dt, 20000, 96, seed=202)
+    lags = np.array([1, 2, 5])
+    steps = np.arange(0, lags.max() + 1)
+    every = discrete_end_to_end_msd_3d(rod, bd.friction, KT, dt, np.maximum(steps, 1))
+    every[0] = 0.0
+    model = msd_with_rejections(every, acceptance, lags)
+    for lag, expected in zip(lags, model):
+        per = ((series[:, lag:] - series[:, :-lag]) ** 2).mean(axis=1)
+        value, se = per.mean(), per.std(ddof=1) / math.sqrt(per.size)
+        print("lag", lag, "measured/model", value / expected, "SE", se / expected,
+              "measured/every-step response", value / every[lag])
+        assert se / expected <= 0.0025
+        assert abs(value - expected) < 4 * se
+        if lag == 1:
+            assert every[lag] - value > 4 * se  # the rejections are seen
+    assert 0.97 < acceptance < 0.99
 
 
 FREE_MICROTUBULE_3D = """
