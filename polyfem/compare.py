@@ -885,8 +885,7 @@ def _tip_msd_rows_3d(msd, tm) -> list:
                                  "linear mode sum, continuum (model3d 8)"))
                 if disc is not None:
                     rows.append(_row(name, unit, value[i], se[i], disc[i], "discretised model, "
-                                     f"exact linear response ({tm.get('discrete_model', '')}; "
-                                     "rejections slow the measurement by their fraction)"))
+                                     f"exact linear response ({tm.get('discrete_model', '')})"))
         plateau = tm["plateau_" + key]
         if t[-1] >= 10 * tau:   # relaxed (within e^-10): the discrete model's exact plateau
             rows.append(_row(f"MSD {label}(t = {t[-1] / tau:.3g} tau_{key}, largest lag)", unit,

@@ -138,16 +138,28 @@ def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
     return _second_order_msd(g, var, rho, b, lags_steps)
 
 
-def _second_order_msd(g, var, rho, b, lags) -> np.ndarray:
+def _second_order_msd(g, var, rho, b, lags, acceptance=1.0) -> np.ndarray:
     """MSD(k) = 2 sum_j g_j^2 v_j (1 - rho_j^k) + sum_jl B_jl^2 v_j v_l (1 - rho_j^k rho_l^k)
     (um^2) of R = L + g.a - 1/2 a^T B a over AR(1) modes a (variances v, one-step
-    correlations rho), for lags in steps; the shape of ``lags``."""
+    correlations rho), for lags in steps; the shape of ``lags``.
+
+    With ``acceptance`` a < 1 the steps are rejected at random (independently of the state;
+    a rejected step does not move): the chain runs on K ~ Binomial(k, a) steps, so rho_j^k
+    becomes E[rho_j^K] = (1 - a + a rho_j)^k and (rho_j rho_l)^k becomes
+    (1 - a + a rho_j rho_l)^k (the binomial generating function; :func:`msd_with_rejections`
+    is the same average over K by summation)."""
     vv = np.outer(var, var) * b ** 2
     lags = np.asarray(lags, dtype=float)
     out = np.empty(lags.size)
+    a = float(acceptance)
     for i, k in enumerate(lags.ravel()):
-        rk = rho ** k
-        out[i] = 2.0 * np.sum(g ** 2 * var * (1.0 - rk)) + np.sum(vv * (1.0 - np.outer(rk, rk)))
+        if a == 1.0:
+            rk = rho ** k
+            pair = np.outer(rk, rk)
+        else:
+            rk = (1.0 - a + a * rho) ** k
+            pair = (1.0 - a + a * np.outer(rho, rho)) ** k
+        out[i] = 2.0 * np.sum(g ** 2 * var * (1.0 - rk)) + np.sum(vv * (1.0 - pair))
     return out.reshape(lags.shape)
 
 
@@ -177,7 +189,7 @@ def msd_with_rejections(msd_steps, acceptance, lags) -> np.ndarray:
     return out.reshape(lags.shape)
 
 
-def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
+def discrete_tip_msd_3d(rod, friction, kT, dt, lags, acceptance=1.0) -> dict:
     """Exact linear response of a discretised grafted 3-D rod: tip y, z and twist MSDs.
 
     The small-deflection limit of the 3-D model (:class:`polyfem.rod3d.Rod3D`) with the
@@ -189,8 +201,9 @@ def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
         MSD_a(k) = 2 kT sum_j phi_{j,a}^2/lam_j (1 - rho_j^k)
 
     for the tip DOF a (y: u_y, z: u_z, twist: theta_x of the last node; the twist equals
-    theta_x to first order). Metropolis rejections (steps without motion) are not
-    included: they slow the measured MSD by about the rejected fraction.
+    theta_x to first order). Metropolis rejections (steps without motion) enter through
+    ``acceptance``: the steps rejected at random, rho^k -> (1 - a + a rho)^k
+    (:func:`msd_with_rejections`; docs/model3d.md section 8.1).
 
     Parameters
     ----------
@@ -205,6 +218,8 @@ def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
         s.
     lags : array_like
         Lags in whole steps (>= 1).
+    acceptance : float
+        The accepted fraction a of the steps, in (0, 1] (1: every step moves).
 
     Returns
     -------
@@ -215,7 +230,11 @@ def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
     k = rod.material_stiffness(rod.reference_state())[np.ix_(free, free)]
     lam, phi = eigh(k, np.diag(np.asarray(friction, dtype=float)[free]))
     lags = np.asarray(lags, dtype=float)
-    decay = np.exp(np.multiply.outer(lags.ravel(), -np.log1p(lam * dt)))
+    rho = 1.0 / (1.0 + lam * dt)
+    if acceptance == 1.0:
+        decay = np.exp(np.multiply.outer(lags.ravel(), -np.log1p(lam * dt)))
+    else:  # random rejections: E[rho^K], K ~ Binomial(k, a), is (1 - a + a rho)^k
+        decay = (1.0 - acceptance + acceptance * rho)[None, :] ** lags.ravel()[:, None]
     out = {}
     n = rod.n_nodes - 1
     index = {int(d): i for i, d in enumerate(free)}
@@ -225,7 +244,7 @@ def discrete_tip_msd_3d(rod, friction, kT, dt, lags) -> dict:
     return out
 
 
-def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
+def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags, acceptance=1.0) -> np.ndarray:
     """Second-order MSD of |R| (um^2) of a discretised free or hinged 3-D rod under the
     backward-Euler (theta = 1) linear step of its chain proposal, for lags in whole steps.
 
@@ -240,8 +259,9 @@ def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
         MSD(k) = 2 sum_j g_j^2 v_j (1 - rho_j^k) + sum_jl B_jl^2 v_j v_l (1 - rho_j^k rho_l^k),
 
     g = Phi^T e (e picking the axial end separation), B = Phi^T (D_2 + D_3) Phi.
-    Metropolis rejections are not included (a rejected step does not move: they slow the
-    measurement by up to the rejected fraction).
+    Metropolis rejections (a rejected step does not move) enter through ``acceptance`` as
+    steps rejected at random (:func:`_second_order_msd`, :func:`msd_with_rejections`;
+    docs/model3d.md section 8.1).
 
     Parameters
     ----------
@@ -257,6 +277,8 @@ def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
         s.
     lags : array_like
         Lags in whole steps (>= 1).
+    acceptance : float
+        The accepted fraction a of the steps, in (0, 1] (1: every step moves).
 
     Returns
     -------
@@ -293,4 +315,4 @@ def discrete_end_to_end_msd_3d(rod, friction, kT, dt, lags) -> np.ndarray:
             t[el, 6 * (el + 1):6 * (el + 1) + 3] = frame[:, axis] / l0[el]
         d_full += t.T @ weight @ t
     b = phi.T @ d_full[np.ix_(free, free)] @ phi
-    return _second_order_msd(g, var, rho, b, lags)
+    return _second_order_msd(g, var, rho, b, lags, acceptance)

@@ -298,10 +298,26 @@ def _add_discrete_tip_msd_3d(point: ScenePoint, task, out: dict) -> None:
     dt = task.time_step
     model = task._model(dt, 0)
     lags = np.maximum(1, np.rint(np.asarray(msd["t"], float) / dt))
-    value = discrete_tip_msd_3d(task.rod, model.friction, task.kT, dt, lags)
+    acceptance = _run_acceptance(out)
+    value = discrete_tip_msd_3d(task.rod, model.friction, task.kT, dt, lags, acceptance)
     for key in ("y", "z", "twist"):
         tm[key + "_discrete"] = np.asarray(value[key], float)
-    tm["discrete_model"] = f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler"
+    tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler"
+                            + _rejection_note(acceptance))
+
+
+def _run_acceptance(out: dict) -> float:
+    """The run's accepted fraction of its steps (1 where none was stored)."""
+    a = (out.get("work") or {}).get("acceptance_rate")
+    return float(a) if a is not None and 0.0 < float(a) <= 1.0 else 1.0
+
+
+def _rejection_note(acceptance: float) -> str:
+    """How the discrete response takes the run's rejections (docs/model3d.md 8.1)."""
+    if acceptance == 1.0:
+        return ""
+    return (f"; with the run's rejections as random steps without motion, acceptance "
+            f"{acceptance:.4g}")
 
 
 def _add_discrete_msd_3d(point: ScenePoint, task, out: dict) -> None:
@@ -332,9 +348,11 @@ def _add_discrete_msd_3d(point: ScenePoint, task, out: dict) -> None:
         for i, li in enumerate(task.rod.node_lengths()):
             friction[6 * i:6 * i + 3, 6 * i:6 * i + 3] += li * extra
     lags = np.maximum(1, np.rint(np.asarray(msd["t"], float) / dt))
-    tm["value_discrete"] = discrete_end_to_end_msd_3d(task.rod, friction, task.kT, dt, lags)
-    tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler; "
-                            "rejections slow the measurement by up to their fraction")
+    acceptance = _run_acceptance(out)
+    tm["value_discrete"] = discrete_end_to_end_msd_3d(task.rod, friction, task.kT, dt, lags,
+                                                      acceptance)
+    tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, backward Euler"
+                            + _rejection_note(acceptance))
 
 
 def _summarize_naming_unreliable(point: ScenePoint, task, results) -> dict:

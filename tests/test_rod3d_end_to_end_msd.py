@@ -211,11 +211,11 @@ def test_3d_summary_holds_the_end_to_end_msd_against_the_discrete_rod(tmp_path):
     """A free 3-D microtubule (L/lp = 0.002) run by the scene: the summary's MSD rows sit
     at the report lags beside the discretised rod's exact linear response (and the
     continuum where the two agree to 2 %), within 4 SE from 1 tau_c on (SE 10-25 %, a
-    display check); at 0.1 tau_c (SE 3 %) the measurement is slowed by at most the
-    rejected fraction of the steps (the step accepts 0.84 here, measured 0.88 +- 0.03 of the
-    discrete response; a rejected step does not
-    move). The theory's plateau is the sum of both planes. Above L/lp = 0.03 (E 1300-fold
-    lower) the MSD is shown with no theory."""
+    display check), and at 0.1 tau_c (SE 3 %): the discrete response there takes the run's
+    rejections as random steps without motion (the step accepts 0.84 here; before the
+    rejections entered the reference the measurement was 0.88 +- 0.03 of it). The theory's
+    plateau is the sum of both planes. Above L/lp = 0.03 (E 1300-fold lower) the MSD is
+    shown with no theory."""
     from polyfem.run import run_scene
 
     s = run_scene(FREE_MICROTUBULE_3D, tmp_path / "mt.h5")
@@ -230,13 +230,9 @@ def test_3d_summary_holds_the_end_to_end_msd_against_the_discrete_rod(tmp_path):
     assert len(disc) >= 3 and all(r["theory"] is not None for r in rows), rows
     assert any("largest lag" in r["quantity"] for r in rows)
     acceptance = s["work"]["acceptance_rate"]
+    assert 0.8 < acceptance < 0.9 and f"acceptance {acceptance:.4g}" in disc[0]["note"]
     for r in disc:
-        ratio, se = r["measured"] / r["theory"], r["se"] / r["theory"]
-        if r["quantity"].startswith("MSD(t = 0.1 tau_c)"):
-            # rejected steps do not move: the rising MSD is slowed by at most their fraction
-            assert acceptance - 4 * se < ratio < 1 + 4 * se, (r, acceptance)
-        else:
-            assert abs(r["z"]) < 4, r
+        assert abs(r["z"]) < 4, r
     soft = run_scene(FREE_MICROTUBULE_3D.replace("E = 1.3e9", "E = 1.0e6")
                      .replace('duration = "40 tau"', 'duration = "4 tau"')
                      .replace("realizations = 4", "realizations = 2"), tmp_path / "soft.h5")
