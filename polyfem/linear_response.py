@@ -115,9 +115,11 @@ def discrete_linear_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
     return np.array([2.0 * np.sum(g ** 2 * var * (1.0 - rho ** k)) for k in lags])
 
 
-def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
+def discrete_end_to_end_msd(model, lags_steps, dt: float, acceptance: float = 1.0) -> np.ndarray:
     """Second-order MSD of R (um^2) of the linearised FE model under the theta
-    method at step ``dt`` (s), for lags in steps; free or hinged ends."""
+    method at step ``dt`` (s), for lags in steps; free or hinged ends. ``acceptance`` < 1:
+    a Metropolis-adjusted run's rejections as random steps without motion
+    (:func:`_second_order_msd`)."""
     fil = model.filament
     free = model.free
     var, rho, phi = _scheme_modes(model, dt)
@@ -135,7 +137,7 @@ def discrete_end_to_end_msd(model, lags_steps, dt: float) -> np.ndarray:
     d_full = t.T @ (np.diag(w) - np.outer(w, w) / big_l) @ t
     d = d_full[np.ix_(free, free)]
     b = phi.T @ d @ phi
-    return _second_order_msd(g, var, rho, b, lags_steps)
+    return _second_order_msd(g, var, rho, b, lags_steps, acceptance)
 
 
 def _second_order_msd(g, var, rho, b, lags, acceptance=1.0) -> np.ndarray:

@@ -264,7 +264,8 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
     from .linear_response import discrete_end_to_end_msd, discrete_linear_end_to_end_msd
 
     t = np.asarray(msd["t"], float)
-    value = discrete_end_to_end_msd(task.model, np.maximum(1, np.rint(t / dt)), dt)
+    acceptance = _run_acceptance(out)
+    value = discrete_end_to_end_msd(task.model, np.maximum(1, np.rint(t / dt)), dt, acceptance)
     fil = task.model.filament
     stretch = 2.0 * task.model.kT * fil.length / fil.axial_stiffness
     # the share of the axial-stretch plateau 2 kT L/EA that this step samples (its modes
@@ -275,7 +276,8 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
     tm["value_discrete"] = np.asarray(value, float)
     tm["F_discrete"] = tm["value_discrete"] * scale
     tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, "
-                            f"theta = {task.model.integrator.theta:g}")
+                            f"theta = {task.model.integrator.theta:g}"
+                            + _rejection_note(acceptance))
 
 
 #: the discrete linear response of a 3-D rod is a dense eigenproblem of 6 N DOFs
