@@ -96,11 +96,11 @@ def test_3d_mode_sum_is_the_two_planes_and_the_stretch_at_its_limits():
     assert got == pytest.approx(short, rel=1e-9)
 
 
-def end_to_end_series(rod, dt, steps, realizations, seed):
-    """|R| after every step, (realizations, steps), from exact equilibrium draws; and the
-    acceptance."""
+def _series_of(rod, dt, steps, seeds):
+    """|R| after every step for each SeedSequence in seeds, from exact equilibrium draws;
+    and the number of accepted steps."""
     out, accepted = [], 0
-    for ss in np.random.SeedSequence(seed).spawn(realizations):
+    for ss in seeds:
         rng = np.random.default_rng(ss)
         x, q = sample_states(rod, KT, 1, rng)
         bd = BrownianRod3D(rod, KT, dt, seed=rng)
@@ -109,7 +109,28 @@ def end_to_end_series(rod, dt, steps, realizations, seed):
                                                                    - s.positions[0])]))
         out.append(obs[:, 0])
         accepted += bd.stats.accepted
-    return np.array(out), accepted / (steps * realizations), bd
+    return out, accepted
+
+
+def end_to_end_series(rod, dt, steps, realizations, seed, workers=1):
+    """|R| after every step, (realizations, steps), from exact equilibrium draws; the
+    acceptance; and a BrownianRod3D of this dt (its friction). ``workers`` processes share
+    the realizations; the numbers do not depend on how many."""
+    seeds = np.random.SeedSequence(seed).spawn(realizations)
+    if workers == 1:
+        out, accepted = _series_of(rod, dt, steps, seeds)
+    else:
+        from concurrent.futures import ProcessPoolExecutor
+
+        chunks = [seeds[i::workers] for i in range(workers)]
+        with ProcessPoolExecutor(workers) as pool:
+            parts = list(pool.map(_series_of, [rod] * workers, [dt] * workers,
+                                  [steps] * workers, chunks))
+        out = [None] * realizations
+        for i, (series, _) in enumerate(parts):
+            out[i::workers] = series
+        accepted = sum(a for _, a in parts)
+    return np.array(out), accepted / (steps * realizations), BrownianRod3D(rod, KT, dt)
 
 
 @pytest.mark.slow
@@ -150,20 +171,21 @@ def test_free_3d_end_to_end_msd_is_the_discrete_linear_response():
 
 @pytest.mark.long
 def test_free_3d_end_to_end_msd_at_a_quarter_percent_is_the_response_slowed_by_rejections():
-    """The same dynamics at SE <= 0.25 % (96 x 20000 steps, ~4 min): at lags of 1, 2 and
-    5 steps (0.005-0.025 tau_1) the measured MSD is the discrete linear response of a chain
-    that rejects its steps at random with the run's own rejected fraction
-    (linear_response.msd_with_rejections; acceptance 0.981). That model is the whole
-    one-step deficit: a rejected step does not move, so the one-step MSD is a times the
-    response's, 1.9 % low, which the test sees at > 4 SE against the response that accepts
-    every step. Measured (seed 202): 0.9994 +- 0.0014, 1.0013 +- 0.0012, 1.0004 +- 0.0014
-    of the model at lags 1, 2, 5 (0.9806 of the every-step response at lag 1); seed 101:
-    z = +0.71, +0.68, +0.40, and 0.39 % SE at 0.1 tau_1."""
+    """The same dynamics at SE <= 0.25 % (256 x 20000 steps in two processes, ~6 min): at
+    lags of 1, 2, 5 and 20 steps (0.005-0.1 tau_1) the measured MSD is the discrete linear
+    response of a chain that rejects its steps at random with the run's own rejected
+    fraction (linear_response.msd_with_rejections; acceptance 0.981). That model is the
+    whole one-step deficit: a rejected step does not move, so the one-step MSD is a times
+    the response's, 1.9 % low, which the test sees at > 4 SE against the response that
+    accepts every step. Measured (seed 202, 246 s): 0.9991 +- 0.0008, 1.0007 +- 0.0008,
+    0.9993 +- 0.0010, 0.9968 +- 0.0021 of the model at lags 1, 2, 5, 20 (0.9803 and
+    0.9929 of the every-step response at lags 1 and 20); 96 realizations of seed 101:
+    z = +0.71, +0.68, +0.40, +0.42."""
     rod = rectangle_rod(10, "free")
     zeta = BrownianRod3D(rod, KT, 1.0).translational_drag
     dt = tau_1(rod, zeta) / 200
-    series, acceptance, bd = end_to_end_series(rod, dt, 20000, 96, seed=202)
-    lags = np.array([1, 2, 5])
+    series, acceptance, bd = end_to_end_series(rod, dt, 20000, 256, seed=202, workers=2)
+    lags = np.array([1, 2, 5, 20])
     steps = np.arange(0, lags.max() + 1)
     every = discrete_end_to_end_msd_3d(rod, bd.friction, KT, dt, np.maximum(steps, 1))
     every[0] = 0.0
