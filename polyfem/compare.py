@@ -165,7 +165,8 @@ def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness,
     direct sampling of the chain (2e6 samples, fixed seed; ``mean_se``, ``var_se`` their
     standard errors). Hinged ends with Reissner strains: the exact hinged chain, the free
     one weighted by 1/R (docs/THEORY.md section 10.6, :func:`polyfem.theory.hinged_chain_statistics`,
-    2e6 weighted draws, fixed seed; ``mean_square_se`` too). The chord strain measure has
+    2e6 weighted draws, fixed seed, the nearly closed chains R < 0.3 L from the exact
+    density, section 10.9; ``mean_square_se`` too). The chord strain measure has
     no exact oracle here: the small-deflection series (T§2.2) is given only where it holds
     (L/lp <= 0.1), otherwise ``mean`` and ``var`` are None. Also ``mean_square_continuum``
     (2-D WLC, T§7), ``var_stretch`` kT L/EA.

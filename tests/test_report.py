@@ -120,8 +120,9 @@ def test_msd_summary_carries_the_discretised_model_at_the_measured_lags(tmp_path
 
 def test_a_sampled_oracles_own_error_enters_the_z_of_its_row():
     """The hinged and free-chain <R>, Var R, <R^2> oracles are weighted or direct samples
-    (2e6 draws): at L/lp = 2.4 (hinged, L = 20 um, N = 20) the oracle's Var R has a 0.7 %
-    SE, larger than a long run's 0.16 %. Measured on such a run: 14.393 +- 0.023 against
+    (2e6 draws): at L/lp = 2.4 (hinged, L = 20 um, N = 20) the oracle's Var R had a 0.7 %
+    SE before it took the nearly closed chains from the exact density (0.09 % since,
+    docs/THEORY.md 10.9), larger than a long run's 0.16 %. Measured on such a run: 14.393 +- 0.023 against
     14.491 +- 0.100; without the oracle's SE the row read z = -4.3, a false alarm."""
     from polyfem.compare import _oracle_row
 

@@ -42,7 +42,7 @@ def _energy_and_gradient(x, y, psi, l0, ea, kga, ei):
 
 
 def _hinged_hmc(n, length, ea, kga, ei, chains, iterations, burn, seed, leapfrog=16, h=0.35):
-    """Per-chain means of R^2, y_mid^2 and the element-mean kappa^2 from Hamiltonian Monte
+    """Per-chain means of R^2, y_mid^2, the element-mean kappa^2 and R from Hamiltonian Monte
     Carlo (leapfrog, Metropolis test, jittered step) on the DOFs x_i, psi_i and the inner
     y_i; masses scale the translations by max(EA, k_sGA)/l0 and rotations by EI/l0."""
     rng = np.random.default_rng(seed)
@@ -53,7 +53,7 @@ def _hinged_hmc(n, length, ea, kga, ei, chains, iterations, burn, seed, leapfrog
     inner = np.ones(n + 1)
     inner[[0, -1]] = 0.0
     u, gx, gy, gp = _energy_and_gradient(x, y, psi, l0, ea, kga, ei)
-    sums, accepted = np.zeros((3, chains)), 0.0
+    sums, accepted = np.zeros((4, chains)), 0.0
     for it in range(iterations):
         step = h * rng.uniform(0.6, 1.0)
         px = rng.standard_normal(x.shape) * np.sqrt(mx * KT)
@@ -75,7 +75,8 @@ def _hinged_hmc(n, length, ea, kga, ei, chains, iterations, burn, seed, leapfrog
         u = np.where(acc, nu, u)
         if it >= burn:
             sums += np.stack([(x[:, -1] - x[:, 0]) ** 2, y[:, n // 2] ** 2,
-                              np.mean((np.diff(psi, axis=1) / l0) ** 2, axis=1)])
+                              np.mean((np.diff(psi, axis=1) / l0) ** 2, axis=1),
+                              np.abs(x[:, -1] - x[:, 0])])
     return sums / (iterations - burn), accepted / iterations
 
 
@@ -96,7 +97,8 @@ def test_the_hmc_energy_is_the_models():
 def test_hinged_oracle_is_the_boltzmann_distribution_on_the_hinged_dofs():
     """L = 2 lp, N = 4, soft axial and shear strains (rms 0.1): the HMC of the hinged DOFs
     against the weighted free chain. SE (spread of 2000 independent chains) 0.1 % on
-    <R^2>, 0.2 % on <kappa^2>: the 1/R weight moves them by -4.7 % and +8.8 %."""
+    <R^2>, 0.2 % on <kappa^2>: the 1/R weight moves them by -4.7 % and +8.8 %. Var R too
+    (the oracle takes R < 0.3 L from the exact end-to-end density, docs/THEORY.md 10.9)."""
     n, length, lp = 4, 1.0, 0.5
     l0 = length / n
     ei, ea = KT * lp, KT / (l0 * 0.1 ** 2)
@@ -110,6 +112,13 @@ def test_hinged_oracle_is_the_boltzmann_distribution_on_the_hinged_dofs():
         value, se = row.mean(), row.std(ddof=1) / np.sqrt(row.size)
         ref, ref_se = exact[key]
         assert abs(value - ref) < 4 * np.hypot(se, ref_se), (key, value, se, ref, ref_se)
+    # Var R = <R^2> - <R>^2 over all chains, its SE by the delta method over the chains
+    r2, r = means[0], means[3]
+    var = r2.mean() - r.mean() ** 2
+    var_se = (r2 - 2 * r.mean() * r).std(ddof=1) / np.sqrt(r.size)
+    ref, ref_se = exact["variance"]
+    print("Var R", var, var_se, ref, ref_se)
+    assert abs(var - ref) < 4 * np.hypot(var_se, ref_se), (var, var_se, ref, ref_se)
     assert means[0].std(ddof=1) / np.sqrt(2000) / means[0].mean() < 0.0025
     assert means[2].std(ddof=1) / np.sqrt(2000) / means[2].mean() < 0.0025
     # the weight is not negligible here: the free chain is far outside the error bars

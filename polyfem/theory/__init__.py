@@ -12,6 +12,7 @@ msd          end-to-end distance fluctuations and MSD, free and hinged (section 
 grafted      grafted filament: tip variance, P(x), nonlinear chain moments (sections 3, 4)
 grafted3d    grafted 3-D rod, linear regime: tip y, z and twist MSDs (docs/model3d.md 8)
 chain3d      exact equilibrium of the discrete 3-D chain (docs/model3d.md 4)
+chain_density the free 2-D chain's end-to-end density near closure (section 10.9)
 wlc          exact 2-D worm-like-chain moments (section 7)
 statics      closed-form static beam solutions: cantilever, arc, elastica, buckling
 langevin     stationary statistics of discretised Langevin equations (section 6)

@@ -164,7 +164,7 @@ def weighted_mean(values, weights):
 
 def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
                             bending_stiffness, kT, samples=2_000_000, rng=0,
-                            batch=200_000):
+                            batch=200_000, small_r=0.3):
     """Exact equilibrium of the hinged chain by weighted direct sampling
     (:func:`sample_hinged_chain`): dict of (value, standard error) for
 
@@ -174,7 +174,16 @@ def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
     * ``mean_square_midpoint``: <y^2> of the middle node (node N/2, N even; um^2),
       the deflection from the chord.
 
-    The standard errors are delta-method ones of the self-normalised estimates.
+    The hinged mean of a is <a/R>_free / <1/R>_free. The rare free chains that nearly
+    close (R -> 0) carry huge weights (the second moment of 1/R diverges logarithmically
+    in 2-D), so the region R < ``small_r`` L is not sampled for the R moments: its
+    weight 2 pi int_0^eps f(R) R^j dR comes from the exact end-to-end density f of the
+    free chain there (:func:`polyfem.theory.chain_density.free_chain_end_density`,
+    docs/THEORY.md section 10.9), and the other observables take that exact stratum
+    weight times their weighted mean over the draws inside it. The standard errors are
+    delta-method ones of these estimates (the density's extrapolation error added in
+    quadrature); ``small_r=0`` gives the plain self-normalised weighted means. Where no
+    draw falls inside the region (stiff chains), the plain means are returned.
     """
     rng = np.random.default_rng(rng)
     n = int(elements)
@@ -191,6 +200,10 @@ def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
         cols["w"].append(w)
         left -= m
     r, k2, ym2, w = (np.concatenate(cols[k]) for k in ("r", "k2", "ym2", "w"))
+    eps = float(small_r) * float(length)
+    if eps > 0 and np.any(r < eps):
+        return _stratified_hinged_statistics(r, k2, ym2, n, eps, length, axial_stiffness,
+                                             shear_stiffness, bending_stiffness, kT)
     mean_r = weighted_mean(r, w)
     ms = weighted_mean(r ** 2, w)
     var = ms[0] - mean_r[0] ** 2
@@ -199,4 +212,60 @@ def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
            "mean_square_curvature": weighted_mean(k2, w)}
     if n % 2 == 0:
         out["mean_square_midpoint"] = weighted_mean(ym2, w)
+    return out
+
+
+def _stratified_hinged_statistics(r, k2, ym2, n, eps, length, axial_stiffness,
+                                  shear_stiffness, bending_stiffness, kT):
+    """The estimates of :func:`hinged_chain_statistics` with the region R < eps taken
+    from the exact free end-to-end density (docs/THEORY.md section 10.9)."""
+    from polyfem.theory.chain_density import free_chain_end_density
+
+    x, wq = np.polynomial.legendre.leggauss(24)
+    rq = eps * (x + 1) / 2
+    f, f_err = free_chain_end_density(rq, length, n, axial_stiffness, shear_stiffness,
+                                      bending_stiffness, kT)
+    jac = 2 * np.pi * wq * eps / 2
+    d = np.array([np.sum(jac * f * rq ** j) for j in range(3)])       # exact stratum moments
+    d_err = np.array([np.sum(jac * f_err * rq ** j) for j in range(3)])
+    m = r.size
+    out_ = r >= eps
+    inv = np.where(out_, 1.0 / r, 0.0)
+    # outer sample terms R^(j-1) 1{R >= eps}, j = 0, 1, 2
+    terms = [inv, out_.astype(float), np.where(out_, r, 0.0)]
+    nj = d + np.array([t.mean() for t in terms])
+    n0, n1, n2 = nj
+    mean_r, mean_sq = n1 / n0, n2 / n0
+    var = mean_sq - mean_r ** 2
+
+    def se(grad, det_grad):
+        infl = sum(g * (t - t.mean()) for g, t in zip(grad, terms))
+        stat = infl.std(ddof=1) / np.sqrt(m)
+        return float(np.hypot(stat, np.dot(np.abs(det_grad), d_err)))
+
+    g_mean = np.array([-n1 / n0 ** 2, 1 / n0, 0.0])
+    g_sq = np.array([-n2 / n0 ** 2, 0.0, 1 / n0])
+    g_var = g_sq - 2 * mean_r * g_mean
+    out = {"mean": (float(mean_r), se(g_mean, g_mean)),
+           "mean_square": (float(mean_sq), se(g_sq, g_sq)),
+           "variance": (float(var), se(g_var, g_var))}
+
+    inside = ~out_
+    w_in = np.where(inside, 1.0 / np.maximum(r, 1e-300), 0.0)
+
+    def stratified(a):
+        # <a>_h = (d0 A_in + mean(a inv)) / (d0 + mean(inv)), A_in the weighted mean inside
+        c_bar, e_bar = w_in.mean(), (a * w_in).mean()
+        b_bar, a_bar = (a * inv).mean(), inv.mean()
+        a_in = e_bar / c_bar
+        num, den = d[0] * a_in + b_bar, d[0] + a_bar
+        value = num / den
+        infl = ((inv * a - b_bar) - value * (inv - a_bar)
+                + d[0] * ((a * w_in - e_bar) - a_in * (w_in - c_bar)) / c_bar) / den
+        stat = infl.std(ddof=1) / np.sqrt(m)
+        return float(value), float(np.hypot(stat, abs(a_in - value) / den * d_err[0]))
+
+    out["mean_square_curvature"] = stratified(k2)
+    if n % 2 == 0:
+        out["mean_square_midpoint"] = stratified(ym2)
     return out
