@@ -100,6 +100,7 @@ def main(argv=None):
         lines += msd_table(out, name)
     lines += ["## Persistence length against L and chi", ""]
     for name in ["ex04_persistence_sweep", "ex04_abaqus_emulation", "ex04_abaqus_emulation_fine_dt",
+                 "ex04_abaqus_emulation_exact", "ex04_abaqus_emulation_exact_fine_dt",
                  "ex04_cold_rotations"]:
         lines += [f"### {name}", ""] + lp_table(out, name)
     lines += ["## Compute time", "", "| run | points | realizations | compute (core-s) | wall (s) |",
@@ -119,6 +120,7 @@ def main(argv=None):
                      ("ex02_hinged_msd_paper_tau", "msd.png"), ("ex03_grafted_tip_cloud", "tip_cloud.png"),
                      ("ex04_persistence_sweep", "persistence_length.png"),
                      ("ex04_abaqus_emulation", "persistence_length.png"),
+                     ("ex04_abaqus_emulation_exact", "persistence_length.png"),
                      ("ex04_cold_rotations", "persistence_length.png")]:
         src = out / sub / png
         if src.exists():

@@ -40,6 +40,14 @@ run ex04_abaqus_emulation examples/ex04_persistence_sweep.toml --set "material.c
 run ex04_abaqus_emulation_fine_dt examples/ex04_persistence_sweep.toml --set material.chi=6 \
   --set filament.length=5.0 --set section.abaqus_shear_compensation=true \
   --set section.shear_coefficient=0.53 --set run.dt=tau/16000 --set ensemble.realizations=40
+# the same emulation with the Metropolis-adjusted step (exact at any dt; docs/reproduction.md 4)
+run ex04_abaqus_emulation_exact examples/ex04_persistence_sweep.toml --set "material.chi=[3,6]" \
+  --set section.abaqus_shear_compensation=true --set section.shear_coefficient=0.53 \
+  --set run.integrator=metropolis --set run.dt=tau/10 --set ensemble.realizations=40
+run ex04_abaqus_emulation_exact_fine_dt examples/ex04_persistence_sweep.toml --set material.chi=6 \
+  --set filament.length=5.0 --set section.abaqus_shear_compensation=true \
+  --set section.shear_coefficient=0.53 --set run.integrator=metropolis --set run.dt=tau/100 \
+  --set ensemble.realizations=40
 # hypothesis 2 (THEORY.md 6): rotations damped but not thermalized, as the seed's DLOAD did
 run ex04_cold_rotations examples/ex04_persistence_sweep.toml --set material.chi=6 \
   --set fluid.rotational_drag=rayleigh --set run.equilibrium_correction=none --set run.dt=tau/1000

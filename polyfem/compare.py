@@ -31,6 +31,7 @@ import numpy as np
 
 from polyfem import theory
 from polyfem.estimate import Estimate
+from polyfem.theory import chain_density
 
 __all__ = [
     "relaxation_times", "tip_predictions", "end_to_end_predictions", "msd_predictions",
@@ -161,12 +162,15 @@ def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness,
 
     Free and grafted ends with Reissner strains: the *exact discrete chain* at any
     deflection (docs/THEORY.md section 10; strains independent): ``mean_square`` in closed
-    form (:func:`polyfem.theory.chain_mean_square_end_to_end`), ``mean`` and ``var`` by
-    direct sampling of the chain (2e6 samples, fixed seed; ``mean_se``, ``var_se`` their
-    standard errors). Hinged ends with Reissner strains: the exact hinged chain, the free
-    one weighted by 1/R (docs/THEORY.md section 10.6, :func:`polyfem.theory.hinged_chain_statistics`,
-    2e6 weighted draws, fixed seed, the nearly closed chains R < 0.3 L from the exact
-    density, section 10.9; ``mean_square_se`` too). The chord strain measure has
+    form (:func:`polyfem.theory.chain_mean_square_end_to_end`), ``mean`` and ``var`` exactly
+    from the chain's characteristic function (docs/THEORY.md section 10.9;
+    ``mean_se`` = ``var_se`` = None) where its angular bandwidth is at most
+    EXACT_MEAN_BANDWIDTH (flexible chains), otherwise by direct sampling of the chain (2e6
+    samples, fixed seed; ``mean_se``, ``var_se`` their standard errors). Hinged ends with
+    Reissner strains: the exact hinged chain, the free one weighted by 1/R (docs/THEORY.md
+    section 10.6, :func:`polyfem.theory.hinged_chain_statistics`, 2e6 weighted draws,
+    fixed seed, the nearly closed chains R < 0.3 L from the exact density, section 10.9;
+    ``mean_square_se`` too). The chord strain measure has
     no exact oracle here: the small-deflection series (T§2.2) is given only where it holds
     (L/lp <= 0.1), otherwise ``mean`` and ``var`` are None. Also ``mean_square_continuum``
     (2-D WLC, T§7), ``var_stretch`` kT L/EA.
@@ -182,9 +186,16 @@ def end_to_end_predictions(length, elements, bending_stiffness, axial_stiffness,
     }
     if boundary in ("free", "grafted") and strain_measure == "reissner":
         args = (L, N, axial_stiffness, shear_stiffness, bending_stiffness, kT)
+        out["mean_square"] = float(theory.chain_mean_square_end_to_end(*args))
+        if chain_density.angular_bandwidth(L, N, bending_stiffness, kT) <= EXACT_MEAN_BANDWIDTH:
+            exact = chain_density.free_chain_end_to_end_moments(*args)
+            out.update({"mean": exact["mean"], "mean_se": None, "var": exact["variance"],
+                        "var_se": None,
+                        "reference": "exact discrete chain (independent strains; <R> by its "
+                                     "characteristic function, T10.9)"})
+            return out
         stats = theory.chain_end_to_end_statistics(*args, samples=2_000_000, rng=0)
-        out.update({"mean_square": float(theory.chain_mean_square_end_to_end(*args)),
-                    "mean": stats["mean"][0], "mean_se": stats["mean"][1],
+        out.update({"mean": stats["mean"][0], "mean_se": stats["mean"][1],
                     "var": stats["variance"][0], "var_se": stats["variance"][1],
                     "reference": "exact discrete chain (independent strains)"})
         return out
@@ -254,6 +265,11 @@ STRETCH_SAMPLED_NONE = 0.01
 #: what the model converges to at this resolution, and the row would flag the mesh, not
 #: the simulation
 MSD_CONTINUUM_AGREEMENT = 0.02
+
+#: the exact free-chain <R> is computed where the recursion keeps at most this many angular
+#: modes per side (:func:`polyfem.theory.chain_density.angular_bandwidth`; ~1-7 s), i.e.
+#: l0/lp >~ 0.006; stiffer chains take 2e6 direct draws
+EXACT_MEAN_BANDWIDTH = 120
 
 
 #: Below this |deflection|/L the linear cantilever is the reference for a tip force.

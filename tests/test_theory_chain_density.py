@@ -9,7 +9,11 @@ import numpy as np
 import pytest
 
 from polyfem import theory
-from polyfem.theory.chain_density import free_chain_characteristic_function, free_chain_end_density
+from polyfem.theory.chain_density import (
+    free_chain_characteristic_function,
+    free_chain_end_density,
+    free_chain_end_to_end_moments,
+)
 
 KT = 4.045e-3
 
@@ -69,3 +73,21 @@ def test_the_hinged_oracle_does_not_depend_on_where_the_exact_region_ends():
         (va, sa), (vb, sb) = a[key], b[key]
         assert max(sa / va, sb / vb) <= 0.0025, (key, sa / va, sb / vb)
         assert abs(va - vb) < 4 * np.hypot(sa, sb), (key, va, sa, vb, sb)
+
+
+@pytest.mark.parametrize("ratio, n", [(0.6, 30), (4.0, 10), (10.0, 40)])
+def test_exact_mean_end_to_end_distance_is_that_of_direct_samples(ratio, n):
+    """<R> and Var R of the free chain from G against 2e6 direct draws (SE 0.003-0.03 % on
+    <R>, 0.08-0.23 % on Var R), to 4 SE; the quadrature's error estimate (halving the
+    reach) is below 1e-4 of Var R, and doubling the reach moves Var R by less than it."""
+    length = 10.0
+    ei = KT * length / ratio
+    ea = kga = 1e7 * ei
+    exact = free_chain_end_to_end_moments(length, n, ea, kga, ei, KT)
+    assert exact["variance_error"] < 1e-4 * exact["variance"]
+    far = free_chain_end_to_end_moments(length, n, ea, kga, ei, KT, reach=48.0)
+    assert abs(far["variance"] - exact["variance"]) <= exact["variance_error"]
+    mc = theory.chain_end_to_end_statistics(length, n, ea, kga, ei, KT, samples=2_000_000, rng=9)
+    for key in ("mean", "variance"):
+        value, se = mc[key]
+        assert abs(value - exact[key]) < 4 * se, (key, value, se, exact[key])

@@ -564,7 +564,9 @@ class BrownianFilament:
             self._warned.add(("shear", dt))
             log.warning("run.dt = %.3g s: the per-step axial force noise is %.3g times the shear "
                         "stiffness k_sGA = %.3g pN; in this extremely shear-soft regime the sampled "
-                        "shear variance is biased (measured in docs/model.md section 5)",
+                        "shear variance is biased (measured in docs/model.md section 5); "
+                        "run.integrator = 'metropolis' is exact there at any dt "
+                        "(docs/reproduction.md section 4)",
                         dt, ratio, self.filament.shear_stiffness)
         record_every = check_integer("record_every", record_every, low=0)
         if record_every and steps % record_every:

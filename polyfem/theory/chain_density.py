@@ -35,7 +35,8 @@ from scipy.special import j0, jv
 
 from polyfem.theory.chain import chain_strain_variances
 
-__all__ = ["free_chain_characteristic_function", "free_chain_end_density"]
+__all__ = ["free_chain_characteristic_function", "free_chain_end_density",
+           "free_chain_end_to_end_moments", "angular_bandwidth"]
 
 # exp(-(p s)^2/2) below exp(-46) ~ 1e-20 is dropped: the angular bandwidth of c_p
 _BANDWIDTH_EXPONENT = 46.0
@@ -44,11 +45,22 @@ _BANDWIDTH_EXPONENT = 46.0
 def _chord_rule(var_axial, var_shear):
     """Polar form (rho, delta) and weights of a Gauss-Hermite rule for the chord
     (1 + eps, gamma), eps ~ N(0, var_axial), gamma ~ N(0, var_shear)."""
-    order = 3 if max(var_axial, var_shear) < 1e-6 else 12
+    # two nodes per strain reproduce its mean and variance; the fourth moment they miss
+    # enters at var^2 < 1e-12
+    order = 2 if max(var_axial, var_shear) < 1e-6 else 12
     x, w = np.polynomial.hermite_e.hermegauss(order)
     w = w / w.sum()
     eps, gam = np.meshgrid(x * np.sqrt(var_axial), x * np.sqrt(var_shear), indexing="ij")
     return np.hypot(1 + eps, gam).ravel(), np.arctan2(gam, 1 + eps).ravel(), np.outer(w, w).ravel()
+
+
+def angular_bandwidth(length, elements, bending_stiffness, kT):
+    """The number P of angular Fourier modes per side that the recursion keeps:
+    exp(-(P s)^2/2) = 1e-20, s^2 = l0 kT/EI. The cost grows like N P^2 per wavenumber,
+    so stiff, finely meshed chains (L/lp = 0.1 at N = 80: P ~ 270) are expensive."""
+    l0 = float(length) / int(elements)
+    s2 = l0 * kT / float(bending_stiffness)
+    return int(np.ceil(np.sqrt(2 * _BANDWIDTH_EXPONENT / s2)))
 
 
 def free_chain_characteristic_function(k, length, elements, axial_stiffness, shear_stiffness,
@@ -78,22 +90,22 @@ def free_chain_characteristic_function(k, length, elements, axial_stiffness, she
     for r_, d_, w_ in zip(rho, delta, weight):
         a += w_ * jv(ms[None, :], k[:, None] * l0 * r_) * np.exp(1j * ms * d_)[None, :]
     a *= (1j) ** ms[None, :]
+    # c' = T(k) c with T_pq = A_(p-q) exp(-((p + q)/2)^2 s^2/2): a band matrix per k
     ps = np.arange(-p_max, p_max + 1)
-    terms = []
-    for j, m in enumerate(ms):
-        src = ps - m
-        ok = (src >= -p_max) & (src <= p_max)
-        if ok.any():
-            damp = np.exp(-((ps[ok] - m / 2) ** 2) * s2 / 2)
-            terms.append((j, np.flatnonzero(ok), src[ok] + p_max, damp))
-    c = np.zeros((k.size, ps.size), complex)
-    c[:, p_max] = 1.0
-    for _ in range(n):
-        new = np.zeros_like(c)
-        for j, dst, src, damp in terms:
-            new[:, dst] += c[:, src] * (a[:, j:j + 1] * damp[None, :])
-        c = new
-    return c[:, p_max].real
+    diff = ps[:, None] - ps[None, :]
+    inband = np.abs(diff) <= m_max
+    damp = np.where(inband, np.exp(-((ps[:, None] + ps[None, :]) / 2) ** 2 * s2 / 2), 0.0)
+    index = np.clip(diff + m_max, 0, 2 * m_max)
+    out = np.empty(k.size)
+    block = max(1, int(2 ** 22 // ps.size ** 2))
+    for lo in range(0, k.size, block):
+        t = a[lo:lo + block][:, index] * damp[None]
+        c = np.zeros((t.shape[0], ps.size), complex)
+        c[:, p_max] = 1.0
+        for _ in range(n):
+            c = np.einsum("kpq,kq->kp", t, c)
+        out[lo:lo + block] = c[:, p_max].real
+    return out
 
 
 def free_chain_end_density(r, length, elements, axial_stiffness, shear_stiffness,
@@ -122,3 +134,41 @@ def free_chain_end_density(r, length, elements, axial_stiffness, shear_stiffness
     three = np.linalg.solve(np.vstack([np.ones(3), a2, a2 ** 2]).T, fa)[0]
     two = np.linalg.solve(np.vstack([np.ones(2), a2[:2]]).T, fa[:2])[0]
     return three, np.abs(three - two)
+
+
+def free_chain_end_to_end_moments(length, elements, axial_stiffness, shear_stiffness,
+                                  bending_stiffness, kT, reach=24.0):
+    """Exact <R>, Var R and <R^2> of the free (or grafted) planar chain, R = |r_N - r_0|
+    (um, um^2, um^2), from its characteristic function (docs/THEORY.md section 10.9):
+
+        <R> = int_0^oo (1 - G(k))/k^2 dk     (2-D: int_0^oo (1 - J0(k r))/k^2 dk = r),
+
+    on [0, K], K = ``reach``/l0, plus 1/K, leaving out int_K^oo G/k^2 dk; ``mean_error``
+    is the change of the result when K is halved (the same samples of G), an upper
+    estimate of that remainder, and at least 1e-10 <R> (the Gauss-Legendre panels); <R^2>
+    is the closed form
+    (:func:`polyfem.theory.chain_mean_square_end_to_end`), Var R = <R^2> - <R>^2 with the
+    error 2 <R> ``mean_error``. Cost: see :func:`angular_bandwidth`.
+    """
+    from polyfem.theory.chain import chain_mean_square_end_to_end
+
+    n = int(elements)
+    length = float(length)
+    l0 = length / n
+    k_max = float(reach) / l0
+    panels = 2 * int(np.ceil(k_max * length / (16 * np.pi)))  # ~4 periods 2 pi/L per panel
+    x, w = np.polynomial.legendre.leggauss(64)
+    edges = np.linspace(0.0, k_max, panels + 1)
+    half = (edges[1:] - edges[:-1])[:, None] / 2
+    kk = ((edges[:-1] + edges[1:])[:, None] / 2 + half * x).ravel()
+    wk = (half * w).ravel()
+    g = free_chain_characteristic_function(kk, length, n, axial_stiffness, shear_stiffness,
+                                           bending_stiffness, kT)
+    integrand = wk * (1 - g) / kk ** 2
+    mean = float(integrand.sum() + 1 / k_max)
+    half_reach = float(integrand[: integrand.size // 2].sum() + 2 / k_max)
+    mean_error = max(abs(mean - half_reach), 1e-10 * mean)   # floor: the panel rule's error
+    r2 = float(chain_mean_square_end_to_end(length, n, axial_stiffness, shear_stiffness,
+                                            bending_stiffness, kT))
+    return {"mean": mean, "mean_error": mean_error, "mean_square": r2,
+            "variance": r2 - mean ** 2, "variance_error": 2 * mean * mean_error}
