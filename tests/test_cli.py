@@ -283,6 +283,12 @@ def test_check_says_when_the_plain_theta_step_samples_the_rigid_measure(capsys):
     assert main(["check", str(scene), "--set", "run.dt=tau/2"]) == 0
     out = capsys.readouterr().out
     assert "element lengths per step (rms)" in out and "use run.dt <=" in out
+    # ... and so is 0.91 of one (hinged ends, tau_c/100), where the hinged L/lp = 2.4 chain
+    # at 0.70 measured <R^2> -2.5 % and its MSD at 0.01 tau_c +22 % against tau_c/1000
+    # (docs/reproduction.md section 5a)
+    assert main(["check", str(scene), "--set", "boundary.kind=hinged"]) == 0
+    out = capsys.readouterr().out
+    assert "element lengths per step (rms)" in out and "depend on dt" in out, out
 
 
 def test_check_says_that_the_free_msd_samples_a_dt_dependent_share_of_the_stretch(capsys):

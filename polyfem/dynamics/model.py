@@ -556,9 +556,13 @@ class BrownianFilament:
         kick = 0.0 if (self.sampler or self.strain_proposal) else self.thermal_kick(dt)
         if kick > 0.5 and dt not in self._warned:
             self._warned.add(dt)
+            accuracy = ("" if self.metropolis else
+                        "the theta step's equilibrium and time correlations then depend on dt "
+                        "(hinged L/lp = 2.4 at 0.70: <R^2> -2.5 %, MSD at 0.01 tau_c +22 %, "
+                        "docs/reproduction.md section 5a), and ")
             log.warning("run.dt = %.3g s gives a thermal displacement of %.2f element lengths per "
-                        "step; Newton will need many iterations or step splits (aim for < 0.2: "
-                        "dt < %.3g s)", dt, kick, dt * (0.2 / kick) ** 2)
+                        "step: %sNewton needs many iterations or step splits (aim for < 0.2: "
+                        "dt < %.3g s)", dt, kick, accuracy, dt * (0.2 / kick) ** 2)
         ratio = 0.0 if (self.sampler or self.metropolis) else self.axial_force_noise_ratio(dt)
         if ratio > SHEAR_SOFT_WARNING and ("shear", dt) not in self._warned:
             self._warned.add(("shear", dt))

@@ -29,8 +29,12 @@ FIXMAN_AUTO_BOUNDARIES = ("free", "hinged")
 
 
 #: Above this rms thermal displacement per step (element lengths) `check` and `run` say
-#: that the theta step is far from its continuum (docs/benchmarks.md, the issue-10 grid).
-KICK_ADVICE = 1.0
+#: that the theta step's equilibrium and time correlations depend on dt (docs/reproduction.md
+#: section 5a: hinged L/lp = 2.4, N = 10 at 0.70: <R^2> -2.5 %, MSD(0.01 tau_c) +22 %
+#: against tau_c/1000; docs/benchmarks.md, the issue-10 grid, beyond 1). Not a guarantee
+#: below it: the free L/lp = 4, N = 10 chain at 0.40 has Var R -6.7 % and the MSD at
+#: 0.01 tau_c +12 %.
+KICK_ADVICE = 0.5
 
 #: From this Timoshenko shear parameter 12 EI/(k_sGA l0^2) of an element on, `check` and
 #: `run` say that the uncorrected shear channel makes the theta step's equilibrium depend
@@ -141,8 +145,11 @@ def step_advice(point: ScenePoint) -> list:
     if kick > KICK_ADVICE:
         notes.append(
             f"run.dt = {dt:.3g} s moves a node by {kick:.3g} element lengths per step (rms): the "
-            "theta step is then far from its continuum (measured <R^2> -71 % and grafted tip "
-            "<y^2> -73 % at 10 or more element lengths, L = 10 lp, docs/benchmarks.md); use run.dt <= "
+            "theta step's equilibrium and time correlations then depend on dt (measured against "
+            "the exact chain, 8 realizations, N = 10: hinged L/lp = 2.4 at 0.70: <R^2> -2.5 %, "
+            "Var R +18 %, MSD(0.01 tau_c) +22 % against tau_c/1000; already at 0.40, free "
+            "L/lp = 4: Var R -6.7 %, MSD(0.01 tau_c) +12 %; at 10 or more element lengths <R^2> "
+            "-71 %; docs/reproduction.md section 5a, docs/benchmarks.md); use run.dt <= "
             f"{dt * (0.2 / kick) ** 2:.3g} s (0.2 element lengths) or, for equilibrium "
             "observables, run.integrator = 'metropolis'")
     return notes
