@@ -183,7 +183,8 @@ def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
     weight times their weighted mean over the draws inside it. The standard errors are
     delta-method ones of these estimates (the density's extrapolation error added in
     quadrature); ``small_r=0`` gives the plain self-normalised weighted means. Where no
-    draw falls inside the region (stiff chains), the plain means are returned.
+    draw falls inside the region (stiff chains), and for N < 4 (where the density of R
+    is singular inside the chain's reach), the plain means are returned.
     """
     rng = np.random.default_rng(rng)
     n = int(elements)
@@ -201,7 +202,7 @@ def hinged_chain_statistics(length, elements, axial_stiffness, shear_stiffness,
         left -= m
     r, k2, ym2, w = (np.concatenate(cols[k]) for k in ("r", "k2", "ym2", "w"))
     eps = float(small_r) * float(length)
-    if eps > 0 and np.any(r < eps):
+    if eps > 0 and n >= 4 and np.any(r < eps):
         return _stratified_hinged_statistics(r, k2, ym2, n, eps, length, axial_stiffness,
                                              shear_stiffness, bending_stiffness, kT)
     mean_r = weighted_mean(r, w)

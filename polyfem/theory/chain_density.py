@@ -69,9 +69,13 @@ def free_chain_characteristic_function(k, length, elements, axial_stiffness, she
     for wavenumbers ``k`` (1/um). Truncation: angular modes with exp(-(p s)^2/2) < 1e-20
     and Bessel orders beyond k l0 rho + 12 + 4 (k l0 rho)^(1/3) are dropped.
 
-    >>> g = free_chain_characteristic_function([0.0, 1e-3], 1.0, 4, None, None, 0.5, 4e-3)
-    >>> [round(float(x), 9) for x in g]   # 1 - k^2 <R^2>/4 at small k
-    [1.0, 1.0]
+    >>> from polyfem.theory.chain import chain_mean_square_end_to_end
+    >>> k = 1e-3                            # 1 - G = k^2 <R^2>/4 + O(k^4) at small k
+    >>> g = free_chain_characteristic_function([0.0, k], 1.0, 4, None, None, 0.5, 4e-3)
+    >>> float(g[0]), round(float(4 * (1 - g[1]) / k ** 2), 5)
+    (1.0, 0.99913)
+    >>> round(float(chain_mean_square_end_to_end(1.0, 4, None, None, 0.5, 4e-3)), 5)
+    0.99913
     """
     n = int(elements)
     l0 = float(length) / n
