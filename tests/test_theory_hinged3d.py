@@ -148,3 +148,21 @@ def test_hinged_oracle_is_the_boltzmann_distribution_at_quarter_percent():
     core). Measured in two runs of 16 chains (seeds 11 and 12, ~7 min each), not in this
     exact call: docs/model3d.md section 5."""
     _check_hmc_against_oracle(32, 36000, 0.0025)
+
+
+def test_hinged_oracle_stratum_is_consistent_where_the_weights_are_heavy_tailed():
+    """L = 4 lp, N = 10 (stiff axial and shear): the weight 1/R^2 has an infinite second
+    moment, and the plain weighted <R> of three 4e5-draw seeds spread from 0.845 to 0.880
+    (reported SE ~0.009). With the nearly closed chains (R < small_r L) from the locally
+    quadratic free density (chain3d.hinged_chain_statistics): the exact region ending at
+    0.2 L (8e5 draws) and at 0.35 L (4e5) give <R> and Var R within 4 SE of each other,
+    each SE <= 0.5 %."""
+    length, n = 2.0, 10
+    ei = KT * length / 4.0
+    st = (1e5 * ei, 1e5 * ei, 1e5 * ei, ei / 1.3, ei, ei)
+    a = chain3d.hinged_chain_statistics(n, length, KT, st, samples=800_000, rng=1, small_r=0.2)
+    b = chain3d.hinged_chain_statistics(n, length, KT, st, samples=400_000, rng=2, small_r=0.35)
+    for key in ("mean", "variance"):
+        (va, sa), (vb, sb) = a[key], b[key]
+        assert max(sa / va, sb / vb) <= 0.005, (key, sa / va, sb / vb)
+        assert abs(va - vb) < 4 * np.hypot(sa, sb), (key, va, sa, vb, sb)

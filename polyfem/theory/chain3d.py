@@ -209,8 +209,9 @@ def sample_hinged_chains(size: int, elements: int, length: float, kT: float, sti
     Returns ``positions`` (size, N + 1, 3) um, ``frames`` (size, N + 1, 3, 3) and the
     weights 1/R^2 (1/um^2, not normalised); expectations are sum(w a)/sum(w). In 3-D
     P_free(R) ~ R^2 as R -> 0, so the second moment of the weight diverges (as the integral
-    of R^-2): the standard errors hold where the chain does not fold back to its start
-    (L <~ 3 lp, where the free chain's P(R < L/10) is negligible).
+    of R^-2): plain weighted means and their standard errors hold only where the chain does
+    not fold back to its start (L <~ 1.5 lp); :func:`hinged_chain_statistics` treats the
+    nearly closed chains separately.
     """
     x, rot = sample_chain_nodes(size, elements, length, kT, stiffness, rng)
     chord = x[:, -1] - x[:, 0]
@@ -223,7 +224,8 @@ def sample_hinged_chains(size: int, elements: int, length: float, kT: float, sti
 
 
 def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
-                            samples: int = 400_000, rng=0, batch: int = 100_000) -> dict:
+                            samples: int = 400_000, rng=0, batch: int = 100_000,
+                            small_r: float = 0.3) -> dict:
     """Exact equilibrium of the hinged 3-D chain (twist free) by weighted direct sampling
     (:func:`sample_hinged_chains`): a dict of (value, standard error) for
 
@@ -236,6 +238,15 @@ def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
 
     The standard errors are delta-method ones of the self-normalised estimates; also
     ``samples`` and ``free_mean_square`` (the unweighted <R^2> of the same draws).
+
+    Near R = 0 the weight 1/R^2 has an infinite second moment, so where at least
+    :data:`STRATUM_MIN_DRAWS` draws have R < ``small_r`` L the nearly closed chains are not
+    weighted one by one: there the free density of the end-to-end vector is smooth,
+    f(R) = f0 (1 + a R^2 + O(R^4)), the stratum's probability and a come from the draws
+    inside it (their count and mean R^2, both with finite variance), and its contribution
+    to <R^j/R^2>_free is P(R < eps) int_0^eps R^j (1 + a R^2) dR / int_0^eps R^2 (1 + a R^2) dR
+    (docs/THEORY.md section 10.9). Other observables take that stratum weight times their
+    weighted mean inside it. ``small_r=0`` gives the plain weighted means.
 
     >>> s = hinged_chain_statistics(4, 1.0, 4e-3, (1e6, 1e6, 1e6, 3.0, 4.0, 4.0),
     ...                             samples=20000, rng=1)
@@ -257,6 +268,14 @@ def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
         cols["w"].append(w)
         left -= m
     r, ym, zm, tw, w = (np.concatenate(cols[k]) for k in ("r", "ym", "zm", "tw", "w"))
+    eps = float(small_r) * float(length)
+    if eps > 0 and np.count_nonzero(r < eps) >= STRATUM_MIN_DRAWS:
+        others = {"twist_mean_square": tw}
+        if n % 2 == 0:
+            others.update(y_mid_mean_square=ym, z_mid_mean_square=zm)
+        out = _stratified_statistics(r, others, eps)
+        out.update(samples=int(r.size), free_mean_square=float(np.mean(r ** 2)))
+        return out
     mean_r = weighted_mean(r, w)
     ms = weighted_mean(r ** 2, w)
     _, var_se = weighted_mean((r - mean_r[0]) ** 2, w)
@@ -266,6 +285,52 @@ def hinged_chain_statistics(elements: int, length: float, kT: float, stiffness,
     if n % 2 == 0:
         out["y_mid_mean_square"] = weighted_mean(ym, w)
         out["z_mid_mean_square"] = weighted_mean(zm, w)
+    return out
+
+
+#: draws below small_r L needed for the stratified estimate of hinged_chain_statistics
+STRATUM_MIN_DRAWS = 200
+
+
+def _stratified_statistics(r, others, eps):
+    """<R>, Var R, <R^2> and the hinged means of ``others`` (name: per-draw values) with
+    the stratum R < eps from the locally quadratic free density (hinged_chain_statistics);
+    delta-method SEs by a numerical gradient over the sample means used."""
+    inside = r < eps
+    outside = ~inside
+    inv2 = np.where(outside, 1.0 / np.where(outside, r, 1.0) ** 2, 0.0)
+    in_w = np.where(inside, 1.0 / np.maximum(r, 1e-300) ** 2, 0.0)
+    cols = [inside.astype(float), np.where(inside, r ** 2, 0.0), inv2, inv2 * r, inv2 * r ** 2,
+            in_w]
+    names = list(others)
+    for name in names:
+        cols += [inv2 * others[name], in_w * others[name]]
+    x = np.vstack(cols)
+    mu = x.mean(axis=1)
+
+    def moments(m):
+        p, r2 = m[0], m[1] / m[0] / eps ** 2
+        b = (0.2 - r2 / 3.0) / (r2 / 5.0 - 1.0 / 7.0)       # a eps^2 from <R^2 | stratum>
+        den = 1.0 / 3.0 + b / 5.0
+        stratum = [p * (1.0 / (j + 1) + b / (j + 3)) / den / eps ** (2 - j) for j in range(3)]
+        n0, n1, n2 = (stratum[j] + m[2 + j] for j in range(3))
+        vals = [n1 / n0, n2 / n0 - (n1 / n0) ** 2, n2 / n0]
+        for i in range(len(names)):
+            vals.append((stratum[0] * m[7 + 2 * i] / m[5] + m[6 + 2 * i]) / n0)
+        return np.array(vals)
+
+    value = moments(mu)
+    grad = np.empty((value.size, mu.size))
+    for j in range(mu.size):
+        h = 1e-6 * max(abs(mu[j]), 1e-300)
+        up, down = mu.copy(), mu.copy()
+        up[j] += h
+        down[j] -= h
+        grad[:, j] = (moments(up) - moments(down)) / (2 * h)
+    infl = grad @ (x - mu[:, None])
+    se = infl.std(axis=1, ddof=1) / np.sqrt(r.size)
+    out = {key: (float(value[i]), float(se[i]))
+           for i, key in enumerate(["mean", "variance", "mean_square"] + names)}
     return out
 
 
