@@ -86,7 +86,7 @@ def free_chain_characteristic_function(k, length, elements, axial_stiffness, she
         raise ValueError("the bending stiffness must be finite: the rigid rod has no density")
     k = np.atleast_1d(np.asarray(k, float))
     rho, delta, weight = _chord_rule(ve, vg)
-    p_max = int(np.ceil(np.sqrt(2 * _BANDWIDTH_EXPONENT / s2)))
+    p_max = angular_bandwidth(length, n, bending_stiffness, kT)
     z_max = float(k.max()) * l0 * float(rho.max())
     m_max = int(min(2 * p_max + 4, np.ceil(z_max + 12 + 4 * z_max ** (1 / 3))))
     ms = np.arange(-m_max, m_max + 1)
