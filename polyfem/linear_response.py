@@ -24,6 +24,13 @@ beta_e = (y_{e+1} - y_e)/l0 (T§2.1, discrete). Then (Gaussian modes)
     MSD(k) = 2 sum_j g_j^2 var_j (1 - rho_j^k) + sum_ij B_ij^2 var_i var_j (1 - (rho_i rho_j)^k)
 
 with g = Phi^T e (e picking u_N - u_0) and B = Phi^T D Phi (D the matrix of delta).
+
+Omitted, being third order in the strains: the correlation across a lag between the
+stretch (u_N - u_0) and the bending shortening delta, through the geometric stiffness of
+the tension that an axial fluctuation leaves. Its share of the MSD, relative to the
+stretch part, is of order L/lp; it shows where the stretch dominates the MSD, at lags of
+a few steps (measured in docs/reproduction.md section 6b;
+tests/test_msd_stretch_bending_coupling.py).
 """
 from __future__ import annotations
 
