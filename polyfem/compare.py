@@ -49,6 +49,12 @@ MSD_REPORT_LAGS = (1e-4, 1e-3, 0.01, 0.1, 1.0, 10.0)
 #: T2.2), 0.6 % here. Above this L/lp the MSD has no theory row (none that holds).
 LINEAR_MSD_LIMIT = 0.03
 
+#: The discretised model's linear response is second order in the fluctuations. Where
+#: its first-order part (the stretch u_N - u_0) is more than this share of the MSD (lags
+#: of a few steps), the third-order stretch-bending term that it lacks is of relative
+#: order L/lp (docs/reproduction.md section 6b), and its row says so.
+STRETCH_DOMINATED = 0.5
+
 
 def z_score(measured, standard_error, reference):
     """(measured - reference) / SE, or None when it is undefined.
@@ -475,6 +481,9 @@ def _end_to_end_msd_rows(point: Mapping, th: Mapping) -> list:
         ref = np.asarray(tm["value"], float)
         disc = tm.get("value_discrete")
         disc = None if disc is None or np.size(disc) != t.size else np.asarray(disc, float)
+        first = tm.get("value_discrete_first_order")
+        first = (None if disc is None or first is None or np.size(first) != t.size
+                 else np.asarray(first, float))
         sampled = tm.get("stretch_sampled")
         # the continuum mode sum is valid beside the measurement only where the step samples
         # none or all of the axial stretch (whose modes relax below any resolved lag)
@@ -498,6 +507,10 @@ def _end_to_end_msd_rows(point: Mapping, th: Mapping) -> list:
                     extra = ("" if gap is None or abs(gap) <= MSD_CONTINUUM_AGREEMENT
                              else f"; the continuum {name.split(' (')[0]} differs from it "
                              f"by {100 * gap:+.3g} % here, not shown")
+                    if first is not None and first[i] > STRETCH_DOMINATED * disc[i]:
+                        extra += (f"; the stretch is {100 * first[i] / disc[i]:.2g} % of it, and "
+                                  "the third-order stretch-bending term, of relative order "
+                                  "L/lp, is not in it (docs/reproduction.md 6b)")
                     rows.append(_row(f"MSD(t = {t[i] / tau:.3g} tau_c)", "um^2", value[i],
                                      se[i], disc[i], "discretised model, exact linear "
                                      f"response ({tm.get('discrete_model', '')}){extra}"))
@@ -894,6 +907,9 @@ def _tip_msd_rows_3d(msd, tm) -> list:
         ref, tau = np.asarray(tm[key], float), tm["tau_" + key]
         disc = tm.get(key + "_discrete")
         disc = None if disc is None or np.size(disc) != t.size else np.asarray(disc, float)
+        first = tm.get("value_discrete_first_order")
+        first = (None if disc is None or first is None or np.size(first) != t.size
+                 else np.asarray(first, float))
         for frac in MSD_REPORT_LAGS:
             i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
             if abs(math.log(t[i] / (frac * tau))) < math.log(1.5) and i < t.size - 1:

@@ -275,6 +275,10 @@ def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
     scale = 90.0 * point.physics["persistence_length"] ** 2 / point.physics["length"] ** 4
     tm["value_discrete"] = np.asarray(value, float)
     tm["F_discrete"] = tm["value_discrete"] * scale
+    # its first-order (stretch) part: where it dominates, the response lacks the
+    # third-order stretch-bending term (compare.STRETCH_DOMINATED)
+    tm["value_discrete_first_order"] = np.asarray(
+        discrete_linear_end_to_end_msd(task.model, np.maximum(1, np.rint(t / dt)), dt), float)
     tm["discrete_model"] = (f"N = {point.physics['elements']}, dt = {dt:.4g} s, "
                             f"theta = {task.model.integrator.theta:g}"
                             + _rejection_note(acceptance))
