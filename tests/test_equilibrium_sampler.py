@@ -2,12 +2,14 @@
 (free and grafted ends: independent; hinged: an independence-Metropolis chain), held
 against closed forms and the exact chain oracles."""
 import numpy as np
+import pytest
 from conftest import KT
 from simulation import microtubule
 
 from polyfem import theory
 from polyfem.dynamics.integrator import EquilibriumSampler
 from polyfem.dynamics.model import BrownianFilament
+from polyfem.errors import ParameterError
 from polyfem.material import make_material
 from polyfem.run import run_scene
 
@@ -175,3 +177,13 @@ def test_summary_rows_of_a_flexible_hinged_filament_hold_the_exact_hinged_chain(
         assert "exact hinged chain" in r["note"], r
         assert abs(r["z"]) < 4, r
     assert rows["<R^2>"]["se"] / rows["<R^2>"]["theory"] < 0.0025, rows["<R^2>"]
+
+
+def test_the_sampler_refuses_loads_it_would_ignore():
+    """The sampler draws the unloaded chain's independent strains: a tip force given
+    through the library API is refused, not silently dropped."""
+    fil = microtubule(10.0, 10, boundary="grafted")
+    loads = np.zeros(fil.reference_state().size)
+    loads[-2] = 1.0
+    with pytest.raises(ParameterError, match="unloaded chain"):
+        BrownianFilament(fil, None, KT, EquilibriumSampler(), loads=loads, time_step=1e-4)

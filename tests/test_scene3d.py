@@ -98,6 +98,11 @@ def test_rectangle_section_gives_two_bending_planes():
     ("[fluid]\nrotational_drag = 'element'\n",
      "fluid.rotational_drag: 'element' is for filament.dimension = 3"),
     ("[run]\nproposal = 'chain'\n", "run.proposal: only used with filament.dimension = 3"),
+    # the 2-D sampler draws the unloaded chain: a load would be ignored
+    ("[run]\nintegrator = 'equilibrium'\n[loads]\ntip_force = [0.0, 1.0]\n",
+     "loads.tip_force: run.integrator = 'equilibrium' draws the unloaded chain"),
+    ("[run]\nintegrator = 'equilibrium'\n[loads]\ntip_moment = 0.5\n",
+     "loads.tip_moment: run.integrator = 'equilibrium' draws the unloaded chain"),
     ("[filament]\ndimension = 3\n[section]\nshape = 'rectangle'\nwidth = 0.02\n",
      "section.height: required with section.shape = 'rectangle'"),
 ])

@@ -162,6 +162,10 @@ class BrownianFilament:
         self.loads = np.zeros(n) if loads is None else np.ascontiguousarray(loads, float)
         if self.loads.shape != (n,):
             raise ParameterError(f"loads must have shape ({n},); got {self.loads.shape}")
+        if self.sampler and np.any(self.loads):
+            raise ParameterError("loads: run.integrator = 'equilibrium' draws the unloaded chain's "
+                                 "independent strains; remove the loads or use 'metropolis' "
+                                 "(exact at any dt)")
         # with anisotropic friction the kernel rebuilds the translational drag every
         # step; the constant bands then hold the rest (rotations, element parts)
         const = not drag.anisotropic

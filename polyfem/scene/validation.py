@@ -397,6 +397,15 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
         if any(isinstance(v, list) for v in _each(loads["tip_moment"])):
             errors.append("loads.tip_moment: a number M with filament.dimension = 2 (a vector "
                           f"needs filament.dimension = 3); got {given_loads.get('tip_moment')!r}")
+        elif "equilibrium" in _each(run["integrator"]) and run["mode"] == "brownian":
+            # the sampler draws the unloaded chain's independent strains
+            for key in ("tip_force", "tip_moment"):
+                values = (_each_vector(loads[key]) if key == "tip_force"
+                          else [[m] for m in _each(loads[key])])
+                if any(isinstance(v, list) and any(f != 0 for f in v) for v in values):
+                    errors.append(f"loads.{key}: run.integrator = 'equilibrium' draws the "
+                                  "unloaded chain; remove the load or use 'metropolis' (exact "
+                                  f"at any dt); got {given_loads.get(key)!r}")
         return
     for name, default in _DEFAULTS_3D.items():
         table, key = name.split(".")
