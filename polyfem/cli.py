@@ -280,6 +280,16 @@ def _cmd_check(args) -> int:
                   f"{format_duration(c.realization_s)} per realization")
         else:
             print("      static solve")
+        if p.integrator_reason:
+            print("      note: run.integrator = 'auto' runs 'equilibrium' here (exact draws of the "
+                  "model's equilibrium, no dynamics; the scene asks for static observables "
+                  f"only), because the theta step would not sample it: {p.integrator_reason}")
+            p.values["run"]["integrator"] = "theta"   # the notes on the step it replaces
+            try:
+                for advice in step_advice(p):
+                    print(f"      note (theta step): {advice}")
+            finally:
+                p.values["run"]["integrator"] = "equilibrium"
         for advice in step_advice(p):
             print(f"      note: {advice}")
     limit = scene.data["ensemble"]["max_estimated_time"]

@@ -187,3 +187,62 @@ def test_the_sampler_refuses_loads_it_would_ignore():
     loads[-2] = 1.0
     with pytest.raises(ParameterError, match="unloaded chain"):
         BrownianFilament(fil, None, KT, EquilibriumSampler(), loads=loads, time_step=1e-4)
+
+
+AUTO = """
+[filament]
+length = 10.0
+elements = 10
+[material]
+model = "isotropic"
+persistence_length = 5.0
+nu = 0.3
+[boundary]
+kind = "grafted"
+[run]
+dt = "tau/1000"
+duration = "8000 tau"
+equilibration = 0
+[ensemble]
+realizations = 4
+seed = 3
+executor = "serial"
+[observe]
+tip = { every = "tau/10" }
+"""
+
+
+def test_auto_integrator_draws_the_exact_equilibrium_of_a_flexible_grafted_tip_cloud(tmp_path):
+    """run.integrator = 'auto' (the default) on a flexible grafted filament that asks only
+    for the tip cloud: the theta step would sample the rigid-constraint measure (+3.9 %
+    tip <y^2> at L = 2 lp), so 'auto' runs the equilibrium sampler; the tip <y^2> holds
+    the exact discrete chain within 4 SE at SE <= 0.25 %, and the step line says why."""
+    from polyfem.scene import parse_scene
+
+    point = parse_scene(AUTO).points[0]
+    assert point.values["run"]["integrator"] == "equilibrium"
+    assert "rigid-constraint" in point.integrator_reason
+    summary = run_scene(AUTO, tmp_path / "auto.h5")
+    (row,) = [r for r in summary["comparison"] if r["quantity"] == "<y_tip^2>"]
+    assert row["se"] / row["theory"] <= 0.0025, row
+    assert abs(row["z"]) < 4, row
+    assert "run.integrator = 'auto'" in summary["work"]["integrator_settings"]["chosen_by"]
+
+
+def test_auto_integrator_keeps_the_theta_step_where_it_is_exact_or_asked_for():
+    """'auto' is the theta step for the stiff microtubule (whose scene keeps its canonical
+    form: 'theta'), for a scene that measures a time correlation (an MSD), and for one
+    that sets a theta-step key (run.theta)."""
+    from polyfem.scene import parse_scene
+
+    stiff = parse_scene(AUTO.replace("persistence_length = 5.0", "persistence_length = 5000.0"))
+    assert stiff.points[0].values["run"]["integrator"] == "theta"
+    assert stiff.data["run"]["integrator"] == "theta"
+    assert stiff.points[0].integrator_reason is None
+    for extra in ("[observe.end_to_end_msd]\n", ""):
+        text = AUTO + extra if extra else AUTO.replace("[run]\n", "[run]\ntheta = 0.9\n")
+        if extra:
+            text = text.replace('kind = "grafted"', 'kind = "free"')
+        scene = parse_scene(text)
+        assert scene.points[0].values["run"]["integrator"] == "theta", text
+        assert scene.data["run"]["integrator"] == "theta"

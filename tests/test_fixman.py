@@ -308,7 +308,8 @@ def test_auto_fixman_force_is_off_for_shear_soft_filaments():
 
     text = ("[filament]\nlength = 10.0\nelements = 10\n[material]\n"
             "model = 'transversely-isotropic'\nE1 = 1.2e6\nnu = 0.3\nchi = 3\n"
-            "[boundary]\nkind = 'free'\n[observe]\nend_to_end = {}\n")
+            "[boundary]\nkind = 'free'\n[run]\nintegrator = 'theta'\n"
+            "[observe]\nend_to_end = {}\n")
     point = parse_scene(text).points[0]
     assert point.values["filament"]["length"] / point.physics["persistence_length"] > 1.5
     sim = build_simulation(point)

@@ -22,6 +22,7 @@ is linear in the DOFs, so both forms agree).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -173,13 +174,20 @@ class EquilibriumSampler:
     "step" is a fresh draw of (eps, gamma, kappa) and the chain is rebuilt from node 0.
     Only static observables make sense (tip cloud, end-to-end distribution, shape);
     time correlations (MSDs) are refused by the scene. Scene:
-    ``run.integrator = "equilibrium"``.
+    ``run.integrator = "equilibrium"``, or ``"auto"`` where the theta step would not sample
+    the equilibrium of a scene of static observables; ``chosen_by`` then says why (it goes
+    into the run record and the summary's step line).
     """
 
     theta = 1.0
     equilibrium_correction = ()
+    chosen_by: Optional[str] = None
 
     def describe(self) -> dict:
-        return {"integrator": "equilibrium",
-                "method": "independent strain draws (free/grafted), an independence-Metropolis "
-                          "chain on the 1/R weight (hinged); exact, linear law"}
+        out = {"integrator": "equilibrium",
+               "method": "independent strain draws (free/grafted), an independence-Metropolis "
+                         "chain on the 1/R weight (hinged); exact, linear law"}
+        if self.chosen_by:
+            out["chosen_by"] = ("run.integrator = 'auto': static observables only, and the "
+                                f"theta step here: {self.chosen_by}")
+        return out

@@ -75,6 +75,43 @@ def fixman_force_on(point: ScenePoint) -> bool:
                 and physical_rotation and shear_angle <= FIXMAN_SHEAR_LIMIT)
 
 
+#: the observables that the equilibrium sampler cannot measure (time correlations)
+DYNAMIC_OBSERVABLES = ("end_to_end_msd",)
+
+
+def auto_integrator(point: ScenePoint):
+    """``run.integrator = "auto"`` (the 2-D default) for one point: ``("theta", None)``,
+    or ``("equilibrium", why)`` where the scene needs no dynamics and the theta step cannot
+    sample the model's equilibrium: every observable static (none of
+    :data:`DYNAMIC_OBSERVABLES`), no load, Brownian mode, ends and strains that the
+    equilibrium sampler draws exactly (free, grafted, hinged; Reissner strains, built-in
+    linear law), no theta-step key away from its default (``run.theta``,
+    ``run.equilibrium_correction``, ``run.fixman_correction = true``), and :func:`step_advice` naming a
+    bias of the theta step at this point (``why``: the claim of its first note). ``point.values`` must
+    hold ``"theta"`` for the integrator when this is called."""
+    v = point.values
+    if (point.dimension != 2 or point.physics["mode"] != "brownian"
+            or any(o in v["observe"] for o in DYNAMIC_OBSERVABLES)
+            or v["boundary"]["kind"] not in ("free", "grafted", "hinged")
+            or v["run"].get("fixman_correction", "auto") is True
+            # a theta-step key set away from its default asks for the theta step
+            or v["run"].get("theta", 1.0) != 1.0
+            or v["run"].get("equilibrium_correction", "all") != "all"
+            or any(f != 0 for f in v["loads"]["tip_force"]) or v["loads"]["tip_moment"] != 0):
+        return "theta", None
+    advice = step_advice(point)
+    if not advice:
+        return "theta", None
+    from ..kernels import MODE_FAST
+
+    try:
+        exact = build_filament(point).measure_code == MODE_FAST
+    except ParameterError:
+        exact = False
+    # the note's claim, without its measurements and advice (check prints them in full)
+    return ("equilibrium", advice[0].split(" (")[0]) if exact else ("theta", None)
+
+
 def step_advice(point: ScenePoint) -> list:
     """One-line notes (possibly none) on a 2-D Brownian point whose theta step cannot sample
     the model's equilibrium, each naming the keys of a setting that does:
@@ -267,7 +304,7 @@ def build_simulation(point: ScenePoint):
     if point.values["run"]["integrator"] == "metropolis":
         integrator = MetropolisAdjusted()
     elif point.values["run"]["integrator"] == "equilibrium":
-        integrator = EquilibriumSampler()
+        integrator = EquilibriumSampler(chosen_by=getattr(point, "integrator_reason", None))
     else:
         integrator = ThetaMethod(theta=point.values["run"]["theta"],
                                  equilibrium_correction=channels,

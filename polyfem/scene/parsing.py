@@ -65,6 +65,12 @@ class Scene:
                 for combo in combos:
                     params = {"filament.dimension": d, **dict(zip([p for p, _ in rest], combo))}
                     self.points.append(ScenePoint(self, len(self.points), params, base=base))
+        if not any(p.integrator_reason for p in self.points):
+            # 'auto' ran the theta step everywhere: the scene says so (and keeps the hash
+            # that it had before 'auto' existed)
+            for d in [self.data] + [b for b, _ in (by_dimension or {}).values()]:
+                if d["run"].get("integrator") == "auto":
+                    d["run"]["integrator"] = "theta"
         from ..store import sha256_hex
 
         self.hash = sha256_hex(self.canonical_json())

@@ -201,6 +201,13 @@ class ScenePoint:
             val = self.get(path)
             self.seconds[path] = None if val is None else parse_time(val, path).seconds(self.tau_c)
         self._check_times(where)
+        #: why run.integrator = 'auto' picked another step than 'theta' here (None: it did not)
+        self.integrator_reason = None
+        if dim == 2 and v["run"]["integrator"] == "auto":
+            from .builders import auto_integrator
+
+            v["run"]["integrator"] = "theta"
+            v["run"]["integrator"], self.integrator_reason = auto_integrator(self)
 
     def _physics_3d(self, stiffness_3d, section, zeta, l0) -> dict:
         """The 3-D rod's stiffnesses, rotational drag and step (docs/model3d.md)."""

@@ -209,6 +209,10 @@ KEYS: Tuple[Key, ...] = (
        "equilibrium under [loads]; needs grafted ends).", choices=("static", "brownian"),
        sweep=False),
     _K("run.integrator", "choice", None,
+       "'auto' (2-D: 'theta', except that a scene of static observables only (no MSD), "
+       "without loads, whose theta step `check` flags as not sampling the model's equilibrium "
+       "(a flexible grafted filament, a thermal kick above 0.5 element lengths, ...) gets "
+       "'equilibrium' where that is exact; the summary's step line says which ran and why), "
        "'theta' (2-D only: the one-step theta method, run.theta) or 'metropolis' (the "
        "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
        "model at any dt; rejections slow the dynamics, docs/model.md section 10) or "
@@ -218,8 +222,8 @@ KEYS: Tuple[Key, ...] = (
        "'metropolis' is polyfem.rod3d's Metropolis-adjusted step (run.proposal) and "
        "'equilibrium' draws the exact 3-D chain (polyfem.rod3d.equilibrium; hinged ends by "
        "an independence-Metropolis chain on the 1/R^2 weight).",
-       choices=("theta", "metropolis", "equilibrium"),
-       default_doc="'theta' (2-D), 'metropolis' (3-D)"),
+       choices=("auto", "theta", "metropolis", "equilibrium"),
+       default_doc="'auto' (2-D), 'metropolis' (3-D)"),
     _K("run.proposal", "choice", "auto",
        "3-D 'metropolis' only: 'chain' (the linear backward-Euler increment along the chain "
        "coordinates, no Newton solve), 'newton' (the implicit equation in node coordinates; "

@@ -387,7 +387,9 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
     given_loads = raw.get("loads", {}) if isinstance(raw.get("loads"), dict) else {}
     if dim == 2:
         if run["integrator"] is None:
-            run["integrator"] = "theta"
+            # resolved per point (ScenePoint, builders.auto_integrator); the scene keeps
+            # 'auto' only where some point resolves to another step than 'theta'
+            run["integrator"] = "auto"
         if "element" in _each(fluid["rotational_drag"]):
             errors.append("fluid.rotational_drag: 'element' is for filament.dimension = 3; in "
                           "2-D one of 'auto', 'rayleigh', 'none', 'thermalized' or a number")
@@ -424,6 +426,8 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
             and "metropolis" in _each(run["integrator"]):
         errors.append("run.proposal: 'chain' needs free or grafted ends; hinged 3-D ends are "
                       "stepped by 'newton' (or 'auto', which picks it)")
+    if run["integrator"] == "auto":
+        run["integrator"] = "metropolis"   # 'auto' in 3-D: the 3-D default
     for integ in _each(run["integrator"]):
         if integ not in INTEGRATORS_3D:
             errors.append(f"run.integrator: filament.dimension = 3 is stepped by "
@@ -530,7 +534,7 @@ def _cross_checks(data: dict, raw: dict, errors: List[str]):
     frictions = _each(fluid.get("friction", "isotropic"))
     matrices = _each(fluid.get("drag_matrix", "lumped"))
     if any(f is True for f in _each(run.get("fixman_correction", "auto"))):
-        if run.get("integrator") != "theta":
+        if run.get("integrator") not in ("theta", "auto"):
             errors.append("run.fixman_correction: only for run.integrator = 'theta' (the other "
                           f"steps are exact without it); got {run.get('integrator')!r}")
         if "consistent" in matrices or "anisotropic" in frictions:
