@@ -23,7 +23,7 @@ from polyfem.scene import build_simulation, load_scene
 
 SCENE = "examples/ex04_persistence_sweep.toml"
 BASE = {"material.chi": 6, "filament.length": 5.0, "section.abaqus_shear_compensation": True,
-        "section.shear_coefficient": 0.53}
+        "section.shear_coefficient": 0.53, "run.integrator": "theta"}
 #: (name, dt, Newton tolerance, EA factor, rotational drag or None for the scene's "auto")
 VARIANTS = [
     ("default", "tau/2000", 1e-6, 1.0, None),

@@ -32,14 +32,16 @@ run ex03_grafted_tip_cloud examples/ex03_grafted_tip_cloud.toml
 run ex04_persistence_sweep examples/ex04_persistence_sweep.toml --set run.dt=tau/1000
 # hypothesis 1 (THEORY.md 3.1): Abaqus's slenderness-compensated shear stiffness with its
 # PIPE shear factor k = 0.53
+# (the theta step named: 'auto' would draw the exact equilibrium where the kick exceeds 0.5)
 run ex04_abaqus_emulation examples/ex04_persistence_sweep.toml --set "material.chi=[3,6]" \
   --set section.abaqus_shear_compensation=true --set section.shear_coefficient=0.53 \
-  --set run.dt=tau/2000 --set ensemble.realizations=40
+  --set run.integrator=theta --set run.dt=tau/2000 --set ensemble.realizations=40
 # ... and its time-step check at L = 5 um, chi = 6: at tau/2000 the thermal displacement per
 # step is 0.53 element lengths (polyfem warns above 0.2); tau/16000 satisfies the rule
 run ex04_abaqus_emulation_fine_dt examples/ex04_persistence_sweep.toml --set material.chi=6 \
   --set filament.length=5.0 --set section.abaqus_shear_compensation=true \
-  --set section.shear_coefficient=0.53 --set run.dt=tau/16000 --set ensemble.realizations=40
+  --set section.shear_coefficient=0.53 --set run.integrator=theta --set run.dt=tau/16000 \
+  --set ensemble.realizations=40
 # the same emulation with the Metropolis-adjusted step (exact at any dt; docs/reproduction.md 4)
 run ex04_abaqus_emulation_exact examples/ex04_persistence_sweep.toml --set "material.chi=[3,6]" \
   --set section.abaqus_shear_compensation=true --set section.shear_coefficient=0.53 \
@@ -50,5 +52,6 @@ run ex04_abaqus_emulation_exact_fine_dt examples/ex04_persistence_sweep.toml --s
   --set ensemble.realizations=40
 # hypothesis 2 (THEORY.md 6): rotations damped but not thermalized, as the seed's DLOAD did
 run ex04_cold_rotations examples/ex04_persistence_sweep.toml --set material.chi=6 \
-  --set fluid.rotational_drag=rayleigh --set run.equilibrium_correction=none --set run.dt=tau/1000
+  --set fluid.rotational_drag=rayleigh --set run.equilibrium_correction=none \
+  --set run.integrator=theta --set run.dt=tau/1000
 echo "done: $OUT"

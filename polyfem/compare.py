@@ -116,8 +116,8 @@ def tip_predictions(length, elements, bending_stiffness, shear_stiffness, axial_
         ``y_var`` (the reference <y^2>: the exact discrete chain, T§3.3),
         ``y_var_euler_bernoulli`` L^3/(3 lp) (T§3.1), ``y_var_timoshenko``
         kT [L^3 (1 - 1/(4N^2))/(3EI) + L/k_sGA] (T§3.1, FE factor),
-        ``y_mean`` 0, ``x_mean`` and ``x_var`` of the chain, ``x_var_stretch``
-        kT L/EA (not sampled, T§3.2), ``shortening_mean`` L^2/(4 lp) and
+        ``y_mean`` 0, ``x_mean`` and ``x_var`` of the inextensible chain, ``x_var_stretch``
+        (the axial strains' share of Var x, ~kT L/EA, T§3.2), ``shortening_mean`` L^2/(4 lp) and
         ``shortening_sd`` L^2/(sqrt(12) lp) (T§3.2), ``parallel_width`` L^2/lp
         (Lattanzi et al., T§3.2), ``persistence_length`` EI/kT,
         ``persistence_length_chain`` L^3/(3 y_var), ``persistence_length_static``
@@ -131,8 +131,11 @@ def tip_predictions(length, elements, bending_stiffness, shear_stiffness, axial_
     lp = ei / kT
     if strain_measure == "chord":
         chain = theory.corotational_chain_tip_moments(L, N, ei, kga, kT)
+        stretched = chain   # no axial strains in the chord-strain chain
     else:
         chain = theory.reissner_chain_tip_moments(L, N, ei, kT, shear_stiffness=kga)
+        stretched = theory.reissner_chain_tip_moments(L, N, ei, kT, shear_stiffness=kga,
+                                                      axial_stiffness=ea)
     out = {
         "y_mean": 0.0,
         "y_var": float(chain.mean_square_y),
@@ -142,7 +145,8 @@ def tip_predictions(length, elements, bending_stiffness, shear_stiffness, axial_
         "y_var_timoshenko_continuum": float(theory.timoshenko_tip_variance(L, ei, kga, kT)),
         "x_mean": float(chain.mean_x),
         "x_var": float(chain.variance_x),
-        "x_var_stretch": float(kT * L / ea),
+        # the axial strains' share of Var x (exact chain with and without them; ~kT L/EA)
+        "x_var_stretch": float(stretched.variance_x - chain.variance_x),
         "shortening_mean": float(L - chain.mean_x),
         "shortening_mean_continuum": float(theory.tip_shortening_mean(L, lp)),
         "shortening_sd": float(math.sqrt(theory.tip_shortening_variance(L, lp))),
@@ -569,8 +573,13 @@ def comparison_rows(point: Mapping) -> list:
                          "chain; L - L^2/(4lp) = "
                          f"{point['physics']['length'] - tt['shortening_mean_continuum']:.7g}"
                          if "physics" in point else "chain"))
-        rows.append(_row("Var x_tip", "um^2", tip["x_var"], tip["x_var_se"], tt["x_var"],
-                         f"chain; + stretch kT L/EA = {tt['x_var_stretch']:.3g} not sampled"))
+        if tt.get("x_var_stretch_sampled"):
+            rows.append(_row("Var x_tip", "um^2", tip["x_var"], tip["x_var_se"],
+                             tt["x_var"] + tt["x_var_stretch"], "chain, with the axial strains "
+                             f"(their share {tt['x_var_stretch']:.3g}, sampled by this step)"))
+        else:
+            rows.append(_row("Var x_tip", "um^2", tip["x_var"], tip["x_var_se"], tt["x_var"],
+                             f"chain; + stretch {tt['x_var_stretch']:.3g} not sampled"))
     e2e, te = point.get("end_to_end"), th.get("end_to_end")
     if e2e and e2e.get("samples", 0) and te:
         ref = te.get("reference", "discrete chain (T7)")

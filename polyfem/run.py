@@ -243,6 +243,21 @@ def _run_points(scene, store, out, prov, root, kind, nworkers, progress) -> None
             spoint.write_summary(point_summary(point, task, result, spoint, prov))
 
 
+def _add_stretch_sampled(task, out: dict) -> None:
+    """Mark in the tip theory whether this step samples the axial strains
+    (``x_var_stretch_sampled``): the Metropolis step and the equilibrium sampler do, and so
+    does the theta step with the axial channel's correction (docs/model.md section 5)."""
+    tt = (out.get("theory") or {}).get("tip")
+    integ = getattr(getattr(task, "model", None), "integrator", None)
+    if tt is None or integ is None:
+        return
+    from .dynamics.integrator import EquilibriumSampler, MetropolisAdjusted
+
+    tt["x_var_stretch_sampled"] = bool(
+        isinstance(integ, (MetropolisAdjusted, EquilibriumSampler))
+        or "axial" in getattr(integ, "equilibrium_correction", ()))
+
+
 def _add_discrete_msd(point: ScenePoint, task, out: dict) -> None:
     """Add to the MSD theory the exact linear response of the discretised model
     (:func:`polyfem.linear_response.discrete_end_to_end_msd`: this mesh, this
@@ -436,6 +451,7 @@ def point_summary(point: ScenePoint, task, result, spoint, prov: Mapping) -> dic
     if "work" in measured:
         out["work"] = measured["work"]
     out["theory"] = compare.predictions(point.physics, out)
+    _add_stretch_sampled(task, out)
     _add_discrete_msd(point, task, out)
     _add_discrete_tip_msd_3d(point, task, out)
     _add_discrete_msd_3d(point, task, out)

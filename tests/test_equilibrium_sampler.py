@@ -246,3 +246,25 @@ def test_auto_integrator_keeps_the_theta_step_where_it_is_exact_or_asked_for():
         scene = parse_scene(text)
         assert scene.points[0].values["run"]["integrator"] == "theta", text
         assert scene.data["run"]["integrator"] == "theta"
+
+
+def test_the_tip_x_variance_row_includes_the_axial_strains_that_the_step_samples():
+    """Var x_tip of a short grafted microtubule (L = 3 um: the stretch kT L/EA is ~10 % of
+    it) from 2e6 exact draws: within 4 SE (SE <= 0.25 %) of the summary's reference, the
+    exact chain with its axial strains, and far from the chain without them; the
+    summary's row uses the former for the steps that sample those strains."""
+    from polyfem.compare import tip_predictions
+
+    fil = microtubule(3.0, 10, boundary="grafted")
+    model = BrownianFilament(fil, kT=KT, integrator=EquilibriumSampler(), time_step=1e-4)
+    gen = np.random.default_rng(11)
+    x = np.concatenate([model.equilibrium_samples(gen, 250_000)[:, 3 * fil.elements]
+                        for _ in range(8)])
+    tt = tip_predictions(3.0, fil.elements, fil.bending_stiffness, fil.shear_stiffness,
+                         fil.axial_stiffness, KT)
+    d2 = (x - x.mean()) ** 2
+    var, se = d2.mean(), d2.std() / np.sqrt(d2.size)
+    reference = tt["x_var"] + tt["x_var_stretch"]
+    assert se / reference <= 0.0025
+    assert abs(var - reference) < 4 * se, (var, reference, se)
+    assert abs(var - tt["x_var"]) > 8 * se

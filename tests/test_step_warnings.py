@@ -16,6 +16,7 @@ def _model(overrides):
 def test_shear_soft_warning_fires_for_the_abaqus_emulation_only(caplog):
     physical, dt_p = _model({"material.chi": 6, "filament.length": 5.0, "run.dt": "tau/1000"})
     emulated, dt_e = _model({"material.chi": 6, "filament.length": 5.0, "run.dt": "tau/2000",
+                             "run.integrator": "theta",
                              "section.abaqus_shear_compensation": True,
                              "section.shear_coefficient": 0.53})
     # the measured regimes of docs/reproduction.md section 4
