@@ -28,7 +28,7 @@ def _run(kernel, model, dt, q0, noise, **kw):
 
 
 @pytest.mark.parametrize("boundary,ratio,loads", [("free", 2.0, False), ("grafted", 0.5, True)])
-@pytest.mark.parametrize("batch,lanes", [(1, 8), (3, 8), (8, 8), (11, 4)])
+@pytest.mark.parametrize("batch,lanes", [(1, 8), (3, 8), (8, 8), (11, 4), (13, None)])
 def test_batched_chain_step_is_bitwise_the_single_realization_kernel(boundary, ratio, loads,
                                                                       batch, lanes):
     model = _model(boundary, ratio, loads)
@@ -43,7 +43,10 @@ def test_batched_chain_step_is_bitwise_the_single_realization_kernel(boundary, r
     gen = np.random.default_rng(5)
     noise = gen.standard_normal((batch, steps, model.noise_width))
     ref = _run(metropolis.run_block, model, dt, q0, noise)
+    # lanes None: the default, which runs 13 realizations in the wide compilation (stride 16)
     new = _run(metropolis_batched.run_block_batched, model, dt, q0, noise, lanes=lanes)
+    if lanes is None:
+        assert metropolis_batched._stride_for(batch, model.filament.elements) is not None
     for a, b in zip(ref, new):
         np.testing.assert_array_equal(a, b)
     rejected = ref[2][:, metropolis.C_REJECT]

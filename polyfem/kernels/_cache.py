@@ -50,15 +50,21 @@ def cache_directory() -> str:
 
 
 @contextlib.contextmanager
-def fingerprinted_cache() -> Iterator[Optional[str]]:
-    """Within this block, ``cache=True`` functions are cached in :func:`cache_directory`.
+def fingerprinted_cache(variant: str = "") -> Iterator[Optional[str]]:
+    """Within this block, ``cache=True`` functions are cached in :func:`cache_directory`
+    (in its sub-directory ``variant``, if given: a second compilation of the same source
+    file, whose index would otherwise collide with the first's, since numba names cache
+    files after the source file and the function).
 
     numba picks a function's cache location when it is decorated, so the kernel
     modules are imported inside this block; numba's global setting is restored
-    afterwards (user code keeps its own cache location).
+    afterwards (user code keeps its own cache location). Yields None where the directory
+    cannot be created (numba's in-tree cache is then used).
     """
     old = config.CACHE_DIR
     path: Optional[str] = cache_directory()
+    if variant:
+        path = os.path.join(path, variant)
     try:
         os.makedirs(path, exist_ok=True)
         config.CACHE_DIR = path

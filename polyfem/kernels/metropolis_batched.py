@@ -66,7 +66,18 @@ from .trig import REDUCE_LIMIT, cos_sin_reduced
 #: that every offset within a lane loop is a constant and LLVM can prove the lanes
 #: independent); a batch may use fewer lanes
 LANES = 8
-W = LANES
+#: the stride of the wide variant: this module compiled a second time (:func:`_wide`) for
+#: batches of at least WIDE_FROM realizations. Twice the lanes give each block-Cholesky
+#: node step (a latency-bound chain of square roots and divisions) twice the independent
+#: chains to overlap (docs/benchmarks.md)
+WIDE_LANES = 16
+WIDE_FROM = 12
+#: ... for chains of at most this many elements: beyond, the doubled working set of the
+#: lane-strided bands leaves the caches and the wide stride is slower (measured in
+#: docs/benchmarks.md, "Two lane strides")
+WIDE_MAX_ELEMENTS = 200
+#: the lane stride of this compilation (LANES, or WIDE_LANES in the wide variant)
+W = int(globals().get("_LANE_STRIDE", LANES))
 U = np.uint64  # lane loops index with unsigned integers: no negative-index wraparound,
 #                which would hide the affine addresses from the vectoriser
 
@@ -834,6 +845,48 @@ def _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
 SINGLE_LANE_MAX_ELEMENTS = 1000
 
 
+_WIDE = []
+
+
+def _wide():
+    """This module compiled at the lane stride WIDE_LANES (loaded on first use, under its
+    own name and in its own cache sub-directory), or None where it cannot be cached apart
+    from this one (no fingerprinted cache directory: numba's in-tree cache names its files
+    after the source file, and the two compilations would collide)."""
+    if W != LANES:
+        return None
+    if not _WIDE:
+        import importlib.util
+        import sys
+
+        from ._cache import fingerprinted_cache
+
+        name = __name__ + "_wide"
+        module = sys.modules.get(name)
+        if module is None:
+            with fingerprinted_cache(f"lanes{WIDE_LANES}") as path:
+                if path is None:
+                    _WIDE.append(None)
+                    return None
+                spec = importlib.util.spec_from_file_location(name, __file__)
+                module = importlib.util.module_from_spec(spec)
+                module._LANE_STRIDE = WIDE_LANES
+                sys.modules[name] = module
+                spec.loader.exec_module(module)
+        _WIDE.append(module)
+    return _WIDE[0]
+
+
+def _stride_for(lanes: int, elements: int):
+    """The wide compilation (:func:`_wide`) for batches of ``lanes`` lanes of a chain of
+    ``elements`` elements, or None for this one."""
+    if W == LANES and lanes >= WIDE_FROM and elements <= WIDE_MAX_ELEMENTS:
+        wide = _wide()
+        if wide is not None:
+            return wide
+    return None
+
+
 def batchable(aniso, measure, strain_proposal, batch=LANES, elements=0) -> bool:
     """Whether :func:`run_block_batched` runs the batched kernel (else it falls back)."""
     if batch == 1 and elements > SINGLE_LANE_MAX_ELEMENTS:
@@ -843,33 +896,40 @@ def batchable(aniso, measure, strain_proposal, batch=LANES, elements=0) -> bool:
 
 def _lanes(lanes):
     lanes = int(lanes)
-    if not 1 <= lanes <= LANES:
-        raise ValueError(f"lanes must be an integer in [1, {LANES}]; got {lanes}")
+    if not 1 <= lanes <= WIDE_LANES:
+        raise ValueError(f"lanes must be an integer in [1, {WIDE_LANES}]; got {lanes}")
     return lanes
 
 
 def run_block_batched(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free, l0,
                       params, response, measure, pos_tol, rot_tol, pos_limit, max_full, max_safe,
                       residual_tol, reversibility_check, strain_proposal, record_every,
-                      record_dofs, records, status, lanes=LANES):
+                      record_dofs, records, status, lanes=None):
     """:func:`polyfem.kernels.metropolis.run_block` (same arguments, same numbers) with the
-    chain-coordinate step run ``lanes`` (<= LANES) realizations at a time in SIMD lanes;
-    falls back to ``run_block`` where :func:`batchable` is false."""
+    chain-coordinate step run ``lanes`` (<= WIDE_LANES; None: LANES, or WIDE_LANES in the
+    wide compilation for batches of WIDE_FROM or more) realizations at a time in SIMD
+    lanes; falls back to ``run_block`` where :func:`batchable` is false."""
     if not batchable(aniso, measure, strain_proposal, q.shape[0], l0.shape[0]):
         return metropolis.run_block(q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                                     aniso, free, l0, params, response, measure, pos_tol, rot_tol,
                                     pos_limit, max_full, max_safe, residual_tol,
                                     reversibility_check, strain_proposal, record_every,
                                     record_dofs, records, status)
-    return _run_serial(_lanes(lanes), q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
-                       free, l0, params, record_every, record_dofs, records, status)
+    lanes = _lanes(lanes if lanes is not None else
+                   (WIDE_LANES if q.shape[0] >= WIDE_FROM else LANES))
+    module = _stride_for(lanes, l0.shape[0])
+    if module is None and lanes > W:
+        lanes = W
+    run = module._run_serial if module is not None else _run_serial
+    return run(lanes, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
+               free, l0, params, record_every, record_dofs, records, status)
 
 
 def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
                                free, l0, params, response, measure, pos_tol, rot_tol, pos_limit,
                                max_full, max_safe, residual_tol, reversibility_check,
                                strain_proposal, record_every, record_dofs, records, status,
-                               lanes=LANES):
+                               lanes=None):
     """As :func:`run_block_batched`, the SIMD batches spread over numba threads
     (:func:`polyfem.kernels.metropolis.run_block_parallel` where it falls back)."""
     if not batchable(aniso, measure, strain_proposal, q.shape[0], l0.shape[0]):
@@ -880,6 +940,13 @@ def run_block_batched_parallel(q, fq, counters, noise, dt, kT, fext, cband, sban
                                              record_every, record_dofs, records, status)
     # as many SIMD batches as threads when the batch is small, at most `lanes` lanes each,
     # but not fewer than 4 (a vector of doubles) unless `lanes` says so
-    per = min(_lanes(lanes), max(4, -(-q.shape[0] // get_num_threads())))
-    return _run_parallel(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free,
-                         l0, params, record_every, record_dofs, records, status)
+    per = min(_lanes(lanes if lanes is not None else WIDE_LANES),
+              max(4, -(-q.shape[0] // get_num_threads())))
+    if lanes is None and per < WIDE_FROM:
+        per = min(per, LANES)
+    module = _stride_for(per, l0.shape[0])
+    if module is None and per > W:
+        per = W
+    run = module._run_parallel if module is not None else _run_parallel
+    return run(per, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free,
+               l0, params, record_every, record_dofs, records, status)
