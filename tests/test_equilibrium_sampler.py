@@ -189,27 +189,11 @@ def test_the_sampler_refuses_loads_it_would_ignore():
         BrownianFilament(fil, None, KT, EquilibriumSampler(), loads=loads, time_step=1e-4)
 
 
-AUTO = """
-[filament]
-length = 10.0
-elements = 10
-[material]
-model = "isotropic"
-persistence_length = 5.0
-nu = 0.3
-[boundary]
-kind = "grafted"
-[run]
-dt = "tau/1000"
-duration = "8000 tau"
-equilibration = 0
-[ensemble]
-realizations = 4
-seed = 3
-executor = "serial"
-[observe]
-tip = { every = "tau/10" }
-"""
+#: the sampler scene as a flexible isotropic grafted filament, with the default integrator
+AUTO = (SCENE.replace('model = "transversely-isotropic"\nE1 = 1.3e9\nnu = 0.3\nchi = 6',
+                      'model = "isotropic"\npersistence_length = 5.0\nnu = 0.3')
+        .replace("elements = 20", "elements = 10").replace('integrator = "equilibrium"\n', "")
+        .replace('dt = "tau/10"', 'dt = "tau/1000"').replace("10000 tau", "8000 tau"))
 
 
 def test_auto_integrator_draws_the_exact_equilibrium_of_a_flexible_grafted_tip_cloud(tmp_path):
