@@ -216,7 +216,8 @@ def test_auto_integrator_draws_the_exact_equilibrium_of_a_flexible_grafted_tip_c
 def test_auto_integrator_keeps_the_theta_step_where_it_is_exact_or_asked_for():
     """'auto' is the theta step for the stiff microtubule (whose scene keeps its canonical
     form: 'theta'), for a scene that measures a time correlation (an MSD), and for one
-    that sets a theta-step key (run.theta)."""
+    that sets a theta-step key (run.theta); a flexible free filament with static
+    observables only gets the sampler even where no note on its theta step fires."""
     from polyfem.scene import parse_scene
 
     stiff = parse_scene(AUTO.replace("persistence_length = 5.0", "persistence_length = 5000.0"))
@@ -230,6 +231,11 @@ def test_auto_integrator_keeps_the_theta_step_where_it_is_exact_or_asked_for():
         scene = parse_scene(text)
         assert scene.points[0].values["run"]["integrator"] == "theta", text
         assert scene.data["run"]["integrator"] == "theta"
+    # ... but not for the free flexible filament without the MSD, whose kick is small
+    # (0.09 element lengths) and whose theta step has the Fixman force: a flexible chain
+    free = parse_scene(AUTO.replace('kind = "grafted"', 'kind = "free"')).points[0]
+    assert free.values["run"]["integrator"] == "equilibrium"
+    assert "a flexible filament" in free.integrator_reason
 
 
 def test_the_tip_x_variance_row_includes_the_axial_strains_that_the_step_samples():

@@ -288,7 +288,8 @@ def test_auto_fixman_force_is_on_for_flexible_filaments_where_the_model_accepts_
 
     text = ("[filament]\nlength = 10.0\nelements = 10\n[material]\nmodel = 'isotropic'\n"
             f"persistence_length = {10.0 / ratio}\nnu = 0.3\n[boundary]\nkind = 'free'\n"
-            "[observe]\nend_to_end = {}\n")
+            # an MSD: the scene needs dynamics, so 'auto' keeps the theta step
+            "[observe]\nend_to_end = {}\nend_to_end_msd = {}\n")
     head, _, tail = text.partition("[observe]")
     scene = parse_scene(head + extra + "[observe]" + tail)
     sim = build_simulation(scene.points[0])

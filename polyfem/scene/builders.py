@@ -86,7 +86,8 @@ def auto_integrator(point: ScenePoint):
     :data:`DYNAMIC_OBSERVABLES`), no load, Brownian mode, ends and strains that the
     equilibrium sampler draws exactly (free, grafted, hinged; Reissner strains, built-in
     linear law), no theta-step key away from its default (``run.theta``,
-    ``run.equilibrium_correction``, ``run.fixman_correction = true``), and :func:`step_advice` naming a
+    ``run.equilibrium_correction``, ``run.fixman_correction = true``), and either a flexible
+    filament (L/lp >= :data:`RIGID_MEASURE_ADVICE_RATIO`) or :func:`step_advice` naming a
     bias of the theta step at this point (``why``: the claim of its first note). ``point.values`` must
     hold ``"theta"`` for the integrator when this is called."""
     v = point.values
@@ -100,6 +101,14 @@ def auto_integrator(point: ScenePoint):
             or any(f != 0 for f in v["loads"]["tip_force"]) or v["loads"]["tip_moment"] != 0):
         return "theta", None
     advice = step_advice(point)
+    ratio = v["filament"]["length"] / point.physics["persistence_length"]
+    if not advice and ratio >= RIGID_MEASURE_ADVICE_RATIO:
+        # exact for the stiff filament's linear modes, the theta step leaves a flexible one a
+        # dt-dependent remainder, which a scene of static observables need not carry
+        advice = [f"L/lp = {ratio:.3g}: a flexible filament, whose theta step samples the "
+                  "model's equilibrium only up to a remainder that depends on dt (free, "
+                  "L/lp = 4, tau_c/100, kick 0.40: Var R -6.7 %; docs/reproduction.md "
+                  "section 5a)"]
     if not advice:
         return "theta", None
     from ..kernels import MODE_FAST

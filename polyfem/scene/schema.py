@@ -210,9 +210,10 @@ KEYS: Tuple[Key, ...] = (
        sweep=False),
     _K("run.integrator", "choice", None,
        "'auto' (2-D: 'theta', except that a scene of static observables only (no MSD), "
-       "without loads, whose theta step `check` flags as not sampling the model's equilibrium "
-       "(a flexible grafted filament, a thermal kick above 0.5 element lengths, ...) gets "
-       "'equilibrium' where that is exact; the summary's step line says which ran and why), "
+       "without loads, of a flexible filament (L/lp >= 0.5) or one whose theta step `check` "
+       "flags as not sampling the model's equilibrium (a thermal kick above 0.5 element "
+       "lengths, ...) gets 'equilibrium' where that is exact; the summary's step line says "
+       "which ran and why), "
        "'theta' (2-D only: the one-step theta method, run.theta) or 'metropolis' (the "
        "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
        "model at any dt; rejections slow the dynamics, docs/model.md section 10) or "
