@@ -36,20 +36,28 @@ def msd_table(out, name):
     pt = points_of(json.loads(path.read_text()))[0]
     m = pt["end_to_end_msd"]
     t, v, se = (np.asarray(m[k], float) for k in ("t", "value", "se"))
-    disc = np.asarray(pt["theory"]["end_to_end_msd"]["value_discrete"], float)  # stored by run
+    tm = pt["theory"]["end_to_end_msd"]
+    disc = np.asarray(tm["value_discrete"], float)  # stored by run
+    # the continuum with the axial stretch where the step samples all of it (the default
+    # correction, docs/model.md section 5), without it where it samples none
+    with_stretch = (tm.get("stretch_sampled") or 0.0) >= 0.99
+    stretch = 2.0 * pt["physics"]["kT"] * pt["physics"]["length"] / pt["physics"]["axial_stiffness"]
     ph = pt["physics"]
     tau = pt["tau_c"]
     dt = pt["times_s"]["run.dt"]
     scale = 90 * ph["persistence_length"] ** 2 / ph["length"] ** 4
     rows = [f"**{pt.get('title', name)}** (`{name}.h5`; {pt['realizations']} realizations, "
             f"dt = tau_c/{tau / dt:.0f}, tau_c = {tau:.4g} s, wall {pt['wall_time_s']:.0f} s)", "",
-            "| t/tau_c | F measured | F, WLC mode sum (T§2.3) | z | F, discretised model (N = "
+            "| t/tau_c | F measured | F, WLC mode sum (T§2.3)"
+            + (" + stretch 2 kT L/EA" if with_stretch else "") + " | z | F, discretised model (N = "
             f"{ph['elements']}, this dt) | z |", "|---|---|---|---|---|---|"]
     picks = [int(np.argmin(np.abs(t - x * tau))) for x in [1e-4, 1e-3, 1e-2, 1e-1, 1, 10]
              if t.min() <= x * tau * 1.5 and x * tau <= t.max()]
     for i in sorted(set(picks)):
         cont = theory.end_to_end_msd([t[i]], ph["boundary"], ph["length"], ph["bending_stiffness"],
                                      ph["drag_coefficient"], ph["kT"], time_step=dt)[0]
+        if with_stretch:
+            cont += stretch
         rows.append(f"| {t[i] / tau:.2g} | {v[i] * scale:.4f} ± {se[i] * scale:.4f} | "
                     f"{cont * scale:.4f} | {(v[i] - cont) / se[i]:+.1f} | {disc[i] * scale:.4f} | "
                     f"{(v[i] - disc[i]) / se[i]:+.1f} |")
