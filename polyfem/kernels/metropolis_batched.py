@@ -42,6 +42,7 @@ log of the acceptance test, stay libm calls per lane.
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 from numba import get_num_threads, njit, prange
@@ -846,6 +847,7 @@ SINGLE_LANE_MAX_ELEMENTS = 1000
 
 
 _WIDE = []
+_WIDE_LOCK = threading.Lock()   # threads of one process load the wide variant once
 
 
 def _wide():
@@ -855,6 +857,11 @@ def _wide():
     after the source file, and the two compilations would collide)."""
     if W != LANES:
         return None
+    with _WIDE_LOCK:
+        return _load_wide()
+
+
+def _load_wide():
     if not _WIDE:
         import importlib.util
         import sys
