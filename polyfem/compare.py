@@ -916,9 +916,6 @@ def _tip_msd_rows_3d(msd, tm) -> list:
         ref, tau = np.asarray(tm[key], float), tm["tau_" + key]
         disc = tm.get(key + "_discrete")
         disc = None if disc is None or np.size(disc) != t.size else np.asarray(disc, float)
-        first = tm.get("value_discrete_first_order")
-        first = (None if disc is None or first is None or np.size(first) != t.size
-                 else np.asarray(first, float))
         for frac in MSD_REPORT_LAGS:
             i = int(np.argmin(np.abs(np.log(t / (frac * tau)))))
             if abs(math.log(t[i] / (frac * tau))) < math.log(1.5) and i < t.size - 1:
