@@ -283,7 +283,10 @@ def _cmd_check(args) -> int:
         if p.integrator_reason:
             print("      note: run.integrator = 'auto' runs 'equilibrium' here (exact draws of the "
                   "model's equilibrium, no dynamics; the scene asks for static observables "
-                  f"only), because the theta step would not sample it: {p.integrator_reason}")
+                  "only), because "
+                  + ("the theta step would not sample it" if p.dimension == 2 else
+                     "the Metropolis step would pay for dynamics that the scene does not use")
+                  + f": {p.integrator_reason}")
             p.values["run"]["integrator"] = "theta"   # the notes on the step it replaces
             try:
                 for advice in step_advice(p):

@@ -76,6 +76,8 @@ class Simulation3D:
         An exact equilibrium draw, or the straight reference state.
     drag_description : str
         How the drags were chosen (stored with the results).
+    chosen_by : str, optional
+        Why ``run.integrator = "auto"`` picked ``"equilibrium"`` (into ``describe``).
     """
 
     def __init__(self, rod: Rod3D, kT: float, time_step: float, collect_steps: int,
@@ -84,6 +86,7 @@ class Simulation3D:
                  proposal: str = "auto", translational_drag: float, rotational_drag: float,
                  friction: str = "isotropic", parallel_drag_ratio: float = 0.5, loads=None,
                  initial: str = "equilibrium", drag_description: str = "",
+                 chosen_by: Optional[str] = None,
                  chunk_samples: int = 4096):
         self.rod = rod
         self.kT = check_real("fluid.kT", kT, low=0.0, low_open=True, unit="pN um")
@@ -113,6 +116,8 @@ class Simulation3D:
             raise ParameterError("observables: a 3-D simulation needs polyfem.observables3d "
                                  "observables")
         self.drag_description = drag_description
+        #: why run.integrator = 'auto' picked 'equilibrium' (None: it was named or not picked)
+        self.chosen_by = chosen_by
         self.chunk_samples = int(chunk_samples)
         # the proposal actually used (resolved once, for the record)
         self.resolved_proposal = self._model(self.time_step, 0).proposal
@@ -234,6 +239,9 @@ class Simulation3D:
                             "weighted by 1/R^2), one proposal per record")
         else:
             d["sampler"] = "independent exact draws of the discrete chain (Haar-weighted)"
+        if self.integrator == "equilibrium" and self.chosen_by:
+            d["chosen_by"] = ("run.integrator = 'auto': static observables only, and the "
+                              f"Metropolis step here: {self.chosen_by}")
         return d
 
     def _friction_text(self) -> str:

@@ -80,7 +80,7 @@ def test_rectangle_section_gives_two_bending_planes():
     ("[filament]\ndimension = 3\n[boundary]\nkind = 'hinged'\n[run]\nproposal = 'chain'\n",
      "run.proposal: 'chain' needs free or grafted ends; hinged 3-D ends are stepped by"),
     ("[filament]\ndimension = 3\n[run]\nintegrator = 'theta'\n",
-     "run.integrator: filament.dimension = 3 is stepped by 'metropolis' or 'equilibrium'"),
+     "run.integrator: filament.dimension = 3 is stepped by 'auto', 'metropolis', 'equilibrium'"),
     ("[filament]\ndimension = 3\n[run]\ntheta = 0.5\n",
      "run.theta: only used with filament.dimension = 2"),
     ("[filament]\ndimension = 3\nstrain_measure = 'chord'\n",
@@ -134,6 +134,74 @@ def test_equilibrium_sampler_matches_the_exact_chain_and_the_element_strains():
     l0 = length / n
     var = (strains[:, :, :3] ** 2).mean(axis=(0, 1))
     assert var == pytest.approx(kT / (l0 * np.array(stiffness[:3])), rel=0.08)
+
+
+# -- run.integrator = 'auto' in 3-D: exact draws for a flexible scene of static observables --
+FLEXIBLE_3D = """
+title = "free actin-like filament in 3-D, L = 2 lp, static observables only"
+[filament]
+dimension = 3
+length = 34.0
+elements = 10
+[section]
+shape = "circle"
+outer_radius = 0.0035
+[material]
+model = "isotropic"
+persistence_length = 17.0
+[boundary]
+kind = "free"
+[run]
+dt = "1 tau"
+duration = "20000 tau"
+equilibration = "0 tau"
+[ensemble]
+realizations = 4
+seed = 11
+executor = "serial"
+[observe]
+end_to_end = {}
+"""
+
+
+def test_auto_draws_the_exact_equilibrium_for_a_flexible_3d_scene_of_static_observables(tmp_path):
+    """L = 2 lp, free, no MSD: 'auto' runs the exact sampler (the Metropolis step accepted
+    0.005 of its proposals here and read <R^2> 19 % high at a misleading SE of 3 %), and
+    <R^2> holds against the exact discrete 3-D chain (quadrature) at SE <= 0.25 %."""
+    scene = parse_scene(FLEXIBLE_3D)
+    point = scene.points[0]
+    assert point.values["run"]["integrator"] == "equilibrium"
+    assert point.integrator_reason.startswith("L/lp = 2: a flexible filament")
+    assert scene.data["run"]["integrator"] == "auto"
+    s = run_scene(FLEXIBLE_3D, tmp_path / "flexible.h5")
+    settings = s["work"]["integrator_settings"]
+    assert settings["integrator"] == "equilibrium" and "run.integrator = 'auto'" in \
+        settings["chosen_by"]
+    ph = s["physics"]
+    exact = free_chain_mean_square_end_to_end(10, 34.0, ph["kT"], ph["stiffness_3d"])
+    value, se = s["end_to_end"]["mean_square"], s["end_to_end"]["mean_square_se"]
+    assert se / exact <= 0.0025 and abs(value - exact) < 4 * se, (value / exact, se / exact)
+
+
+@pytest.mark.parametrize("change", [
+    "[observe]\nend_to_end_msd = {}\n",            # dynamics asked for
+    "[run]\nproposal = 'chain'\n",                 # a Metropolis key named
+    "[loads]\ntip_force = [0.0, 0.01, 0.0]\n",     # the sampler draws the unloaded chain
+    "[filament]\nlength = 4.0\n",                  # L/lp = 0.24: the Metropolis step mixes
+])
+def test_auto_keeps_the_metropolis_step_and_the_scene_hash_elsewhere_in_3d(change):
+    text = FLEXIBLE_3D
+    for line in change.strip().split("\n")[1:]:
+        table = change.split("]")[0] + "]"
+        key = line.split(" =")[0]
+        text = "\n".join(row for row in text.split("\n") if not row.startswith(key + " ="))
+        text = text.replace(table + "\n", table + "\n" + line + "\n") if table in text \
+            else text + table + "\n" + line + "\n"
+    scene = parse_scene(text)
+    assert scene.points[0].values["run"]["integrator"] == "metropolis"
+    assert scene.points[0].integrator_reason is None
+    named = parse_scene(text.replace("[run]\n", "[run]\nintegrator = 'metropolis'\n"))
+    assert scene.data["run"]["integrator"] == "metropolis" and scene.hash == named.hash
 
 
 # -- a 3-D scene through the command line ----------------------------------------------------

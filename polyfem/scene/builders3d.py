@@ -18,6 +18,32 @@ if TYPE_CHECKING:  # pragma: no cover
 ROD3D_BOUNDARY = {"free": "free", "grafted": "grafted", "hinged": "hinged-twist-free"}
 
 
+def auto_integrator3d(point: ScenePoint):
+    """``run.integrator = "auto"`` (the 3-D default) for one point: ``("metropolis", None)``,
+    or ``("equilibrium", why)`` where the scene needs no dynamics and the Metropolis step
+    would pay for it with little return: every observable static (none of
+    :data:`~polyfem.scene.builders.DYNAMIC_OBSERVABLES`), no tip force, Brownian mode,
+    ``run.proposal`` at its default, and a flexible filament (L/lp >=
+    :data:`~polyfem.scene.builders.RIGID_MEASURE_ADVICE_RATIO`), on which the Metropolis
+    step is exact but accepts few proposals (docs/model3d.md section 3: 0.05 at L = lp,
+    N = 10, spin drag) and its records are correlated over many steps. Every 3-D boundary
+    (free, grafted, hinged with twist free) has an exact sampler
+    (:mod:`polyfem.rod3d.equilibrium`). ``point.values`` must hold ``"auto"``."""
+    from .builders import DYNAMIC_OBSERVABLES, RIGID_MEASURE_ADVICE_RATIO
+
+    v = point.values
+    ratio = v["filament"]["length"] / point.physics["persistence_length"]
+    if (point.physics["mode"] != "brownian"
+            or any(o in v["observe"] for o in DYNAMIC_OBSERVABLES)
+            or v["run"].get("proposal", "auto") != "auto"
+            or any(f != 0 for f in v["loads"]["tip_force"])
+            or ratio < RIGID_MEASURE_ADVICE_RATIO):
+        return "metropolis", None
+    return "equilibrium", (f"L/lp = {ratio:.3g}: a flexible filament, on which the Metropolis "
+                           "step accepts few proposals and its records are correlated over "
+                           "many steps")
+
+
 def build_rod3d(point: ScenePoint):
     """The :class:`~polyfem.rod3d.Rod3D` of a point: section, material plugin (its
     :meth:`~polyfem.material.Material.section_stiffnesses_3d`) and boundary
@@ -93,7 +119,8 @@ def build_simulation3d(point: ScenePoint):
                         rotational_drag=ph["rotational_drag"], friction=friction,
                         parallel_drag_ratio=ratio, loads=tip_loads(point, rod),
                         initial=point.values["run"]["initial"],
-                        drag_description=_drag_description(point))
+                        drag_description=_drag_description(point),
+                        chosen_by=point.integrator_reason)
 
 
 class StaticTask3D:

@@ -65,12 +65,14 @@ class Scene:
                 for combo in combos:
                     params = {"filament.dimension": d, **dict(zip([p for p, _ in rest], combo))}
                     self.points.append(ScenePoint(self, len(self.points), params, base=base))
-        if not any(p.integrator_reason for p in self.points):
-            # 'auto' ran the theta step everywhere: the scene says so (and keeps the hash
-            # that it had before 'auto' existed)
-            for d in [self.data] + [b for b, _ in (by_dimension or {}).values()]:
-                if d["run"].get("integrator") == "auto":
-                    d["run"]["integrator"] = "theta"
+        # where 'auto' ran its default step at every point of a dimension (theta in 2-D,
+        # Metropolis in 3-D), the scene says so and keeps the hash it had before 'auto'
+        datas = ([(self.data, self.data["filament"]["dimension"])] if by_dimension is None
+                 else [(self.data, 2)] + [(b, d) for d, (b, _) in by_dimension.items()])
+        for d, dim in datas:
+            if d["run"].get("integrator") == "auto" and not any(
+                    p.integrator_reason for p in self.points if p.dimension == dim):
+                d["run"]["integrator"] = "theta" if dim == 2 else "metropolis"
         from ..store import sha256_hex
 
         self.hash = sha256_hex(self.canonical_json())

@@ -201,13 +201,19 @@ class ScenePoint:
             val = self.get(path)
             self.seconds[path] = None if val is None else parse_time(val, path).seconds(self.tau_c)
         self._check_times(where)
-        #: why run.integrator = 'auto' picked another step than 'theta' here (None: it did not)
+        #: why run.integrator = 'auto' picked another step than its default here ('theta' in
+        #: 2-D, 'metropolis' in 3-D; None: it did not)
         self.integrator_reason = None
         if dim == 2 and v["run"]["integrator"] == "auto":
             from .builders import auto_integrator
 
             v["run"]["integrator"] = "theta"
             v["run"]["integrator"], self.integrator_reason = auto_integrator(self)
+        elif dim == 3 and v["run"]["integrator"] == "auto":
+            from .builders3d import auto_integrator3d
+
+            v["run"]["integrator"], self.integrator_reason = auto_integrator3d(self)
+            self.physics["integrator"] = v["run"]["integrator"]
 
     def _physics_3d(self, stiffness_3d, section, zeta, l0) -> dict:
         """The 3-D rod's stiffnesses, rotational drag and step (docs/model3d.md)."""

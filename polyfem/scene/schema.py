@@ -219,12 +219,15 @@ KEYS: Tuple[Key, ...] = (
        "model at any dt; rejections slow the dynamics, docs/model.md section 10) or "
        "'equilibrium' (independent exact draws of the discretised model's equilibrium, no "
        "dynamics: free or grafted ends; hinged ends by an independence-Metropolis chain; linear "
-       "law, static observables only). In 3-D "
+       "law, static observables only). In 3-D 'auto' is 'metropolis', except that a "
+       "scene of static observables only (no MSD), without a tip force and with run.proposal "
+       "at its default, of a flexible filament (L/lp >= 0.5, where the Metropolis step "
+       "accepts few proposals) gets 'equilibrium'; "
        "'metropolis' is polyfem.rod3d's Metropolis-adjusted step (run.proposal) and "
        "'equilibrium' draws the exact 3-D chain (polyfem.rod3d.equilibrium; hinged ends by "
        "an independence-Metropolis chain on the 1/R^2 weight).",
        choices=("auto", "theta", "metropolis", "equilibrium"),
-       default_doc="'auto' (2-D), 'metropolis' (3-D)"),
+       default_doc="'auto'"),
     _K("run.proposal", "choice", "auto",
        "3-D 'metropolis' only: 'chain' (the linear backward-Euler increment along the chain "
        "coordinates, no Newton solve), 'newton' (the implicit equation in node coordinates; "
@@ -345,7 +348,7 @@ OBSERVABLE_NAMES = ("tip", "end_to_end", "end_to_end_msd", "shape")
 _TIME_KEYS = tuple(k.path for k in KEYS if k.kind == "time")
 _PAPER_ONLY = ("run.largest_dt", "run.steps_per_decade")
 #: 3-D defaults that differ from the 2-D ones (filled in by the validation)
-_DEFAULTS_3D = {"run.integrator": "metropolis", "loads.tip_force": [0.0, 0.0, 0.0],
+_DEFAULTS_3D = {"run.integrator": "auto", "loads.tip_force": [0.0, 0.0, 0.0],
                 "loads.tip_moment": [0.0, 0.0, 0.0]}
 _SCHEDULE_DEFAULTS = {
     "constant": {"run.dt": "tau/1000", "run.equilibration": "5 tau"},

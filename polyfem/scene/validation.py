@@ -423,15 +423,14 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
             errors.append(f"boundary.kind: filament.dimension = 3 supports "
                           f"{', '.join(map(repr, BOUNDARIES_3D))} ends; got {kind!r}")
     if "hinged" in _each(data["boundary"]["kind"]) and "chain" in _each(run["proposal"]) \
-            and "metropolis" in _each(run["integrator"]):
+            and any(i in ("metropolis", "auto") for i in _each(run["integrator"])):
         errors.append("run.proposal: 'chain' needs free or grafted ends; hinged 3-D ends are "
                       "stepped by 'newton' (or 'auto', which picks it)")
-    if run["integrator"] == "auto":
-        run["integrator"] = "metropolis"   # 'auto' in 3-D: the 3-D default
+    # 'auto' (the 3-D default) is resolved per point (ScenePoint, builders3d.auto_integrator3d)
     for integ in _each(run["integrator"]):
-        if integ not in INTEGRATORS_3D:
+        if integ not in INTEGRATORS_3D + ("auto",):
             errors.append(f"run.integrator: filament.dimension = 3 is stepped by "
-                          f"{' or '.join(map(repr, INTEGRATORS_3D))}; got {integ!r}")
+                          f"{', '.join(map(repr, ('auto',) + INTEGRATORS_3D))}; got {integ!r}")
     if run["schedule"] != "constant":
         errors.append(f"run.schedule: filament.dimension = 3 needs 'constant'; got "
                       f"{run['schedule']!r}")
