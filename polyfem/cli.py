@@ -251,12 +251,42 @@ def _one_interrupt():
         clear_stop()
 
 
+def _build_notes(point) -> list:
+    """Build ``point``'s task (:func:`polyfem.scene.build_task`; a refusal raises
+    ParameterError) and return the warnings it logged, which `run` would print."""
+    import logging
+
+    from .scene import build_task
+
+    class _Collect(logging.Handler):
+        def __init__(self):
+            super().__init__(logging.WARNING)
+            self.messages = []
+
+        def emit(self, record):
+            self.messages.append(record.getMessage())
+
+    logger = logging.getLogger("polyfem")
+    saved = logger.handlers[:], logger.propagate
+    collect = _Collect()
+    logger.handlers[:] = [collect]
+    logger.propagate = False
+    try:
+        build_task(point)
+    finally:
+        logger.handlers[:], logger.propagate = saved
+    return collect.messages
+
+
 def _cmd_check(args) -> int:
     from .cost import COMPILE_S, estimate, format_duration
     from .scene import load_scene
     from .scene.builders import step_advice
 
     scene = load_scene(_scene_arg(args), overrides=_overrides(args.set))
+    # every point's task, as `run` builds it before any work: its refusals (an unstable
+    # step, a 3-D step that would not move) are check's too, and its warnings become notes
+    built_notes = [_build_notes(p) for p in scene.points]
     cost = estimate(scene)
     print(f"{scene.source}: valid scene {scene.title!r}, {len(scene.points)} point(s), "
           f"hash {scene.hash[:16]}")
@@ -293,8 +323,12 @@ def _cmd_check(args) -> int:
                     print(f"      note (theta step): {advice}")
             finally:
                 p.values["run"]["integrator"] = "equilibrium"
-        for advice in step_advice(p):
-            print(f"      note: {advice}")
+        advice = step_advice(p)
+        for note in advice:
+            print(f"      note: {note}")
+        for note in built_notes[p.index]:
+            if note not in advice:
+                print(f"      note: {note}")
     limit = scene.data["ensemble"]["max_estimated_time"]
     print(f"estimated wall time {format_duration(cost.wall_s)} on {cost.workers} worker(s) "
           f"(plus about {format_duration(COMPILE_S)} of one-off compilation in a fresh "
@@ -464,6 +498,14 @@ def _point_block(p) -> List[str]:
         lines.append(f"  step: {settings.get('integrator')} ({text})"
                      + (f"; acceptance {acc:.4f}" if settings.get("integrator") == "metropolis"
                         and acc is not None else ""))
+        if (settings.get("integrator") == "metropolis" and acc is not None
+                and acc < LOW_ACCEPTANCE):
+            lines.append(f"  note: acceptance {acc:.3g} < {LOW_ACCEPTANCE:g}: a rejected step "
+                         "does not move, so the MSDs and other time correlations run slow by "
+                         "about the rejected fraction and are not the physical dynamics (a "
+                         "short stiff rod's chord correlation: 7 % slow at acceptance 0.925, "
+                         "docs/model3d.md section 3); the equilibrium rows stay exact"
+                         + (", but from few independent states" if acc < 0.1 else ""))
     if work.get("drag"):
         lines.append(f"  drag: {work['drag']}")
     if settings.get("dimension") == 3 and settings.get("integrator") == "metropolis":
@@ -479,6 +521,10 @@ def _point_block(p) -> List[str]:
     elif p.get("mode") != "static":
         lines.append("  (no theory for this combination of boundary and observables)")
     return lines
+
+
+#: Metropolis acceptance below which the summary says that the dynamics are slowed
+LOW_ACCEPTANCE = 0.98
 
 
 def format_summary(summary: dict, path=None) -> str:

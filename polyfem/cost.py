@@ -110,13 +110,22 @@ INTEGRATOR_FACTOR = {"theta": 1.0, "theta+fixman": 2.0, "metropolis": 1.7, "equi
 SECONDS_PER_STEP_3D = 2.0e-5
 SECONDS_PER_ELEMENT_STEP_3D = 1.0e-5
 SECONDS_PER_ELEMENT_DRAW_3D = 1.0e-6
+#: 3-D Metropolis step with the Newton proposal (node coordinates, numpy; the hinged
+#: default): s per step and per element-step (measured 4.3, 5.2 and 7.4 ms per step at
+#: N = 10, 20, 40, hinged actin-like rod, acceptance 0.8-1; rounded up)
+SECONDS_PER_STEP_3D_NEWTON = 4.0e-3
+SECONDS_PER_ELEMENT_STEP_3D_NEWTON = 1.0e-4
 
 
-def step_seconds(elements: int, integrator: str = "theta", dimension: int = 2) -> float:
-    """Expected seconds of one time step of a filament of ``elements`` elements."""
+def step_seconds(elements: int, integrator: str = "theta", dimension: int = 2,
+                 proposal: str = "chain") -> float:
+    """Expected seconds of one time step of a filament of ``elements`` elements (3-D
+    Metropolis: ``proposal`` 'chain' or 'newton')."""
     if dimension == 3:
         if integrator == "equilibrium":
             return SECONDS_PER_ELEMENT_DRAW_3D * elements
+        if proposal == "newton":
+            return SECONDS_PER_STEP_3D_NEWTON + SECONDS_PER_ELEMENT_STEP_3D_NEWTON * elements
         return SECONDS_PER_STEP_3D + SECONDS_PER_ELEMENT_STEP_3D * elements
     return (SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements) * INTEGRATOR_FACTOR.get(
         integrator, 1.0)
@@ -137,8 +146,9 @@ def point_cost(point, workers: int = 1, done: int = 0) -> PointCost:
 
     if integrator == "theta" and fixman_force_on(point):
         integrator = "theta+fixman"  # the trapezoidal force solves each step twice
-    one = SECONDS_PER_REALIZATION + steps * step_seconds(n_el, integrator,
-                                                         int(point.physics.get("dimension", 2)))
+    one = SECONDS_PER_REALIZATION + steps * step_seconds(
+        n_el, integrator, int(point.physics.get("dimension", 2)),
+        point.physics.get("proposal", "chain"))
     w = max(1, min(workers, max(n, 1), _cores()))
     wall = math.ceil(n / w) * one
     return PointCost(steps, n_el, n, one, wall)

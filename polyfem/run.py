@@ -174,6 +174,9 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
     if out.exists() and not resume:
         raise ParameterError(f"{out} already exists; resume it (resume=True) or choose another "
                              "output file")
+    # every point's task before the file is made: a refusal there (an unstable step, a
+    # 3-D step that would not move) leaves no file behind to block the corrected rerun
+    tasks = [build_task(point) for point in scene.points]
     out.parent.mkdir(parents=True, exist_ok=True)
     prov = provenance()
     root = scene.data["ensemble"]["seed"]
@@ -182,7 +185,7 @@ def run_scene(scene, out_path, *, executor=None, workers=None,
                                  points=[p.parameters for p in scene.points]
                                  if scene.is_sweep else None)
     try:
-        _run_points(scene, store, out, prov, root, kind, nworkers, progress)
+        _run_points(scene, tasks, store, out, prov, root, kind, nworkers, progress)
     except KeyboardInterrupt:
         if created:
             _remove_if_empty(out)
@@ -206,7 +209,7 @@ def _remove_if_empty(out: Path) -> None:
                        out)
 
 
-def _run_points(scene, store, out, prov, root, kind, nworkers, progress) -> None:
+def _run_points(scene, tasks, store, out, prov, root, kind, nworkers, progress) -> None:
     from .ensemble import RealizationError, run_ensemble
     from .seeding import point_seed
 
@@ -216,9 +219,8 @@ def _run_points(scene, store, out, prov, root, kind, nworkers, progress) -> None
         store.update_scene_text(scene.text)
         # the run-level summary first, so an unfinished file still names its scene
         store.write_summary(_run_summary(scene, prov))
-        for point in scene.points:
+        for point, task in zip(scene.points, tasks):
             spoint = store.point(point.index)
-            task = build_task(point)
             n = 1 if point.physics["mode"] == "static" else point.values["ensemble"][
                 "realizations"]
             rule, first = stop_rule_for(point)

@@ -154,6 +154,19 @@ class Simulation3D:
             if np.any(sel):
                 o.update(st, times[sel], o.columns(x[sel], q[sel]))
 
+    def pilot(self, steps: int = 200, seed=0) -> Dict[str, float]:
+        """``steps`` Metropolis steps at the collection dt from the run's initial state
+        (an exact equilibrium draw by default), before any realization: the fractions
+        ``accepted`` and ``newton_failures`` (no factorisable step matrix or Newton root)."""
+        if self.integrator != "metropolis":
+            raise ParameterError("pilot: only the Metropolis step has an acceptance")
+        rng = np.random.default_rng(seed)
+        model = self._model(self.time_step, rng)
+        model.run(self._initial_state(rng), int(steps))
+        st = model.stats
+        return {"steps": st.steps, "accepted": st.accepted / st.steps,
+                "newton_failures": st.newton_failures / st.steps}
+
     # -- one realization ---------------------------------------------------------------------
     def run(self, index: int, seed) -> Dict[str, np.ndarray]:
         """One realization (index, seed or numpy SeedSequence); returns its results."""

@@ -211,6 +211,11 @@ def test_an_unstable_theta_is_refused_before_any_work(tmp_path, capsys):
     assert main(["run", str(scene), "-o", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "run.theta = 0.5" in err and "run.theta = 1" in err, err
+    # no file is left behind to block the corrected scene's run (it did, until 2026-12-24)
+    assert not out.exists()
+    # `check` refuses what `run` refuses, with the same line
+    assert main(["check", str(scene)]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == err
 
 
 def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys,

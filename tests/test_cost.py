@@ -115,6 +115,48 @@ def test_3d_estimate_is_within_a_factor_3_of_a_measured_3d_run(tmp_path, n, inte
     assert 1 / 3 < predicted / measured < 3, (predicted, measured, steps)
 
 
+HINGED_3D = """
+[filament]
+dimension = 3
+length = 0.17
+elements = {n}
+[section]
+shape = "circle"
+outer_radius = 0.0035
+[material]
+model = "isotropic"
+persistence_length = 17.0
+[boundary]
+kind = "hinged"
+[run]
+dt = "1e-4 tau"
+duration = "0.03 tau"
+equilibration = "0 tau"
+[ensemble]
+realizations = 2
+seed = 3
+executor = "serial"
+[observe]
+end_to_end_msd = {{}}
+"""
+
+
+@pytest.mark.parametrize("n", [10])
+def test_3d_estimate_of_the_newton_proposal_is_within_a_factor_3_of_a_measured_run(tmp_path, n):
+    """The hinged 3-D step (Metropolis with the Newton proposal in node coordinates, numpy)
+    costs ~35 x the compiled chain proposal per step; its own constants
+    (SECONDS_PER_STEP_3D_NEWTON, SECONDS_PER_ELEMENT_STEP_3D_NEWTON) predict a hinged
+    actin-like rod's wall time within a factor 3 (the chain proposal's constants were 35 x
+    low here)."""
+    from polyfem.scene import parse_scene
+
+    scene = parse_scene(HINGED_3D.format(n=n))
+    assert scene.points[0].physics["proposal"] == "newton"
+    summary = run_scene(scene, tmp_path / f"cost3d_hinged_{n}.h5")
+    predicted = estimate(scene).wall_s
+    assert 1 / 3 < predicted / summary["wall_time_s"] < 3, (predicted, summary["wall_time_s"])
+
+
 def test_3d_cost_grows_with_the_elements_as_measured():
     """The measured cost of the compiled 3-D step between N = 20 and N = 160 grows by the
     predicted ratio (20 + 10 N us: 7.4 x) within a factor 2 (measured 155 and 1181 us,

@@ -51,11 +51,46 @@ def _rows(summary):
 
 def test_hinged_3d_scene_maps_to_the_twist_free_rod_and_newton_proposal():
     s = parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
-                                            'integrator = "metropolis"'))
+                                            'integrator = "metropolis"')
+                    .replace('dt = "tau/100"', 'dt = "1e-6 tau"'))
     task = build_task(s.points[0])
     assert task.rod.boundary == "hinged-twist-free"
     assert s.points[0].physics["proposal"] == "newton"
     assert task.resolved_proposal == "newton"
+
+
+def test_a_hinged_3d_step_that_would_not_move_is_refused_before_any_work(tmp_path, capsys,
+                                                                       monkeypatch):
+    """L = lp at tau_c/100: the Newton proposal's pilot (50 steps from an exact hinged
+    state) accepts none. `run` and `check` refuse the scene in one line naming run.dt and
+    run.integrator = 'equilibrium', exit 2, and `run` leaves no results file. The
+    refusal's claim, checked with the guard switched off: a realization of 20 steps
+    records one state throughout (its MSD is 0 at every lag), and the summary says that
+    the acceptance is low."""
+    from polyfem.cli import format_summary, main
+    from polyfem.scene import builders3d
+
+    text = (HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
+                                    'integrator = "metropolis"\nequilibration = "0 tau"')
+            .replace('duration = "1000 tau"', 'duration = "0.2 tau"')
+            .replace("realizations = 4", "realizations = 1")
+            .replace("end_to_end = {}\ntip = {}\n", "end_to_end_msd = {}\n"))
+    path, out = tmp_path / "stuck.toml", tmp_path / "stuck.h5"
+    path.write_text(text)
+    for command in (["run", str(path), "-o", str(out), "--no-progress"], ["check", str(path)]):
+        capsys.readouterr()
+        assert main(command) == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert "run.dt = " in err and "a pilot of 50 Metropolis steps" in err, err
+        assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
+    assert not out.exists()
+    monkeypatch.setattr(builders3d, "newton_pilot_advice", lambda point, sim: None)
+    task = build_task(parse_scene(text).points[0])
+    r = task.run(0, np.random.SeedSequence(1))
+    assert int(r["stats.accepted"]) == 0 and int(r["stats.steps"]) == 20
+    assert r["end_to_end_msd.msd"].size > 3 and np.all(r["end_to_end_msd.msd"] == 0.0)
+    summary = run_scene(text, out)
+    assert "note: acceptance 0 < 0.98: a rejected step does not move" in format_summary(summary)
 
 
 def test_hinged_3d_chain_proposal_is_refused_in_one_line():
