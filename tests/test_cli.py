@@ -218,6 +218,56 @@ def test_an_unstable_theta_is_refused_before_any_work(tmp_path, capsys):
     assert capsys.readouterr().err.strip().splitlines()[-1] == err
 
 
+HINGED_FLEXIBLE_METROPOLIS = """
+[filament]
+length = 34.0
+elements = 10
+[section]
+shape = "circle"
+outer_radius = 0.0035
+[material]
+model = "isotropic"
+persistence_length = 17.0
+[boundary]
+kind = "hinged"
+[run]
+integrator = "metropolis"
+duration = "0.2 tau"
+equilibration = "0 tau"
+initial = "equilibrium"
+[ensemble]
+realizations = 1
+seed = 4
+executor = "serial"
+[observe]
+end_to_end_msd = {}
+"""
+
+
+def test_a_2d_metropolis_step_that_would_not_move_is_refused_before_any_work(tmp_path, capsys,
+                                                                             monkeypatch):
+    """Hinged actin, L = 2 lp, tau_c/1000: the Metropolis step's Newton proposal accepts
+    none of the pilot's 50 steps (a run of this scene read <R^2> at z = +1082, acceptance
+    0.0000, before the pilot existed). `run` and `check` refuse it in one line, exit 2,
+    no file. The claim, with the guard off: 200 steps record one state (MSD 0 at every lag)."""
+    from polyfem.scene import build_task, builders, parse_scene
+
+    path, out = tmp_path / "stuck2d.toml", tmp_path / "stuck2d.h5"
+    path.write_text(HINGED_FLEXIBLE_METROPOLIS)
+    for command in (["run", str(path), "-o", str(out), "--no-progress"], ["check", str(path)]):
+        capsys.readouterr()
+        assert main(command) == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert "a pilot of 50 Metropolis steps of the Newton proposal (hinged ends" in err, err
+        assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
+    assert not out.exists()
+    monkeypatch.setattr(builders, "newton_pilot_advice", lambda point, model, initial: None)
+    r = build_task(parse_scene(HINGED_FLEXIBLE_METROPOLIS).points[0]).run(
+        0, np.random.SeedSequence(2))
+    assert int(r["stats.metropolis_rejections"]) == int(r["stats.steps"]) == 200
+    assert r["end_to_end_msd.msd"].size > 3 and np.all(r["end_to_end_msd.msd"] == 0.0)
+
+
 def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys,
                                                                               monkeypatch):
     """theta = 1/2 with a coarse step pumps the undamped stiff modes (THEORY.md 6):

@@ -325,8 +325,69 @@ def build_simulation(point: ScenePoint):
     schedule = build_schedule(point)
     for dt in sorted({seg.dt for seg in schedule.segments()}):
         model.check_stability(dt)  # refused here, before any work (one line, exit 2)
+    if isinstance(integrator, MetropolisAdjusted) and not model.strain_proposal:
+        _refuse_or_warn(newton_pilot_advice(point, model, point.values["run"]["initial"]))
     return Simulation(model, schedule, build_observables(point),
                       initial=point.values["run"]["initial"])
+
+
+#: Metropolis steps of the pilot that a Newton proposal takes before a run
+NEWTON_PILOT_STEPS = 50
+#: pilot acceptance below which the run is refused (none of the pilot's steps moved)
+NEWTON_PILOT_REFUSE = 1.0 / NEWTON_PILOT_STEPS
+#: pilot acceptance below which `check` and `run` warn (rejections slow the dynamics)
+NEWTON_PILOT_WARN = 0.5
+
+
+def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None):
+    """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps of a Newton
+    proposal (the hinged step in 2-D and 3-D; seed 0, from the run's initial state) at the
+    point's dt that accepted the fraction ``accepted`` (``failures``: the fraction without
+    a factorisable step matrix or Newton root, where known): refused where none was
+    accepted (the records would repeat the initial state), a warning where the acceptance
+    is below :data:`NEWTON_PILOT_WARN` (a rejected step is a step without motion, so the
+    dynamics are slowed in proportion). This proposal's acceptance falls steeply with L/lp
+    and dt (docs/model.md section 10.1, docs/model3d.md section 3)."""
+    if accepted >= NEWTON_PILOT_WARN:
+        return None
+    dt, tau = point.seconds["run.dt"], point.tau_c
+    ratio = point.values["filament"]["length"] / point.physics["persistence_length"]
+    what = (f"run.dt = {dt:.3g} s ({dt / tau:.2g} tau_c): a pilot of {steps} Metropolis "
+            f"steps of the Newton proposal ({point.values['boundary']['kind']} ends, L/lp = "
+            f"{ratio:.3g}) from an equilibrium state accepted {accepted:.2f} of them"
+            + (f" ({failures:.2f} without a factorisable step matrix or Newton root)"
+               if failures is not None else ""))
+    known = ("; its acceptance falls steeply with L/lp and dt (hinged microtubule in 2-D, "
+             "N = 20: 0.08 at tau_c/100, 0.51 at tau_c/1000; hinged 3-D rod, L/lp = 1, "
+             "N = 10: 0.00 at 1e-4 tau_c, 0.10 at 1e-5 tau_c; docs/model.md section 10.1, "
+             "docs/model3d.md section 3)")
+    if accepted < NEWTON_PILOT_REFUSE:
+        return True, (what + ": the run would record its initial state over and over" + known
+                      + "; lower run.dt, or for static observables use run.integrator = "
+                      "'equilibrium' (exact draws; without observe.end_to_end_msd)")
+    return False, (what + ": rejected steps do not move, so the dynamics run slow in "
+                   "proportion" + known + "; lower run.dt for time correlations (equilibrium "
+                   "observables are exact at any acceptance)")
+
+
+def newton_pilot_advice(point: ScenePoint, model, initial: str):
+    """:func:`pilot_advice` for a 2-D point whose Metropolis step uses the Newton
+    (cartesian) proposal: :data:`NEWTON_PILOT_STEPS` steps of ``model`` at the collection
+    dt from a realization of seed 0 started as the run starts (``initial``)."""
+    import numpy as np
+
+    r = model.new_realization(np.random.SeedSequence(0), initial=initial, index=0)
+    model.advance([r], NEWTON_PILOT_STEPS, point.seconds["run.dt"])
+    st = r.statistics
+    return pilot_advice(point, st.steps, st.acceptance_rate)
+
+
+def _refuse_or_warn(advice) -> None:
+    if advice is not None:
+        refuse, text = advice
+        if refuse:
+            raise ParameterError(text)
+        logging.getLogger("polyfem").warning(text)
 
 
 def build_static(point: ScenePoint) -> StaticTask:

@@ -3,7 +3,6 @@
 or its static solve; only the observables the scene asks for are built."""
 from __future__ import annotations
 
-import logging
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -123,50 +122,19 @@ def build_simulation3d(point: ScenePoint):
                         drag_description=_drag_description(point),
                         chosen_by=point.integrator_reason)
     if sim.integrator == "metropolis" and sim.resolved_proposal == "newton":
-        advice = newton_pilot_advice(point, sim)
-        if advice is not None:
-            refuse, text = advice
-            if refuse:
-                raise ParameterError(text)
-            logging.getLogger("polyfem").warning(text)
+        from .builders import _refuse_or_warn
+
+        _refuse_or_warn(newton_pilot_advice(point, sim))
     return sim
 
 
-#: Metropolis steps of the pilot that the Newton proposal takes before a run
-NEWTON_PILOT_STEPS = 50
-#: pilot acceptance below which the run is refused (none of the pilot's steps moved)
-NEWTON_PILOT_REFUSE = 1.0 / NEWTON_PILOT_STEPS
-#: pilot acceptance below which `check` and `run` warn (rejections slow the dynamics)
-NEWTON_PILOT_WARN = 0.5
-
-
 def newton_pilot_advice(point: ScenePoint, sim):
-    """None, or (refuse, one line) from :data:`NEWTON_PILOT_STEPS` Metropolis steps of the
-    Newton proposal (the hinged 3-D step; seed 0, from the run's initial state) at the
-    point's dt: refused where none was accepted (the records would repeat the initial
-    state), a warning where the acceptance is below :data:`NEWTON_PILOT_WARN` (a rejected
-    step is a step without motion, so the dynamics are slowed in proportion). The
-    acceptance of this proposal falls steeply with L/lp and dt (docs/model3d.md section 3)."""
+    """:func:`polyfem.scene.builders.newton_pilot_advice` for a 3-D point: the pilot run by
+    :meth:`~polyfem.simulation3d.Simulation3D.pilot`."""
+    from .builders import NEWTON_PILOT_STEPS, pilot_advice
+
     r = sim.pilot(NEWTON_PILOT_STEPS)
-    acc = r["accepted"]
-    if acc >= NEWTON_PILOT_WARN:
-        return None
-    dt, tau = point.seconds["run.dt"], point.tau_c
-    ratio = point.values["filament"]["length"] / point.physics["persistence_length"]
-    what = (f"run.dt = {dt:.3g} s ({dt / tau:.2g} tau_c): a pilot of {r['steps']} Metropolis "
-            f"steps of the Newton proposal ({point.values['boundary']['kind']} ends, L/lp = "
-            f"{ratio:.3g}) from an equilibrium state accepted {acc:.2f} of them "
-            f"({r['newton_failures']:.2f} without a factorisable step matrix or Newton root)")
-    known = ("; its acceptance falls steeply with L/lp and dt (hinged, N = 10, rotational "
-             "drag zeta l0^2/12: 0.00 at 1e-4 tau_c and 0.10 at 1e-5 tau_c for L/lp = 1; "
-             "docs/model3d.md section 3)")
-    if acc < NEWTON_PILOT_REFUSE:
-        return True, (what + ": the run would record its initial state over and over" + known
-                      + "; lower run.dt, or for static observables use run.integrator = "
-                      "'equilibrium' (exact draws; without observe.end_to_end_msd)")
-    return False, (what + ": rejected steps do not move, so the dynamics run slow in "
-                   "proportion" + known + "; lower run.dt for time correlations (equilibrium "
-                   "observables are exact at any acceptance)")
+    return pilot_advice(point, r["steps"], r["accepted"], r["newton_failures"])
 
 
 class StaticTask3D:
