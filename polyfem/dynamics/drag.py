@@ -268,3 +268,23 @@ def thermal_kick(kT: float, dt: float, drag_coefficient: float, element_length: 
     """rms thermal displacement of a node in one step, sqrt(2 kT dt/(zeta l0)), in element
     lengths l0 (kT pN um, dt s, zeta pN s/um^2, l0 um)."""
     return math.sqrt(2.0 * kT * dt / (drag_coefficient * element_length)) / element_length
+
+
+#: A large thermal kick makes the theta step depend on dt only where an element's thermal
+#: rotation (:func:`element_thermal_angle`) is above this (rad): measured, the grafted
+#: isotropic microtubule (L = 10 um, N = 20, 0.0097 rad) at dt = tau_c (kick 1.55) held
+#: its tip <y^2> to -0.33 +- 0.32 % of the exact chain, while the free L = 0.1 lp chain
+#: (N = 10, 0.10 rad, Fixman force on) lost 2.4 % and 3.9 % of its shortening L^2 - <R^2>
+#: at kicks 0.63 and 2 (0.6 % at 0.2); docs/model.md section 10.3. The same small-angle
+#: bound as the Fixman force's (polyfem.dynamics.model.FIXMAN_SHEAR_LIMIT).
+KICK_ANGLE_ADVICE = 0.03
+
+
+def element_thermal_angle(kT: float, element_length: float, bending_stiffness: float,
+                          shear_stiffness: float) -> float:
+    """rms thermal rotation of one element (rad), the larger of its bending angle
+    sqrt(kT l0/EI) and its shear angle sqrt(kT/(k_sGA l0)) (kT pN um, l0 um, EI pN um^2,
+    k_sGA pN): the scale of the nonlinearity that a step which redraws the element-scale
+    modes meets."""
+    return max(math.sqrt(kT * element_length / bending_stiffness),
+               math.sqrt(kT / (shear_stiffness * element_length)))

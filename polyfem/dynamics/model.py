@@ -24,7 +24,14 @@ from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
 from ..kernels import metropolis, metropolis_batched, stepper
 from ..seeding import child_seed
-from .drag import THERMALIZE_ABOVE_SHEAR_ANGLE, Drag, default_drag, thermal_kick, thermal_shear_angle
+from .drag import (
+    KICK_ANGLE_ADVICE,
+    THERMALIZE_ABOVE_SHEAR_ANGLE,
+    Drag,
+    default_drag,
+    thermal_kick,
+    thermal_shear_angle,
+)
 from .independence import independence_walk
 from .integrator import EquilibriumSampler, MetropolisAdjusted, ThetaMethod
 from .noise import equilibrium_correction_channels, noise_layout
@@ -254,6 +261,14 @@ class BrownianFilament:
     def noise_width(self) -> int:
         """Standard normals per step and realization (:attr:`noise_layout`)."""
         return self.noise_layout.width
+
+    def element_thermal_angle(self) -> float:
+        """The largest rms thermal rotation of an element, rad: its bending angle
+        sqrt(kT l0/EI) or its shear angle sqrt(kT/(k_sGA l0))
+        (:func:`polyfem.dynamics.drag.element_thermal_angle`)."""
+        f = self.filament
+        bend = float(np.sqrt(self.kT * f.element_lengths / f.params[:, 2]).max())
+        return max(bend, thermal_shear_angle(f, self.kT))
 
     def thermal_kick(self, dt: float) -> float:
         """rms thermal displacement of a node in one step (:func:`thermal_kick`), in units
@@ -558,7 +573,8 @@ class BrownianFilament:
                 log.warning(problem)
         # the chain proposal and the sampler solve no Newton problem
         kick = 0.0 if (self.sampler or self.strain_proposal) else self.thermal_kick(dt)
-        if kick > 0.5 and dt not in self._warned:
+        if kick > 0.5 and self.element_thermal_angle() > KICK_ANGLE_ADVICE \
+                and dt not in self._warned:
             self._warned.add(dt)
             accuracy = ("" if self.metropolis else
                         "the theta step's equilibrium and time correlations then depend on dt "

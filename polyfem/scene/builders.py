@@ -130,7 +130,9 @@ def step_advice(point: ScenePoint) -> list:
     * shear-soft elements (12 EI/(k_sGA l0^2) >= :data:`SHEAR_ADVICE_PHI`) whose shear
       channel has no discrete-FDT correction;
     * a step whose rms thermal displacement sqrt(2 kT dt/(zeta l0)) exceeds
-      :data:`KICK_ADVICE` element lengths;
+      :data:`KICK_ADVICE` element lengths, on elements whose thermal rotation exceeds
+      :data:`~polyfem.dynamics.drag.KICK_ANGLE_ADVICE` rad (a stiff filament's theta step
+      stays exact at large kicks);
     * an end-to-end MSD (free, hinged ends) whose axial stretch relaxes faster than dt
       without the axial correction (its sampled share depends on dt)."""
     v, ph = point.values, point.physics
@@ -185,12 +187,14 @@ def step_advice(point: ScenePoint) -> list:
                 "tau_c depends on dt (free, L = 10 um: -5.5 % at 0.1 tau_c from tau_c/10^4 to "
                 "tau_c/300, docs/reproduction.md section 6a); run.equilibrium_correction = "
                 "'all' (the default) samples all of it at any dt")
-    from ..dynamics.drag import thermal_kick
+    from ..dynamics.drag import KICK_ANGLE_ADVICE, element_thermal_angle, thermal_kick
 
     kick = thermal_kick(ph["kT"], dt, ph["drag_coefficient"], l0)
-    if kick > KICK_ADVICE:
+    angle = element_thermal_angle(ph["kT"], l0, ph["bending_stiffness"], ph["shear_stiffness"])
+    if kick > KICK_ADVICE and angle > KICK_ANGLE_ADVICE:
         notes.append(
-            f"run.dt = {dt:.3g} s moves a node by {kick:.3g} element lengths per step (rms): the "
+            f"run.dt = {dt:.3g} s moves a node by {kick:.3g} element lengths per step (rms), and "
+            f"an element turns by {angle:.2g} rad thermally: the "
             "theta step's equilibrium and time correlations then depend on dt (measured against "
             "the exact chain, 8 realizations, N = 10: hinged L/lp = 2.4 at 0.70: <R^2> -2.5 %, "
             "Var R +18 %, MSD(0.01 tau_c) +22 % against tau_c/1000; already at 0.40, free "

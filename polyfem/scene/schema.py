@@ -212,7 +212,7 @@ KEYS: Tuple[Key, ...] = (
        "'auto' (2-D: 'theta', except that a scene of static observables only (no MSD), "
        "without loads, of a flexible filament (L/lp >= 0.5) or one whose theta step `check` "
        "flags as not sampling the model's equilibrium (a thermal kick above 0.5 element "
-       "lengths, ...) gets 'equilibrium' where that is exact; the summary's step line says "
+       "lengths on elements that turn by more than 0.03 rad thermally, ...) gets 'equilibrium' where that is exact; the summary's step line says "
        "which ran and why), "
        "'theta' (2-D only: the one-step theta method, run.theta) or 'metropolis' (the "
        "Metropolis-adjusted backward-Euler step: the exact equilibrium of the discretised "
