@@ -7,6 +7,14 @@ from polyfem.section import HollowCircle
 
 E_MT = units.MICROTUBULE_YOUNG_MODULUS
 KT = units.KBT_PAPER
+#: scene tables of an actin-like filament (the section of a 7 nm thick rod, lp = 17 um)
+ACTIN_TOML = """[section]
+shape = "circle"
+outer_radius = 0.0035
+[material]
+model = "isotropic"
+persistence_length = 17.0
+"""
 
 
 @pytest.fixture
@@ -35,3 +43,19 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "long" in item.keywords:
             item.add_marker(skip)
+
+
+def refused_line(path, out, capsys) -> str:
+    """The one line with which `polyfem run` and `polyfem check` both refuse the scene file
+    ``path`` (exit status 2, the same line), `run` leaving no results file ``out``."""
+    from pathlib import Path
+
+    from polyfem.cli import main
+
+    lines = []
+    for command in (["run", str(path), "-o", str(out), "--no-progress"], ["check", str(path)]):
+        capsys.readouterr()
+        assert main(command) == 2
+        lines.append(capsys.readouterr().err.strip().splitlines()[-1])
+    assert lines[0] == lines[1] and not Path(out).exists(), lines
+    return lines[0]

@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ACTIN_TOML, refused_line
 
 from polyfem.cli import main
 from polyfem.errors import ParameterError
@@ -207,27 +208,16 @@ def test_an_unstable_theta_is_refused_before_any_work(tmp_path, capsys):
                      "dt = 1e-2\nduration = 5.0\nequilibration = 0\n[ensemble]\n"
                      "realizations = 2\nexecutor = 'serial'\n[observe]\ntip = {}\n")
     out = tmp_path / "unstable.h5"
-    capsys.readouterr()
-    assert main(["run", str(scene), "-o", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()[-1]
+    # `check` refuses what `run` refuses, with the same line, and `run` leaves no file
+    # behind to block the corrected scene's run (it did, until 2026-12-24)
+    err = refused_line(scene, out, capsys)
     assert "run.theta = 0.5" in err and "run.theta = 1" in err, err
-    # no file is left behind to block the corrected scene's run (it did, until 2026-12-24)
-    assert not out.exists()
-    # `check` refuses what `run` refuses, with the same line
-    assert main(["check", str(scene)]) == 2
-    assert capsys.readouterr().err.strip().splitlines()[-1] == err
 
 
 HINGED_FLEXIBLE_METROPOLIS = """
 [filament]
 length = 34.0
 elements = 10
-[section]
-shape = "circle"
-outer_radius = 0.0035
-[material]
-model = "isotropic"
-persistence_length = 17.0
 [boundary]
 kind = "hinged"
 [run]
@@ -241,7 +231,7 @@ seed = 4
 executor = "serial"
 [observe]
 end_to_end_msd = {}
-"""
+""" + ACTIN_TOML
 
 
 def test_a_2d_metropolis_step_that_would_not_move_is_refused_before_any_work(tmp_path, capsys,
@@ -254,13 +244,9 @@ def test_a_2d_metropolis_step_that_would_not_move_is_refused_before_any_work(tmp
 
     path, out = tmp_path / "stuck2d.toml", tmp_path / "stuck2d.h5"
     path.write_text(HINGED_FLEXIBLE_METROPOLIS)
-    for command in (["run", str(path), "-o", str(out), "--no-progress"], ["check", str(path)]):
-        capsys.readouterr()
-        assert main(command) == 2
-        err = capsys.readouterr().err.strip().splitlines()[-1]
-        assert "a pilot of 50 Metropolis steps of the Newton proposal (hinged ends" in err, err
-        assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
-    assert not out.exists()
+    err = refused_line(path, out, capsys)
+    assert "a pilot of 50 Metropolis steps of the Newton proposal (hinged ends" in err, err
+    assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
     monkeypatch.setattr(builders, "newton_pilot_advice", lambda point, model, initial: None)
     r = build_task(parse_scene(HINGED_FLEXIBLE_METROPOLIS).points[0]).run(
         0, np.random.SeedSequence(2))

@@ -3,6 +3,7 @@ default scene at reduced size, printed by check and run, and a run above the lim
 refused in one line naming the limit unless --yes."""
 import numpy as np
 import pytest
+from conftest import ACTIN_TOML
 
 from polyfem.cli import main
 from polyfem.cost import estimate, format_duration, step_seconds
@@ -120,12 +121,6 @@ HINGED_3D = """
 dimension = 3
 length = 0.17
 elements = {n}
-[section]
-shape = "circle"
-outer_radius = 0.0035
-[material]
-model = "isotropic"
-persistence_length = 17.0
 [boundary]
 kind = "hinged"
 [run]
@@ -138,7 +133,7 @@ seed = 3
 executor = "serial"
 [observe]
 end_to_end_msd = {{}}
-"""
+""" + ACTIN_TOML
 
 
 @pytest.mark.parametrize("n", [10])

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import ACTIN_TOML
 
 from polyfem import theory
 from polyfem.cli import main
@@ -143,12 +144,6 @@ title = "free actin-like filament in 3-D, L = 2 lp, static observables only"
 dimension = 3
 length = 34.0
 elements = 10
-[section]
-shape = "circle"
-outer_radius = 0.0035
-[material]
-model = "isotropic"
-persistence_length = 17.0
 [boundary]
 kind = "free"
 [run]
@@ -161,7 +156,7 @@ seed = 11
 executor = "serial"
 [observe]
 end_to_end = {}
-"""
+""" + ACTIN_TOML
 
 
 def test_auto_draws_the_exact_equilibrium_for_a_flexible_3d_scene_of_static_observables(tmp_path):

@@ -6,6 +6,7 @@ against the oracle polyfem.theory.chain3d.hinged_chain_statistics (docs/model3d.
 section 4.1)."""
 import numpy as np
 import pytest
+from conftest import refused_line
 
 from polyfem.errors import ParameterError
 from polyfem.rod3d import Rod3D
@@ -67,7 +68,7 @@ def test_a_hinged_3d_step_that_would_not_move_is_refused_before_any_work(tmp_pat
     refusal's claim, checked with the guard switched off: a realization of 20 steps
     records one state throughout (its MSD is 0 at every lag), and the summary says that
     the acceptance is low."""
-    from polyfem.cli import format_summary, main
+    from polyfem.cli import format_summary
     from polyfem.scene import builders3d
 
     text = (HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
@@ -77,13 +78,9 @@ def test_a_hinged_3d_step_that_would_not_move_is_refused_before_any_work(tmp_pat
             .replace("end_to_end = {}\ntip = {}\n", "end_to_end_msd = {}\n"))
     path, out = tmp_path / "stuck.toml", tmp_path / "stuck.h5"
     path.write_text(text)
-    for command in (["run", str(path), "-o", str(out), "--no-progress"], ["check", str(path)]):
-        capsys.readouterr()
-        assert main(command) == 2
-        err = capsys.readouterr().err.strip().splitlines()[-1]
-        assert "run.dt = " in err and "a pilot of 50 Metropolis steps" in err, err
-        assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
-    assert not out.exists()
+    err = refused_line(path, out, capsys)
+    assert "run.dt = " in err and "a pilot of 50 Metropolis steps" in err, err
+    assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
     monkeypatch.setattr(builders3d, "newton_pilot_advice", lambda point, sim: None)
     task = build_task(parse_scene(text).points[0])
     r = task.run(0, np.random.SeedSequence(1))
