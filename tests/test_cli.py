@@ -347,3 +347,21 @@ def test_check_says_that_the_free_msd_samples_a_dt_dependent_share_of_the_stretc
     assert "run.equilibrium_correction = 'all' (the default) samples all of it" in out
     assert main(["check", str(scene)]) == 0
     assert "axial stretch" not in capsys.readouterr().out
+
+
+def test_the_pilot_leaves_the_run_bitwise_unchanged(monkeypatch):
+    """The Newton-proposal pilot steps the point's own model before the run (hinged
+    microtubule, N = 20, tau_c/1000, where it accepts ~0.5): a realization afterwards gives
+    bitwise the numbers it gives without the pilot."""
+    from polyfem.scene import build_task, builders, parse_scene
+
+    text = (HINGED_FLEXIBLE_METROPOLIS.split("[section]")[0].replace("length = 34.0", "length = 10.0")
+            .replace("elements = 10", "elements = 20").replace('"0.2 tau"', '"0.3 tau"'))
+    point = parse_scene(text).points[0]
+    with_pilot = build_task(point).run(0, np.random.SeedSequence(7))
+    monkeypatch.setattr(builders, "newton_pilot_advice", lambda point, model, initial: None)
+    without = build_task(point).run(0, np.random.SeedSequence(7))
+    assert 0 < int(with_pilot["stats.metropolis_rejections"]) < int(with_pilot["stats.steps"])
+    for key, value in with_pilot.items():
+        if key != "stats.wall_time":
+            assert np.array_equal(value, without[key]), key
