@@ -310,19 +310,25 @@ def _cmd_check(args) -> int:
                   f"{format_duration(c.realization_s)} per realization")
         else:
             print("      static solve")
-        if p.integrator_reason:
+        chosen = p.values["run"]["integrator"]
+        if p.integrator_reason and chosen == "metropolis":
+            print("      note: run.integrator = 'auto' runs 'metropolis' here (the "
+                  "Metropolis-adjusted step: exact equilibrium, physical friction; the scene "
+                  f"asks for time correlations), because {p.integrator_reason}")
+        elif p.integrator_reason:
             print("      note: run.integrator = 'auto' runs 'equilibrium' here (exact draws of the "
                   "model's equilibrium, no dynamics; the scene asks for static observables "
                   "only), because "
                   + ("the theta step would not sample it" if p.dimension == 2 else
                      "the Metropolis step would pay for dynamics that the scene does not use")
                   + f": {p.integrator_reason}")
+        if p.integrator_reason and p.dimension == 2:
             p.values["run"]["integrator"] = "theta"   # the notes on the step it replaces
             try:
                 for advice in step_advice(p):
                     print(f"      note (theta step): {advice}")
             finally:
-                p.values["run"]["integrator"] = "equilibrium"
+                p.values["run"]["integrator"] = chosen
         advice = step_advice(p)
         for note in advice:
             print(f"      note: {note}")

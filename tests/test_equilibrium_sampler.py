@@ -1,6 +1,8 @@
 """run.integrator = "equilibrium": exact draws of the discretised model's equilibrium
 (free and grafted ends: independent; hinged: an independence-Metropolis chain), held
 against closed forms and the exact chain oracles."""
+import math
+
 import numpy as np
 import pytest
 from conftest import KT
@@ -236,6 +238,81 @@ def test_auto_integrator_keeps_the_theta_step_where_it_is_exact_or_asked_for():
     free = parse_scene(AUTO.replace('kind = "grafted"', 'kind = "free"')).points[0]
     assert free.values["run"]["integrator"] == "equilibrium"
     assert "a flexible filament" in free.integrator_reason
+
+
+SHEAR_SOFT_MSD = """
+title = "grafted chi = 6 microtubule with an MSD"
+[filament]
+length = 10.0
+elements = 20
+[material]
+model = "transversely-isotropic"
+chi = 6
+[boundary]
+kind = "grafted"
+[run]
+duration = "{duration} tau"
+dt = "tau/{k}"
+[ensemble]
+realizations = 8
+seed = 5
+executor = "serial"
+[observe]
+end_to_end_msd = {{}}
+"""
+
+
+def test_auto_runs_the_metropolis_step_where_the_theta_step_would_thermalize_the_rotations():
+    """A chi = 6 microtubule (rms thermal shear angle 0.18 rad per element) with an MSD:
+    the theta step's default drag would relax the rotations in 10 dt, a friction that
+    changes with dt, so 'auto' runs the Metropolis step with the physical Rayleigh drag
+    and says why. Without the MSD (equilibrium only: thermalized rotations leave the
+    Boltzmann distribution unchanged), with the paper's schedule, or with a rotational
+    drag named, the theta step stays; an isotropic microtubule with an MSD keeps it too."""
+    from polyfem.scene import build_simulation, parse_scene
+
+    scene = parse_scene(SHEAR_SOFT_MSD.format(duration=1, k=1000))
+    point = scene.points[0]
+    assert point.values["run"]["integrator"] == "metropolis"
+    assert point.integrator_reason.startswith("rms thermal shear angle 0.18 rad per element")
+    assert scene.data["run"]["integrator"] == "auto"
+    sim = build_simulation(point)
+    assert sim.model.drag.rotational == "rayleigh"
+    assert "thermalize" in sim.model.integrator.describe()["chosen_by"]
+    for change in (("end_to_end_msd = {}", "tip = {}"), ("chi = 6", "chi = 0"),
+                   ("[run]\n", "[run]\nschedule = 'paper'\n"),
+                   ("[boundary]", "[fluid]\nrotational_drag = 'rayleigh'\n[boundary]")):
+        text = SHEAR_SOFT_MSD.format(duration=1, k=1000).replace(*change)
+        if "paper" in change[1]:
+            text = text.replace('dt = "tau/1000"\n', "")
+        other = parse_scene(text)
+        assert other.points[0].values["run"]["integrator"] == "theta", change
+        assert other.data["run"]["integrator"] == "theta", change
+
+
+@pytest.mark.long
+def test_the_shear_soft_msd_that_auto_runs_does_not_depend_on_dt(tmp_path):
+    """The point of the rule above, measured: grafted chi = 6, L = 10 um, N = 20, the
+    end-to-end MSD at 0.01 and 0.1 tau_c at dt = tau_c/1000 and tau_c/2000 (8 x 400 and
+    8 x 200 tau_c, ~110 s). With 'auto' (the Metropolis step, Rayleigh drag) the two agree
+    within 4 SE of their difference (-0.2 +- 2.8 % and -1.0 +- 3.4 % when measured); the
+    theta step's thermalized rotations moved the 0.01 tau_c lag by +23 % (z ~ 9), so this
+    test fails on that friction. The equilibrium of the same step is held at SE <= 0.25 %
+    in tests/test_metropolis.py."""
+    runs = [run_scene(SHEAR_SOFT_MSD.format(duration=400000 // k, k=k), tmp_path / f"m{k}.h5")
+            for k in (1000, 2000)]
+    for run in runs:
+        assert run["work"]["integrator_settings"]["integrator"] == "metropolis"
+    for lag in (0.01, 0.1):
+        vals = []
+        for run in runs:
+            m, tau = run["end_to_end_msd"], run["tau_c"]
+            i = int(np.argmin(np.abs(np.asarray(m["t"]) - lag * tau)))
+            assert abs(m["t"][i] / (lag * tau) - 1) < 0.1
+            vals.append((m["value"][i], m["se"][i]))
+        (a, sa), (b, sb) = vals
+        assert abs(a - b) < 4 * math.hypot(sa, sb), (lag, a, b, sa, sb)
+        assert math.hypot(sa, sb) / a < 0.05, (lag, sa / a, sb / b)
 
 
 def test_the_tip_x_variance_row_includes_the_axial_strains_that_the_step_samples():

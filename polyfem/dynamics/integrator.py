@@ -136,6 +136,8 @@ class MetropolisAdjusted:
     residual_tolerance: float = 1e-6
     reversibility_check: bool = False
     proposal: str = "auto"
+    #: why ``run.integrator = "auto"`` picked this step (None: named, not picked)
+    chosen_by: Optional[str] = None
 
     #: the scheme is backward Euler (theta = 1) in its proposal
     theta = 1.0
@@ -162,7 +164,10 @@ class MetropolisAdjusted:
                 "rotation_tolerance": self.rotation_tolerance,
                 "residual_tolerance": self.residual_tolerance,
                 "reversibility_check": self.reversibility_check, "proposal": self.proposal,
-                "max_newton": self.max_newton, "max_safeguarded": self.max_safeguarded}
+                "max_newton": self.max_newton, "max_safeguarded": self.max_safeguarded,
+                **({"chosen_by": "run.integrator = 'auto': time correlations asked for, and "
+                                 f"the theta step here: {self.chosen_by}"}
+                   if self.chosen_by else {})}
 
 
 @dataclass(frozen=True)

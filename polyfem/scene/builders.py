@@ -80,8 +80,10 @@ DYNAMIC_OBSERVABLES = ("end_to_end_msd",)
 
 
 def auto_integrator(point: ScenePoint):
-    """``run.integrator = "auto"`` (the 2-D default) for one point: ``("theta", None)``,
-    or ``("equilibrium", why)`` where the scene needs no dynamics and the theta step cannot
+    """``run.integrator = "auto"`` (the 2-D default) for one point: ``("theta", None)``;
+    ``("metropolis", why)`` for a point with dynamics whose theta step would run with a
+    dt-dependent rotational friction (:func:`_thermalized_rotations_avoided`); or
+    ``("equilibrium", why)`` where the scene needs no dynamics and the theta step cannot
     sample the model's equilibrium: every observable static (none of
     :data:`DYNAMIC_OBSERVABLES`), no load, Brownian mode, ends and strains that the
     equilibrium sampler draws exactly (free, grafted, hinged; Reissner strains, built-in
@@ -92,12 +94,15 @@ def auto_integrator(point: ScenePoint):
     hold ``"theta"`` for the integrator when this is called."""
     v = point.values
     if (point.dimension != 2 or point.physics["mode"] != "brownian"
-            or any(o in v["observe"] for o in DYNAMIC_OBSERVABLES)
-            or v["boundary"]["kind"] not in ("free", "grafted", "hinged")
             or v["run"].get("fixman_correction", "auto") is True
             # a theta-step key set away from its default asks for the theta step
             or v["run"].get("theta", 1.0) != 1.0
-            or v["run"].get("equilibrium_correction", "all") != "all"
+            or v["run"].get("equilibrium_correction", "all") != "all"):
+        return "theta", None
+    if any(o in v["observe"] for o in DYNAMIC_OBSERVABLES):
+        why = _thermalized_rotations_avoided(point)
+        return ("metropolis", why) if why else ("theta", None)
+    if (v["boundary"]["kind"] not in ("free", "grafted", "hinged")
             or any(f != 0 for f in v["loads"]["tip_force"]) or v["loads"]["tip_moment"] != 0):
         return "theta", None
     advice = step_advice(point)
@@ -119,6 +124,43 @@ def auto_integrator(point: ScenePoint):
         exact = False
     # the note's claim, without its measurements and advice (check prints them in full)
     return ("equilibrium", advice[0].split(" (")[0]) if exact else ("theta", None)
+
+
+def _thermalized_rotations_avoided(point: ScenePoint):
+    """Why ``auto`` runs the Metropolis step for a point that asks for dynamics, or None.
+
+    Where the theta step's default rotational drag (``fluid.rotational_drag = 'auto'``)
+    would thermalize the rotations (rms thermal shear angle per element above
+    :data:`~polyfem.dynamics.drag.THERMALIZE_ABOVE_SHEAR_ANGLE`: chi = 6 microtubules), it
+    does so with a relaxation time of 10 x dt, a friction that changes with dt, and the
+    short-lag dynamics with it. The Metropolis step keeps the physical (Rayleigh) drag and
+    samples the exact equilibrium; it is taken where its chain proposal applies and accepts
+    most proposals: free or grafted ends, a stiff filament (L/lp below
+    :data:`RIGID_MEASURE_ADVICE_RATIO`), a constant step, a built-in linear law."""
+    v, ph = point.values, point.physics
+    from ..dynamics.drag import THERMALIZE_ABOVE_SHEAR_ANGLE
+
+    if (v["fluid"]["rotational_drag"] != "auto" or v["run"]["schedule"] != "constant"
+            or v["boundary"]["kind"] not in ("free", "grafted")
+            or v["filament"]["length"] / ph["persistence_length"] >= RIGID_MEASURE_ADVICE_RATIO
+            or float(v["fluid"].get("shear_damping_time", 0.0) or 0.0) != 0.0):
+        return None
+    angle = math.sqrt(ph["kT"] / (ph["shear_stiffness"] * ph["element_length"]))
+    if angle <= THERMALIZE_ABOVE_SHEAR_ANGLE:
+        return None
+    from ..kernels import MODE_FAST
+
+    try:
+        if build_filament(point).measure_code != MODE_FAST:
+            return None
+    except ParameterError:
+        return None
+    return (f"rms thermal shear angle {angle:.2g} rad per element: the theta step's default "
+            "drag would thermalize the rotations with a relaxation time of 10 x dt, a "
+            "friction that changes with dt, and the Metropolis step keeps the physical "
+            "(Rayleigh) drag at an exact equilibrium (grafted chi = 6, L = 10 um, N = 20, "
+            "MSD at 0.01 tau_c from tau_c/1000 to tau_c/2000: +23 % with the theta step, "
+            "-0.2 +- 2.8 % with this one; docs/model.md section 6)")
 
 
 def step_advice(point: ScenePoint) -> list:
@@ -315,7 +357,7 @@ def build_simulation(point: ScenePoint):
     channels = {"bending": ("bending",), "none": (), "bending+shear": ("shear", "bending"),
                 "all": ("axial", "shear", "bending")}[point.values["run"]["equilibrium_correction"]]
     if point.values["run"]["integrator"] == "metropolis":
-        integrator = MetropolisAdjusted()
+        integrator = MetropolisAdjusted(chosen_by=getattr(point, "integrator_reason", None))
     elif point.values["run"]["integrator"] == "equilibrium":
         integrator = EquilibriumSampler(chosen_by=getattr(point, "integrator_reason", None))
     else:
