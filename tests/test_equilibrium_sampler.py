@@ -288,6 +288,17 @@ def test_auto_runs_the_metropolis_step_where_the_theta_step_would_thermalize_the
         other = parse_scene(text)
         assert other.points[0].values["run"]["integrator"] == "theta", change
         assert other.data["run"]["integrator"] == "theta", change
+    # where 'auto' keeps the thermalized theta step with an MSD (hinged ends), check says so
+    from polyfem.scene.builders import step_advice
+
+    hinged = parse_scene(SHEAR_SOFT_MSD.format(duration=1, k=1000).replace(
+        'kind = "grafted"', 'kind = "hinged"')).points[0]
+    assert hinged.values["run"]["integrator"] == "theta"
+    assert any("thermalizes the rotations" in a and "depends on dt" in a
+               for a in step_advice(hinged))
+    assert not any("thermalizes" in a for a in step_advice(parse_scene(
+        SHEAR_SOFT_MSD.format(duration=1, k=1000).replace("end_to_end_msd = {}", "tip = {}")
+    ).points[0]))
 
 
 @pytest.mark.long

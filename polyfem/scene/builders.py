@@ -229,7 +229,25 @@ def step_advice(point: ScenePoint) -> list:
                 "tau_c depends on dt (free, L = 10 um: -5.5 % at 0.1 tau_c from tau_c/10^4 to "
                 "tau_c/300, docs/reproduction.md section 6a); run.equilibrium_correction = "
                 "'all' (the default) samples all of it at any dt")
-    from ..dynamics.drag import KICK_ANGLE_ADVICE, element_thermal_angle, thermal_kick
+    from ..dynamics.drag import (
+        KICK_ANGLE_ADVICE,
+        THERMALIZE_ABOVE_SHEAR_ANGLE,
+        element_thermal_angle,
+        thermal_kick,
+    )
+
+    shear_angle = math.sqrt(ph["kT"] / (ph["shear_stiffness"] * l0))
+    if ("end_to_end_msd" in v["observe"] and v["fluid"]["rotational_drag"] == "auto"
+            and shear_angle > THERMALIZE_ABOVE_SHEAR_ANGLE):
+        notes.append(
+            f"observe.end_to_end_msd: fluid.rotational_drag = 'auto' thermalizes the rotations "
+            f"here (rms thermal shear angle {shear_angle:.2g} rad per element) with a "
+            "relaxation time of 10 x the largest step, a friction that changes with dt, so the "
+            "MSD at lags up to ~100 steps depends on dt (grafted chi = 6, L = 10 um: +23 % at "
+            "0.01 tau_c from tau_c/1000 to tau_c/2000; docs/model.md section 6); for free or "
+            "grafted stiff filaments at a constant step run.integrator = 'auto' takes the "
+            "Metropolis step with the physical drag instead; here take run.integrator = "
+            "'metropolis' or a named fluid.rotational_drag, and check the MSD at two steps")
 
     kick = thermal_kick(ph["kT"], dt, ph["drag_coefficient"], l0)
     angle = element_thermal_angle(ph["kT"], l0, ph["bending_stiffness"], ph["shear_stiffness"])
