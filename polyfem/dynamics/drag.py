@@ -282,9 +282,10 @@ KICK_ANGLE_ADVICE = 0.03
 
 def element_thermal_angle(kT: float, element_length: float, bending_stiffness: float,
                           shear_stiffness: float) -> float:
-    """rms thermal rotation of one element (rad), the larger of its bending angle
+    """rms thermal rotation of an element (rad), the larger of its bending angle
     sqrt(kT l0/EI) and its shear angle sqrt(kT/(k_sGA l0)) (kT pN um, l0 um, EI pN um^2,
-    k_sGA pN): the scale of the nonlinearity that a step which redraws the element-scale
-    modes meets."""
-    return max(math.sqrt(kT * element_length / bending_stiffness),
-               math.sqrt(kT / (shear_stiffness * element_length)))
+    k_sGA pN; numbers, or arrays over the elements: then the largest): the scale of the
+    nonlinearity that a step which redraws the element-scale modes meets."""
+    l0 = np.asarray(element_length, dtype=float)
+    return float(max(np.max(np.sqrt(kT * l0 / np.asarray(bending_stiffness, dtype=float))),
+                     np.max(np.sqrt(kT / (np.asarray(shear_stiffness, dtype=float) * l0)))))

@@ -29,6 +29,7 @@ from .drag import (
     THERMALIZE_ABOVE_SHEAR_ANGLE,
     Drag,
     default_drag,
+    element_thermal_angle,
     thermal_kick,
     thermal_shear_angle,
 )
@@ -267,8 +268,7 @@ class BrownianFilament:
         sqrt(kT l0/EI) or its shear angle sqrt(kT/(k_sGA l0))
         (:func:`polyfem.dynamics.drag.element_thermal_angle`)."""
         f = self.filament
-        bend = float(np.sqrt(self.kT * f.element_lengths / f.params[:, 2]).max())
-        return max(bend, thermal_shear_angle(f, self.kT))
+        return element_thermal_angle(self.kT, f.element_lengths, f.params[:, 2], f.params[:, 1])
 
     def thermal_kick(self, dt: float) -> float:
         """rms thermal displacement of a node in one step (:func:`thermal_kick`), in units

@@ -45,6 +45,25 @@ SHEAR_ADVICE_PHI = 0.3
 STRETCH_ADVICE_SHARE = 0.005
 
 
+def _thermal_shear_angle(point: ScenePoint) -> float:
+    """rms thermal shear angle of an element, sqrt(kBT/(k_sGA l0)) (rad), from the point's
+    physics (:func:`polyfem.dynamics.drag.thermal_shear_angle` of its filament)."""
+    ph = point.physics
+    return math.sqrt(ph["kT"] / (ph["shear_stiffness"] * ph["element_length"]))
+
+
+def _rotations_thermalized(point: ScenePoint):
+    """The thermal shear angle (rad) where the theta step's default rotational drag
+    (``fluid.rotational_drag = 'auto'``, :func:`polyfem.dynamics.drag.default_drag`)
+    thermalizes the rotations, relaxing them in 10 x the largest step; else None."""
+    from ..dynamics.drag import THERMALIZE_ABOVE_SHEAR_ANGLE
+
+    angle = _thermal_shear_angle(point)
+    if point.values["fluid"]["rotational_drag"] == "auto" and angle > THERMALIZE_ABOVE_SHEAR_ANGLE:
+        return angle
+    return None
+
+
 def fixman_force_on(point: ScenePoint) -> bool:
     """Whether the theta step of a 2-D Brownian point carries the Fixman force: ``true``
     as given, ``false`` as given, and ``"auto"`` (the default) on where it applies and the
@@ -66,7 +85,7 @@ def fixman_force_on(point: ScenePoint) -> bool:
     rot = fluid["rotational_drag"]
     physical_rotation = rot in ("auto", "rayleigh") or (
         not isinstance(rot, str) and float(rot) > 0.0)
-    shear_angle = math.sqrt(ph["kT"] / (ph["shear_stiffness"] * ph["element_length"]))
+    shear_angle = _thermal_shear_angle(point)
     return bool(v["filament"]["length"] / ph["persistence_length"] >= FIXMAN_AUTO_RATIO
                 and v["boundary"]["kind"] in FIXMAN_AUTO_BOUNDARIES
                 and fluid.get("drag_matrix", "lumped") == "lumped"
@@ -138,15 +157,11 @@ def _thermalized_rotations_avoided(point: ScenePoint):
     most proposals: free or grafted ends, a stiff filament (L/lp below
     :data:`RIGID_MEASURE_ADVICE_RATIO`), a constant step, a built-in linear law."""
     v, ph = point.values, point.physics
-    from ..dynamics.drag import THERMALIZE_ABOVE_SHEAR_ANGLE
-
-    if (v["fluid"]["rotational_drag"] != "auto" or v["run"]["schedule"] != "constant"
+    angle = _rotations_thermalized(point)
+    if (angle is None or v["run"]["schedule"] != "constant"
             or v["boundary"]["kind"] not in ("free", "grafted")
             or v["filament"]["length"] / ph["persistence_length"] >= RIGID_MEASURE_ADVICE_RATIO
             or float(v["fluid"].get("shear_damping_time", 0.0) or 0.0) != 0.0):
-        return None
-    angle = math.sqrt(ph["kT"] / (ph["shear_stiffness"] * ph["element_length"]))
-    if angle <= THERMALIZE_ABOVE_SHEAR_ANGLE:
         return None
     from ..kernels import MODE_FAST
 
@@ -229,16 +244,10 @@ def step_advice(point: ScenePoint) -> list:
                 "tau_c depends on dt (free, L = 10 um: -5.5 % at 0.1 tau_c from tau_c/10^4 to "
                 "tau_c/300, docs/reproduction.md section 6a); run.equilibrium_correction = "
                 "'all' (the default) samples all of it at any dt")
-    from ..dynamics.drag import (
-        KICK_ANGLE_ADVICE,
-        THERMALIZE_ABOVE_SHEAR_ANGLE,
-        element_thermal_angle,
-        thermal_kick,
-    )
+    from ..dynamics.drag import KICK_ANGLE_ADVICE, element_thermal_angle, thermal_kick
 
-    shear_angle = math.sqrt(ph["kT"] / (ph["shear_stiffness"] * l0))
-    if ("end_to_end_msd" in v["observe"] and v["fluid"]["rotational_drag"] == "auto"
-            and shear_angle > THERMALIZE_ABOVE_SHEAR_ANGLE):
+    shear_angle = _rotations_thermalized(point)
+    if "end_to_end_msd" in v["observe"] and shear_angle is not None:
         notes.append(
             f"observe.end_to_end_msd: fluid.rotational_drag = 'auto' thermalizes the rotations "
             f"here (rms thermal shear angle {shear_angle:.2g} rad per element) with a "
@@ -390,7 +399,7 @@ def build_simulation(point: ScenePoint):
     for dt in sorted({seg.dt for seg in schedule.segments()}):
         model.check_stability(dt)  # refused here, before any work (one line, exit 2)
     if isinstance(integrator, MetropolisAdjusted) and not model.strain_proposal:
-        _refuse_or_warn(newton_pilot_advice(point, model, point.values["run"]["initial"]))
+        refuse_or_warn(newton_pilot_advice(point, model, point.values["run"]["initial"]))
     return Simulation(model, schedule, build_observables(point),
                       initial=point.values["run"]["initial"])
 
@@ -446,7 +455,7 @@ def newton_pilot_advice(point: ScenePoint, model, initial: str):
     return pilot_advice(point, st.steps, st.acceptance_rate)
 
 
-def _refuse_or_warn(advice) -> None:
+def refuse_or_warn(advice) -> None:
     if advice is not None:
         refuse, text = advice
         if refuse:

@@ -122,9 +122,9 @@ def build_simulation3d(point: ScenePoint):
                         drag_description=_drag_description(point),
                         chosen_by=point.integrator_reason)
     if sim.integrator == "metropolis" and sim.resolved_proposal == "newton":
-        from .builders import _refuse_or_warn
+        from .builders import refuse_or_warn
 
-        _refuse_or_warn(newton_pilot_advice(point, sim))
+        refuse_or_warn(newton_pilot_advice(point, sim))
     return sim
 
 
