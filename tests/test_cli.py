@@ -247,7 +247,7 @@ def test_a_2d_metropolis_step_that_would_not_move_is_refused_before_any_work(tmp
     err = refused_line(path, out, capsys)
     assert "a pilot of 50 Metropolis steps of the Newton proposal (hinged ends" in err, err
     assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
-    monkeypatch.setattr(builders, "newton_pilot_advice", lambda point, model, initial: None)
+    monkeypatch.setattr(builders, "metropolis_pilot_advice", lambda point, model, initial: None)
     r = build_task(parse_scene(HINGED_FLEXIBLE_METROPOLIS).points[0]).run(
         0, np.random.SeedSequence(2))
     assert int(r["stats.metropolis_rejections"]) == int(r["stats.steps"]) == 200
@@ -359,7 +359,7 @@ def test_the_pilot_leaves_the_run_bitwise_unchanged(monkeypatch):
             .replace("elements = 10", "elements = 20").replace('"0.2 tau"', '"0.3 tau"'))
     point = parse_scene(text).points[0]
     with_pilot = build_task(point).run(0, np.random.SeedSequence(7))
-    monkeypatch.setattr(builders, "newton_pilot_advice", lambda point, model, initial: None)
+    monkeypatch.setattr(builders, "metropolis_pilot_advice", lambda point, model, initial: None)
     without = build_task(point).run(0, np.random.SeedSequence(7))
     assert 0 < int(with_pilot["stats.metropolis_rejections"]) < int(with_pilot["stats.steps"])
     for key, value in with_pilot.items():

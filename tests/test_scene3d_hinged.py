@@ -81,7 +81,7 @@ def test_a_hinged_3d_step_that_would_not_move_is_refused_before_any_work(tmp_pat
     err = refused_line(path, out, capsys)
     assert "run.dt = " in err and "a pilot of 50 Metropolis steps" in err, err
     assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
-    monkeypatch.setattr(builders3d, "newton_pilot_advice", lambda point, sim: None)
+    monkeypatch.setattr(builders3d, "metropolis_pilot_advice", lambda point, sim: None)
     task = build_task(parse_scene(text).points[0])
     r = task.run(0, np.random.SeedSequence(1))
     assert int(r["stats.accepted"]) == 0 and int(r["stats.steps"]) == 20

@@ -398,43 +398,54 @@ def build_simulation(point: ScenePoint):
     schedule = build_schedule(point)
     for dt in sorted({seg.dt for seg in schedule.segments()}):
         model.check_stability(dt)  # refused here, before any work (one line, exit 2)
-    if isinstance(integrator, MetropolisAdjusted) and not model.strain_proposal:
-        refuse_or_warn(newton_pilot_advice(point, model, point.values["run"]["initial"]))
+    if isinstance(integrator, MetropolisAdjusted):
+        refuse_or_warn(metropolis_pilot_advice(point, model, point.values["run"]["initial"]))
     return Simulation(model, schedule, build_observables(point),
                       initial=point.values["run"]["initial"])
 
 
-#: Metropolis steps of the pilot that a Newton proposal takes before a run
-NEWTON_PILOT_STEPS = 50
+#: Metropolis steps of the pilot that every Metropolis point takes before a run
+PILOT_STEPS = 50
 #: pilot acceptance below which the run is refused (none of the pilot's steps moved)
-NEWTON_PILOT_REFUSE = 1.0 / NEWTON_PILOT_STEPS
+PILOT_REFUSE = 1.0 / PILOT_STEPS
 #: pilot acceptance below which `check` and `run` warn (rejections slow the dynamics)
-NEWTON_PILOT_WARN = 0.5
+PILOT_WARN = 0.5
+
+#: what is known of each proposal's acceptance (the pilot's line cites it)
+_PILOT_KNOWN = {
+    "Newton": ("its acceptance falls steeply with L/lp and dt (hinged microtubule in 2-D, "
+               "N = 20: 0.08 at tau_c/100, 0.51 at tau_c/1000; hinged 3-D rod, L/lp = 1, "
+               "N = 10: 0.00 at 1e-4 tau_c, 0.10 at 1e-5 tau_c; docs/model.md section 10.1, "
+               "docs/model3d.md section 3)"),
+    "chain": ("its acceptance falls with L/lp, with N and with shear softness (2-D free "
+              "L/lp = 10, N = 10: 0.05 at tau_1/10, 0.19 at tau_1/1000; docs/model.md "
+              "section 10.1)"),
+}
 
 
-def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None):
-    """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps of a Newton
-    proposal (the hinged step in 2-D and 3-D; seed 0, from the run's initial state) at the
-    point's dt that accepted the fraction ``accepted`` (``failures``: the fraction without
-    a factorisable step matrix or Newton root, where known): refused where none was
-    accepted (the records would repeat the initial state), a warning where the acceptance
-    is below :data:`NEWTON_PILOT_WARN` (a rejected step is a step without motion, so the
-    dynamics are slowed in proportion). This proposal's acceptance falls steeply with L/lp
-    and dt (docs/model.md section 10.1, docs/model3d.md section 3)."""
-    if accepted >= NEWTON_PILOT_WARN:
+def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
+                 proposal: str = "Newton", known: str = None):
+    """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps (seed 0, from
+    the run's initial state) at the point's dt that accepted the fraction ``accepted``
+    (``failures``: the fraction without a factorisable step matrix or Newton root, where
+    known) with the ``proposal`` ('Newton': the hinged step in 2-D and 3-D; 'chain': the
+    free and grafted steps): refused where none was accepted (the records would repeat the
+    initial state), a warning where the acceptance is below :data:`PILOT_WARN` (a rejected
+    step is a step without motion, so the dynamics are slowed in proportion). ``known``:
+    what is known of this proposal's acceptance (default :data:`_PILOT_KNOWN`; docs/model.md
+    section 10.1, docs/model3d.md section 3)."""
+    if accepted >= PILOT_WARN:
         return None
     dt, tau = point.seconds["run.dt"], point.tau_c
     ratio = point.values["filament"]["length"] / point.physics["persistence_length"]
     what = (f"run.dt = {dt:.3g} s ({dt / tau:.2g} tau_c): a pilot of {steps} Metropolis "
-            f"steps of the Newton proposal ({point.values['boundary']['kind']} ends, L/lp = "
-            f"{ratio:.3g}) from an equilibrium state accepted {accepted:.2f} of them"
+            f"steps of the {proposal} proposal ({point.values['boundary']['kind']} ends, L/lp = "
+            f"{ratio:.3g}, N = {point.values['filament']['elements']}) from an equilibrium "
+            f"state accepted {accepted:.2f} of them"
             + (f" ({failures:.2f} without a factorisable step matrix or Newton root)"
                if failures is not None else ""))
-    known = ("; its acceptance falls steeply with L/lp and dt (hinged microtubule in 2-D, "
-             "N = 20: 0.08 at tau_c/100, 0.51 at tau_c/1000; hinged 3-D rod, L/lp = 1, "
-             "N = 10: 0.00 at 1e-4 tau_c, 0.10 at 1e-5 tau_c; docs/model.md section 10.1, "
-             "docs/model3d.md section 3)")
-    if accepted < NEWTON_PILOT_REFUSE:
+    known = "; " + (known or _PILOT_KNOWN[proposal])
+    if accepted < PILOT_REFUSE:
         return True, (what + ": the run would record its initial state over and over" + known
                       + "; lower run.dt, or for static observables use run.integrator = "
                       "'equilibrium' (exact draws; without observe.end_to_end_msd)")
@@ -443,16 +454,17 @@ def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None):
                    "observables are exact at any acceptance)")
 
 
-def newton_pilot_advice(point: ScenePoint, model, initial: str):
-    """:func:`pilot_advice` for a 2-D point whose Metropolis step uses the Newton
-    (cartesian) proposal: :data:`NEWTON_PILOT_STEPS` steps of ``model`` at the collection
-    dt from a realization of seed 0 started as the run starts (``initial``)."""
+def metropolis_pilot_advice(point: ScenePoint, model, initial: str):
+    """:func:`pilot_advice` for a 2-D Metropolis point (the chain or the Newton proposal):
+    :data:`PILOT_STEPS` steps of ``model`` at the collection dt from a realization of
+    seed 0 started as the run starts (``initial``)."""
     import numpy as np
 
     r = model.new_realization(np.random.SeedSequence(0), initial=initial, index=0)
-    model.advance([r], NEWTON_PILOT_STEPS, point.seconds["run.dt"])
+    model.advance([r], PILOT_STEPS, point.seconds["run.dt"])
     st = r.statistics
-    return pilot_advice(point, st.steps, st.acceptance_rate)
+    return pilot_advice(point, st.steps, st.acceptance_rate,
+                        proposal="chain" if model.strain_proposal else "Newton")
 
 
 def refuse_or_warn(advice) -> None:

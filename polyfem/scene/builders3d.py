@@ -121,20 +121,43 @@ def build_simulation3d(point: ScenePoint):
                         initial=point.values["run"]["initial"],
                         drag_description=_drag_description(point),
                         chosen_by=point.integrator_reason)
-    if sim.integrator == "metropolis" and sim.resolved_proposal == "newton":
+    if sim.integrator == "metropolis":
         from .builders import refuse_or_warn
 
-        refuse_or_warn(newton_pilot_advice(point, sim))
+        refuse_or_warn(metropolis_pilot_advice(point, sim))
     return sim
 
 
-def newton_pilot_advice(point: ScenePoint, sim):
-    """:func:`polyfem.scene.builders.newton_pilot_advice` for a 3-D point: the pilot run by
-    :meth:`~polyfem.simulation3d.Simulation3D.pilot`."""
-    from .builders import NEWTON_PILOT_STEPS, pilot_advice
+def twist_relaxation_time(rod, rotational_drag: float) -> float:
+    """zeta_r l0^2 / GJ, s: the relaxation time of the twist of one element (rotational
+    drag ``rotational_drag`` per length, pN s; GJ of the first element, pN um^2). The
+    chain proposal resamples the section rotations at every step that is much longer
+    (docs/model3d.md section 3.2)."""
+    return rotational_drag * rod.element_lengths[0] ** 2 / rod.stiffness[0, 3]
 
-    r = sim.pilot(NEWTON_PILOT_STEPS)
-    return pilot_advice(point, r["steps"], r["accepted"], r["newton_failures"])
+
+def metropolis_pilot_advice(point: ScenePoint, sim):
+    """:func:`polyfem.scene.builders.pilot_advice` for a 3-D Metropolis point (the chain or
+    the Newton proposal): the pilot run by :meth:`~polyfem.simulation3d.Simulation3D.pilot`.
+    For the chain proposal the line names the twist relaxation time
+    (:func:`twist_relaxation_time`) against run.dt."""
+    from .builders import PILOT_STEPS, pilot_advice
+
+    r = sim.pilot(PILOT_STEPS)
+    if sim.resolved_proposal == "newton":
+        return pilot_advice(point, r["steps"], r["accepted"], r["newton_failures"])
+    tau_tw = twist_relaxation_time(sim.rod, sim.rotational_drag)
+    dt = point.seconds["run.dt"]
+    known = (f"an element's twist relaxes in zeta_r l0^2/GJ = {tau_tw:.2g} s "
+             f"({tau_tw / dt:.2g} run.dt), and the chain proposal accepts most steps only "
+             "where run.dt is far below it (free actin, L/lp = 0.6, N = 10, the rotational "
+             "drag scaled so that dt = 180, 1/56 and 1/5600 zeta_r l0^2/GJ: 0.15, 0.78, "
+             "0.998; docs/model3d.md section 3.2)")
+    if tau_tw / dt < 0.02:
+        known += (f"; a run.dt that resolves it (~{tau_tw / 50:.2g} s) takes "
+                  f"{50 * dt / tau_tw:.2g} x the steps: no exact 3-D step follows the "
+                  "physical time correlations here at a practical cost")
+    return pilot_advice(point, r["steps"], r["accepted"], proposal="chain", known=known)
 
 
 class StaticTask3D:
