@@ -17,7 +17,7 @@ friction T^T C T, stiffness and force of K_mat with the rotations condensed, at
 the rotations' conditional mode), then the rotations redrawn; the Metropolis ratio carries
 both proposal densities and the chord Jacobian (rho'/rho)^2.
 
-Two measurements (free actin section as a scene builds it, grafted, L = 10.2 um = 0.6 lp):
+Three measurements (free actin section as a scene builds it, grafted, L = 10.2 um = 0.6 lp):
   * the rotation draw alone at fixed positions of exact equilibrium states: the spread of
     the log importance weight -U/kBT - log q and the acceptance of an independence sampler
   * the whole step from one exact state: acceptance against dt.
@@ -33,13 +33,13 @@ import math
 import time
 
 import numpy as np
+from rotation_resolution_3d import point
 
 from polyfem.rod3d.equilibrium import sample_states
 from polyfem.rod3d.rod import RodState, band_to_dense
 from polyfem.rod3d.rotations import exp_quaternion, rotation_matrix
 from polyfem.rod3d.rotations import quaternion_conjugate as qc
 from polyfem.rod3d.rotations import quaternion_multiply as qm
-from polyfem.scene import parse_scene
 from polyfem.scene.builders3d import build_rod3d
 
 E1 = np.array([1.0, 0.0, 0.0])
@@ -201,6 +201,49 @@ class RotationDrawLaplace(RotationDraw):
         return self.logq(X, s, phi, lj, mode)
 
 
+class RotationDrawJoint(RotationDraw):
+    """s and phi together from the Laplace approximation of the exact energy at its joint
+    mode (finite-difference Newton in all 3 N coordinates: O(N^2) energies a step)."""
+
+    def energy(self, X, q0, v):
+        n = X.shape[0] - 1
+        Q, _ = self.build(X, q0, v[:2 * n].reshape(n, 2), v[2 * n:])
+        return self.rod.energy(RodState(X, np.ascontiguousarray(Q))) / self.kT
+
+    def laplace(self, X, q0, iters=6):
+        n = X.shape[0] - 1
+        m = 3 * n
+        eps = np.concatenate([np.full(2 * n, 1e-5), np.full(n, 1e-4)])
+        eye = np.eye(m)
+        v = np.zeros(m)
+        for _ in range(iters):
+            e0 = self.energy(X, q0, v)
+            ep = np.array([self.energy(X, q0, v + eps[i] * eye[i]) for i in range(m)])
+            em = np.array([self.energy(X, q0, v - eps[i] * eye[i]) for i in range(m)])
+            g = (ep - em) / (2 * eps)
+            H = np.empty((m, m))
+            for i in range(m):
+                H[i, i] = (ep[i] - 2 * e0 + em[i]) / eps[i] ** 2
+                for j in range(i):
+                    d = eps[i] * eye[i] + eps[j] * eye[j]
+                    H[i, j] = H[j, i] = ((self.energy(X, q0, v + d) - ep[i] - ep[j] + e0)
+                                         / (eps[i] * eps[j]))
+            step = np.linalg.solve(H, g)
+            v = v - step
+            if np.max(np.abs(step / eps)) < 1e-3:
+                break
+        return v, H
+
+    def draw(self, X, q0, rng, mode=None):
+        n = X.shape[0] - 1
+        v0, H = mode or self.laplace(X, q0)
+        L = np.linalg.cholesky(H)
+        v = v0 + np.linalg.solve(L.T, rng.standard_normal(v0.size))
+        Q, lj = self.build(X, q0, v[:2 * n].reshape(n, 2), v[2 * n:])
+        d = v - v0
+        return Q, -0.5 * d @ H @ d + np.sum(np.log(np.diag(L))) - lj
+
+
 def basis(u):
     a = np.where(np.abs(u[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
     p1 = np.cross(u, a)
@@ -301,40 +344,20 @@ class Step:
         return X, Q, cache
 
 
-SCENE = """
-title = "grafted actin 3-D"
-[filament]
-dimension = 3
-length = 10.2
-elements = {n}
-[section]
-shape = "circle"
-outer_radius = 0.0035
-[material]
-model = "isotropic"
-persistence_length = 17.0
-[boundary]
-kind = "grafted"
-[run]
-dt = "{dt}"
-duration = "{dt}"
-[observe]
-tip = {{}}
-"""
-
-
 def rod_and_point(n, dt="tau/1000"):
-    pt = parse_scene(SCENE.format(n=n, dt=dt)).points[0]
+    """The grafted actin rod of :mod:`rotation_resolution_3d` (the same scene) and its point."""
+    pt = point(n, kind="grafted", dt=dt)
     return build_rod3d(pt), pt
 
 
-def rotation_rows(ns=(10, 30), states=2, draws=200):
+def rotation_rows(ns=(10, 30), states=2, draws=200, draw_class=None):
+    draw_class = draw_class or RotationDrawLaplace
     rows = []
     for n in ns:
         rod, pt = rod_and_point(n)
         kT = pt.physics["kT"]
         x, q = sample_states(rod, kT, states, np.random.default_rng(0))
-        rd = RotationDrawLaplace(rod, kT)
+        rd = draw_class(rod, kT)
         rng = np.random.default_rng(5)
         for k in range(states):
             X, Q = np.ascontiguousarray(x[k]), np.ascontiguousarray(q[k])
@@ -345,7 +368,8 @@ def rotation_rows(ns=(10, 30), states=2, draws=200):
                 lw.append(-rod.energy(RodState(X, np.ascontiguousarray(q2))) / kT - lq)
             lw = np.array(lw)
             acc = float(np.mean(np.minimum(1.0, np.exp(lw[1:] - lw[:-1]))))
-            rows.append({"N": n, "state": k, "log_w_sd": float(lw.std()),
+            rows.append({"N": n, "state": k, "draw": draw_class.__name__,
+                         "log_w_sd": float(lw.std()),
                          "independence_acceptance": acc})
     return rows
 
@@ -374,11 +398,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--joint-ns", default="10,30",
+                    help="N of the joint (s, phi) Laplace draw (N = 30: ~8 min)")
     args = ap.parse_args(argv)
     rot = rotation_rows()
-    print(f"{'N':>3} {'state':>5} {'sd log w':>9} {'independence acceptance':>24}")
+    joint_ns = tuple(int(v) for v in args.joint_ns.split(",") if v)
+    rot += rotation_rows(joint_ns, draw_class=RotationDrawJoint) if joint_ns else []
+    print(f"{'draw':>20} {'N':>3} {'state':>5} {'sd log w':>9} {'independence acceptance':>24}")
     for r in rot:
-        print(f"{r['N']:>3} {r['state']:>5} {r['log_w_sd']:>9.3f} {r['independence_acceptance']:>24.3f}")
+        print(f"{r['draw']:>20} {r['N']:>3} {r['state']:>5} {r['log_w_sd']:>9.3f} "
+              f"{r['independence_acceptance']:>24.3f}")
     step = step_rows(args.steps)
     print(f"\n{'dt':>9} {'dt, s':>9} {'acceptance':>10} {'sd log a':>9}   (N = 10, {args.steps} steps)")
     for r in step:

@@ -418,8 +418,10 @@ _PILOT_KNOWN = {
                "N = 10: 0.00 at 1e-4 tau_c, 0.10 at 1e-5 tau_c; docs/model.md section 10.1, "
                "docs/model3d.md section 3)"),
     "chain": ("its acceptance falls with L/lp, with N and with shear softness (2-D free "
-              "L/lp = 10, N = 10: 0.05 at tau_1/10, 0.19 at tau_1/1000; docs/model.md "
-              "section 10.1)"),
+              "L/lp = 10, N = 10: 0.05 at tau_1/10, 0.19 at tau_1/1000, docs/benchmarks.md "
+              "'Regime map'); where the section rotations relax faster than run.dt it "
+              "rejects for that (free actin, L/lp = 0.6, N = 30, tau_c/1000: 0.19, and 0.88 "
+              "with 1e6 times the rotational drag; docs/model.md section 10.1)"),
 }
 
 
