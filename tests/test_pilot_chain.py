@@ -80,11 +80,15 @@ def test_a_3d_chain_step_with_low_acceptance_is_warned_with_the_twist_time(caplo
     lines = [r.getMessage() for r in caplog.records
              if "a pilot of 50 Metropolis steps of the chain proposal" in r.getMessage()]
     assert len(lines) == 1, [r.getMessage() for r in caplog.records]
+    # from the scene's physical inputs alone: zeta_r = 4 pi eta r^2 (spin drag), and for
+    # the solid circle GJ = G pi r^4/2 with G = E/(2 (1 + nu)), E = lp kT/(pi r^4/4), so
+    # GJ = lp kT/(1 + nu): tau_tw = 4 pi eta r^2 l0^2 (1 + nu)/(lp kT)
+    eta, r, l0, nu = 1e-3, 0.0035, 10.2 / 30, 0.3
+    tau_tw = 4 * np.pi * eta * r ** 2 * l0 ** 2 * (1 + nu) / (17.0 * point.physics["kT"])
+    assert f"zeta_r l0^2/GJ = {tau_tw:.2g} s" in lines[0], lines[0]
     rod = builders3d.build_rod3d(point)
-    tau_tw = builders3d.twist_relaxation_time(rod, point.physics["rotational_drag"])
-    assert f"zeta_r l0^2/GJ = {tau_tw:.2g} s" in lines[0]
-    assert tau_tw == pytest.approx(point.physics["rotational_drag"] * (10.2 / 30) ** 2
-                                   / rod.stiffness[0, 3], rel=1e-12)
+    assert builders3d.twist_relaxation_time(rod, point.physics["rotational_drag"]) == \
+        pytest.approx(tau_tw, rel=1e-9)
     assert "rejected steps do not move" in lines[0]
     stiff = FREE_ACTIN_3D.replace("length = 10.2", "length = 68.0").replace(
         "elements = 30", "elements = 20")
