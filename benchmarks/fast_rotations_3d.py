@@ -128,16 +128,16 @@ class RotationDraw:
               - 0.5 * np.sum(phi ** 2) / self.var_phi - 0.5 * phi.size * math.log(self.var_phi))
         return lq - logjac
 
-    def draw(self, X, q0, rng):
+    def laplace(self, X, q0):
+        """No mode: s from the shear energy, phi from the torsion alone (var kBT l0/(4 GJ))."""
+        return None
+
+    def draw(self, X, q0, rng, mode=None):
         rho = np.linalg.norm(X[1:] - X[:-1], axis=1)
         s = rng.standard_normal((rho.size, 2)) * np.sqrt(self.var_s(rho))
         phi = rng.standard_normal(rho.size) * math.sqrt(self.var_phi)
         Q, lj = self.build(X, q0, s, phi)
         return Q, self.logq(X, s, phi, lj)
-
-    def logq_of(self, X, Q):
-        s, phi, lj = self.invert(X, Q)
-        return self.logq(X, s, phi, lj)
 
 
 class RotationDrawLaplace(RotationDraw):
@@ -401,7 +401,7 @@ def main(argv=None):
     ap.add_argument("--joint-ns", default="10,30",
                     help="N of the joint (s, phi) Laplace draw (N = 30: ~8 min)")
     args = ap.parse_args(argv)
-    rot = rotation_rows()
+    rot = rotation_rows((10,), draw_class=RotationDraw) + rotation_rows()
     joint_ns = tuple(int(v) for v in args.joint_ns.split(",") if v)
     rot += rotation_rows(joint_ns, draw_class=RotationDrawJoint) if joint_ns else []
     print(f"{'draw':>20} {'N':>3} {'state':>5} {'sd log w':>9} {'independence acceptance':>24}")
