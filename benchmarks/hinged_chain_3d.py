@@ -56,7 +56,9 @@ RODS = {
 }
 
 
-def run_case(rod_name, n, dt_over_tau, proposal, steps, drag_factor=1.0, seed=1):
+def run_case(rod_name, n, dt_over_tau, proposal, steps, drag_factor=1.0, seed=1, **options):
+    """One row: ``steps`` steps of ``proposal`` from one exact hinged draw; ``options`` go
+    to BrownianRod3D (e.g. manifold_chord_weight)."""
     spec = RODS[rod_name]
     pt = parse_scene(SCENE.format(kind="hinged", n=n, **spec)).points[0]
     rod = build_rod3d(pt)
@@ -66,7 +68,8 @@ def run_case(rod_name, n, dt_over_tau, proposal, steps, drag_factor=1.0, seed=1)
     x, q, _ = hinged_chain(rod, kT, 1, np.random.default_rng(seed))
     bd = BrownianRod3D(rod, kT, dt_over_tau * tau_c, seed=seed, proposal=proposal,
                        translational_drag=zeta,
-                       rotational_drag_per_length=drag_factor * pt.physics["rotational_drag"])
+                       rotational_drag_per_length=drag_factor * pt.physics["rotational_drag"],
+                       **options)
     t0 = time.perf_counter()
     bd.run(RodState(x[0].copy(), q[0].copy()), steps)
     wall = time.perf_counter() - t0
@@ -76,7 +79,8 @@ def run_case(rod_name, n, dt_over_tau, proposal, steps, drag_factor=1.0, seed=1)
             "steps": st.steps, "acceptance": st.acceptance_rate,
             "newton_failures": st.newton_failures / st.steps,
             "chart_rejections": st.chart_rejections / st.steps,
-            "ms_per_step": 1e3 * wall / st.steps}
+            "reverse_failures": st.reverse_failures / st.steps,
+            "ms_per_step": 1e3 * wall / st.steps, **options}
 
 
 def main():

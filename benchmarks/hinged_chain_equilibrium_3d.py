@@ -12,7 +12,8 @@ twist <phi^2> against the exact hinged chain (1e6 weighted draws, the test's ora
 as measured/exact +- SE, and writes JSON (--json).
 
     python benchmarks/hinged_chain_equilibrium_3d.py [--chains 704] [--seed 2201]
-        [--workers 2] [--out hinged_eq_batches] [--json out.json]
+        [--proposal hinged-chain|hinged-manifold] [--workers 2] [--out hinged_eq_batches]
+        [--json out.json]
 """
 import argparse
 import json
@@ -34,8 +35,8 @@ KEYS = ("mean_square", "y_mid_mean_square", "z_mid_mean_square", "twist_mean_squ
 
 
 def _batch(args):
-    start, stop, seed, path = args
-    sums, acc = _large_deflection_chains(range(start, stop), STEPS, seed)
+    start, stop, seed, path, proposal = args
+    sums, acc = _large_deflection_chains(range(start, stop), STEPS, seed, proposal)
     np.savez(path, sums=sums, acc=acc)
     return path
 
@@ -47,6 +48,8 @@ def main():
     ap.add_argument("--seed", type=int, default=2201)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="hinged_eq_batches")
+    ap.add_argument("--proposal", default="hinged-chain",
+                    choices=("hinged-chain", "hinged-manifold"))
     ap.add_argument("--json")
     a = ap.parse_args()
     out = Path(a.out)
@@ -54,20 +57,21 @@ def main():
     todo = []
     for start in range(0, a.chains, a.batch):
         stop = min(start + a.batch, a.chains)
-        path = out / f"seed{a.seed}_{start:05d}_{stop:05d}.npz"
+        path = out / f"{a.proposal}_seed{a.seed}_{start:05d}_{stop:05d}.npz"
         if not path.exists():
-            todo.append((start, stop, a.seed, str(path)))
+            todo.append((start, stop, a.seed, str(path), a.proposal))
     with ProcessPoolExecutor(a.workers) as pool:
         for done in pool.map(_batch, todo):
             print("finished", done, flush=True)
-    parts = [np.load(p) for p in sorted(out.glob(f"seed{a.seed}_*.npz"))]
+    parts = [np.load(p) for p in sorted(out.glob(f"{a.proposal}_seed{a.seed}_*.npz"))]
     sums = np.concatenate([p["sums"] for p in parts])
     acc = np.concatenate([p["acc"] for p in parts])
     rod, st, _ = _large_deflection_case()
     exact = chain3d.hinged_chain_statistics(rod.elements, rod.length, KT, st,
                                             samples=1_000_000, rng=5)
     rows = {}
-    print(f"{sums.shape[0]} chains x {STEPS} steps, acceptance {acc.mean():.4f}")
+    print(f"{a.proposal}: {sums.shape[0]} chains x {STEPS} steps, acceptance "
+          f"{acc.mean():.4f}")
     print(f"{'observable':>20} {'measured/exact':>15} {'SE':>8} {'z':>7}")
     for row, key in zip(sums.T, KEYS):
         value, se = row.mean(), row.std(ddof=1) / math.sqrt(row.size)
@@ -77,7 +81,8 @@ def main():
         print(f"{key:>20} {value / ref:15.4f} {se / ref:8.4f} {z:+7.2f}")
     if a.json:
         Path(a.json).write_text(json.dumps({"chains": int(sums.shape[0]), "steps": STEPS,
-                                            "seed": a.seed, "acceptance": float(acc.mean()),
+                                            "seed": a.seed, "proposal": a.proposal,
+                                            "acceptance": float(acc.mean()),
                                             "rows": rows}, indent=1))
 
 

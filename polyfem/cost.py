@@ -110,23 +110,28 @@ INTEGRATOR_FACTOR = {"theta": 1.0, "theta+fixman": 2.0, "metropolis": 1.7, "equi
 SECONDS_PER_STEP_3D = 2.0e-5
 SECONDS_PER_ELEMENT_STEP_3D = 1.0e-5
 SECONDS_PER_ELEMENT_DRAW_3D = 1.0e-6
-#: 3-D Metropolis step with the Newton proposal (node coordinates, numpy; the hinged
-#: default): s per step and per element-step (measured 4.3, 5.2 and 7.4 ms per step at
+#: 3-D Metropolis step with the Newton proposal (node coordinates, numpy; held-twist
+#: hinged ends): s per step and per element-step (measured 4.3, 5.2 and 7.4 ms per step at
 #: N = 10, 20, 40, hinged actin-like rod, acceptance 0.8-1; rounded up)
 SECONDS_PER_STEP_3D_NEWTON = 4.0e-3
 #: 3-D Metropolis step with the chain proposal along the hinged chart (numpy, one dense LU
-#: of the chart's tangent per state; the hinged default): s per step and per element-step,
+#: of the chart's tangent per state): s per step and per element-step,
 #: 2 ms at N = 10, the middle of what was measured there (1.1 ms per step on a quiet core,
 #: up to 3.7 ms with a second job on the other one; 2.3-4.9 ms at N = 20)
 SECONDS_PER_STEP_3D_HINGED_CHAIN = 1.0e-3
 SECONDS_PER_ELEMENT_STEP_3D_HINGED_CHAIN = 1.0e-4
+#: 3-D Metropolis step on the hinged level set (compiled projection, numpy rest; the hinged
+#: default): s per step and per element-step (measured 0.7-1.1 ms per step at N = 10 and
+#: 0.9-1.1 ms at N = 20, benchmarks/hinged_manifold_3d.py)
+SECONDS_PER_STEP_3D_HINGED_MANIFOLD = 6.0e-4
+SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD = 2.0e-5
 SECONDS_PER_ELEMENT_STEP_3D_NEWTON = 1.0e-4
 
 
 def step_seconds(elements: int, integrator: str = "theta", dimension: int = 2,
                  proposal: str = "chain") -> float:
     """Expected seconds of one time step of a filament of ``elements`` elements (3-D
-    Metropolis: ``proposal`` 'chain', 'hinged-chain' or 'newton')."""
+    Metropolis: ``proposal`` 'chain', 'hinged-chain', 'hinged-manifold' or 'newton')."""
     if dimension == 3:
         if integrator == "equilibrium":
             return SECONDS_PER_ELEMENT_DRAW_3D * elements
@@ -135,6 +140,9 @@ def step_seconds(elements: int, integrator: str = "theta", dimension: int = 2,
         if proposal == "hinged-chain":
             return (SECONDS_PER_STEP_3D_HINGED_CHAIN
                     + SECONDS_PER_ELEMENT_STEP_3D_HINGED_CHAIN * elements)
+        if proposal == "hinged-manifold":
+            return (SECONDS_PER_STEP_3D_HINGED_MANIFOLD
+                    + SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD * elements)
         return SECONDS_PER_STEP_3D + SECONDS_PER_ELEMENT_STEP_3D * elements
     return (SECONDS_PER_STEP + SECONDS_PER_ELEMENT_STEP * elements) * INTEGRATOR_FACTOR.get(
         integrator, 1.0)

@@ -98,7 +98,8 @@ class Simulation3D:
             "run.equilibration_dt", equilibration_dt, low=0.0, low_open=True, unit="s"))
         self.integrator = check_choice("run.integrator", integrator, ["metropolis", "equilibrium"])
         self.proposal = check_choice("run.proposal", proposal,
-                                     ["auto", "chain", "hinged-chain", "newton"])
+                                     ["auto", "chain", "hinged-chain", "hinged-manifold",
+                                      "newton"])
         self.initial = check_choice("run.initial", initial, ["equilibrium", "straight"])
         self.translational_drag = float(translational_drag)
         self.rotational_drag = float(rotational_drag)

@@ -106,18 +106,11 @@ def test_hinged_chain_proposal_is_reversible_in_the_linear_limit(kT_small):
     assert 10 / 1.6 < spreads[1] / spreads[0] < 10 * 1.6
 
 
-def test_auto_picks_the_hinged_chain_for_hinged_twist_free_ends():
-    rod = rectangle_rod(4, "hinged-twist-free")
-    assert BrownianRod3D(rod, KT, 1e-6).proposal == "hinged-chain"
-    held = rectangle_rod(4, "hinged")
-    assert BrownianRod3D(held, KT, 1e-6).proposal == "newton"
-
-
-def _large_deflection_case():
+def _large_deflection_case(proposal="hinged-chain"):
     """L = 2 lp, N = 4, axial and shear strains rms 0.1, EI3 = 2 EI2 (the HMC case of
     tests/test_theory_hinged3d.py), rotational drag 100 zeta l0^2/12 (equilibrium-neutral;
     it lets the step resolve the rotations), dt = tau_1/10: the rod, its stiffnesses and
-    a BrownianRod3D factory."""
+    a BrownianRod3D factory (``proposal``)."""
     rod, st, _ = hmc_case()
     length, l0, ei = rod.length, rod.element_lengths[0], st[4]
     zeta = slender_body_drag(1e-3, length, 0.01)
@@ -126,13 +119,13 @@ def _large_deflection_case():
     def model(rng):
         return BrownianRod3D(rod, KT, h, translational_drag=zeta,
                              rotational_drag_per_length=100 * zeta * l0 ** 2 / 12, seed=rng,
-                             proposal="hinged-chain")
+                             proposal=proposal)
     return rod, st, model
 
 
-def _large_deflection_chains(indices, steps, seed):
+def _large_deflection_chains(indices, steps, seed, proposal="hinged-chain"):
     """Per-chain means of R^2, y_mid^2, z_mid^2 and the tip twist^2, and acceptances."""
-    rod, _, model = _large_deflection_case()
+    rod, _, model = _large_deflection_case(proposal)
     n = rod.n_nodes
     sums, acc = [], []
     for c in indices:
@@ -147,7 +140,7 @@ def _large_deflection_chains(indices, steps, seed):
     return np.array(sums), np.array(acc)
 
 
-def _large_deflection_run(chains, steps, seed, workers=1):
+def _large_deflection_run(chains, steps, seed, workers=1, proposal="hinged-chain"):
     """The chains of :func:`_large_deflection_chains` (in ``workers`` processes), the mean
     acceptance and the exact hinged chain (1e6 weighted draws)."""
     if workers > 1:
@@ -156,9 +149,10 @@ def _large_deflection_run(chains, steps, seed, workers=1):
         with ProcessPoolExecutor(workers) as pool:
             parts = list(pool.map(_large_deflection_chains,
                                   [range(w, chains, workers) for w in range(workers)],
-                                  [steps] * workers, [seed] * workers))
+                                  [steps] * workers, [seed] * workers,
+                                  [proposal] * workers))
     else:
-        parts = [_large_deflection_chains(range(chains), steps, seed)]
+        parts = [_large_deflection_chains(range(chains), steps, seed, proposal)]
     rod, st, _ = _large_deflection_case()
     exact = chain3d.hinged_chain_statistics(rod.elements, rod.length, KT, st,
                                             samples=1_000_000, rng=5)
@@ -194,7 +188,8 @@ def test_hinged_chain_dynamics_samples_the_exact_hinged_chain_at_large_deflectio
     <y^2> 0.9889 +- 0.0062, <z^2> 0.9978 +- 0.0066, <phi^2> 0.9976 +- 0.0040 of the exact
     chain (docs/model3d.md section 3.3). In the default suite the chart's exactness is held by the tests
     above (its tangent, its volume = the 1/R^2 weight, the linear limit)."""
-    sums, acc, exact = _large_deflection_run(64, 6000, 22, workers=2)
+    sums, acc, exact = _large_deflection_run(64, 6000, 22, workers=2,
+                                             proposal="hinged-chain")
     out = _check_large_deflection(sums, exact, 0.01)
     print("acceptance", acc, out)
 

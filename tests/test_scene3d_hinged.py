@@ -51,14 +51,14 @@ def _rows(summary):
     return {r["quantity"]: r for r in summary["comparison"]}
 
 
-def test_hinged_3d_scene_maps_to_the_twist_free_rod_and_the_hinged_chain_proposal():
+def test_hinged_3d_scene_maps_to_the_twist_free_rod_and_the_manifold_step():
     s = parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
                                             'integrator = "metropolis"')
                     .replace('dt = "tau/100"', 'dt = "1e-6 tau"'))
     task = build_task(s.points[0])
     assert task.rod.boundary == "hinged-twist-free"
-    assert s.points[0].physics["proposal"] == "hinged-chain"
-    assert task.resolved_proposal == "hinged-chain"
+    assert s.points[0].physics["proposal"] == "hinged-manifold"
+    assert task.resolved_proposal == "hinged-manifold"
     newton = parse_scene(HINGED_ACTIN_3D.replace(
         'integrator = "equilibrium"', 'integrator = "metropolis"\nproposal = "newton"')
         .replace('dt = "tau/100"', 'dt = "1e-6 tau"'))
@@ -98,7 +98,7 @@ def test_a_hinged_3d_step_that_would_not_move_is_refused_before_any_work(tmp_pat
 
 def test_hinged_3d_chain_proposal_is_refused_in_one_line():
     with pytest.raises(ParameterError, match="run.proposal: 'chain' needs free or grafted "
-                       "ends; hinged 3-D ends are stepped by 'hinged-chain'"):
+                       "ends; hinged 3-D ends are stepped by 'hinged-manifold'"):
         parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
                                             'integrator = "metropolis"\nproposal = "chain"'))
     with pytest.raises(ParameterError, match="run.proposal: 'hinged-chain' needs hinged "
@@ -107,6 +107,12 @@ def test_hinged_3d_chain_proposal_is_refused_in_one_line():
                                             'integrator = "metropolis"\n'
                                             'proposal = "hinged-chain"')
                     .replace('kind = "hinged"', 'kind = "free"'))
+    with pytest.raises(ParameterError, match="run.proposal: 'hinged-manifold' needs hinged "
+                       "ends"):
+        parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
+                                            'integrator = "metropolis"\n'
+                                            'proposal = "hinged-manifold"')
+                    .replace('kind = "hinged"', 'kind = "grafted"'))
 
 
 def test_simulator_hinged_states_meet_the_constraints():
@@ -192,23 +198,22 @@ def _hinged_microtubule_3d():
             .replace("end_to_end_msd = {}", "end_to_end = {}\nend_to_end_msd = {}"))
 
 
-def test_hinged_3d_microtubule_with_an_msd_runs_the_hinged_chain_step(tmp_path, capsys):
+def test_hinged_3d_microtubule_with_an_msd_runs_the_manifold_step(tmp_path, capsys):
     """A hinged microtubule with an MSD at tau_c/100, the spin drag, every default: `check`
     passes (the Newton proposal's pilot accepted none of these steps), the run takes the
-    chain proposal along the hinged chart, accepts ~0.8 of its steps (docs/model3d.md
-    section 3.3: the rest are the unresolved section rotations, as for free ends), and the
-    summary's step line names it. Mechanics only: the equilibrium of this step is tested
-    in tests/test_rod3d_hinged_chain.py."""
+    manifold step, accepts > 0.9 of its steps (docs/model3d.md section 3.4; the chart's
+    step accepted ~0.8 here), and the summary's step line names it. Mechanics only: the
+    equilibrium of this step is tested in tests/test_rod3d_hinged_manifold.py."""
     from polyfem.cli import format_summary, main
 
     text = _hinged_microtubule_3d()
     path = tmp_path / "hmt.toml"
     path.write_text(text)
     assert main(["check", str(path)]) == 0
-    assert "proposal 'hinged-chain'" in capsys.readouterr().out
+    assert "proposal 'hinged-manifold'" in capsys.readouterr().out
     summary = run_scene(text, tmp_path / "hmt.h5")
     text = format_summary(summary)
-    assert "proposal hinged-chain" in text
-    assert 0.7 < summary["work"]["acceptance_rate"] < 0.95
+    assert "proposal hinged-manifold" in text
+    assert summary["work"]["acceptance_rate"] > 0.9
     rows = _rows(summary)
     assert "exact hinged 3-D chain" in rows["<R^2>"]["note"]

@@ -56,7 +56,8 @@ def _jit(fn):
     with _keyed_cache():
         return njit(cache=True, nogil=True)(fn)
 
-__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices", "friction_band"]
+__all__ = ["SOURCES", "apply_chain_increment", "chain_state", "chain_step",
+           "factor_step_matrices", "friction_band", "project_to_hinged"]
 
 
 @_jit
@@ -162,6 +163,94 @@ def chain_state(x, q, l0, triads, chords, mchords, spin):
         for i in range(3):
             for j in range(3):
                 spin[e, i, j] = 0.5 * mm[i, j]
+
+
+@_jit
+def apply_chain_increment(x0, q, mchords, l0, theta, dg, xy, qy):
+    """numba twin of :func:`polyfem.rod3d.chain_coordinates.apply_chain_increment` with
+    u_0 = 0: qy_i = exp(theta_i) q_i (normalised), positions rebuilt from x0 with the
+    material chords mchords + dg and the midpoint triads of qy. Writes xy (n, 3), qy (n, 4)."""
+    n = q.shape[0]
+    eq = np.empty(4)
+    qm = np.empty(4)
+    r = np.empty((3, 3))
+    for i in range(n):
+        t = math.sqrt(theta[i, 0] ** 2 + theta[i, 1] ** 2 + theta[i, 2] ** 2)
+        sfac = math.sin(0.5 * t) / t if t > 1e-4 else 0.5 - t * t / 48.0
+        eq[0] = math.cos(0.5 * t)
+        for k in range(3):
+            eq[1 + k] = sfac * theta[i, k]
+        _qmul(eq, q[i], qy[i])
+        nq = math.sqrt(qy[i, 0] ** 2 + qy[i, 1] ** 2 + qy[i, 2] ** 2 + qy[i, 3] ** 2)
+        for a in range(4):
+            qy[i, a] /= nq
+    for k in range(3):
+        xy[0, k] = x0[k]
+    for e in range(n - 1):
+        sg = 1.0
+        if qy[e, 0] * qy[e + 1, 0] + qy[e, 1] * qy[e + 1, 1] + qy[e, 2] * qy[e + 1, 2] \
+                + qy[e, 3] * qy[e + 1, 3] < 0.0:
+            sg = -1.0
+        for a in range(4):
+            qm[a] = qy[e, a] + sg * qy[e + 1, a]
+        nm = math.sqrt(qm[0] ** 2 + qm[1] ** 2 + qm[2] ** 2 + qm[3] ** 2)
+        for a in range(4):
+            qm[a] /= nm
+        _rotmat(qm, r)
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += r[i, k] * (mchords[e, k] + dg[e, k])
+            xy[e + 1, i] = xy[e, i] + l0[e] * s
+
+
+@_jit
+def project_to_hinged(x0, q, mchords, l0, theta, dg, normal, gram, target, tol, max_iter,
+                      a, xy, qy):
+    """numba twin of :meth:`polyfem.rod3d.hinged_manifold.HingedManifold.project` (same
+    Newton-Broyden iteration): solves (y_N, z_N)(x (+) (tangent + normal a)) = target for
+    a (2,), normal (m, 2) in the layout (theta (n, 3), dg (N, 3)). Writes a, xy, qy;
+    returns True on convergence."""
+    n = q.shape[0]
+    th = np.empty((n, 3))
+    gg = np.empty((n - 1, 3))
+    s00, s01, s10, s11 = gram[0, 0], gram[0, 1], gram[1, 0], gram[1, 1]
+    a[0] = 0.0
+    a[1] = 0.0
+    apply_chain_increment(x0, q, mchords, l0, theta, dg, xy, qy)
+    c0 = xy[n - 1, 1] - target[0]
+    c1 = xy[n - 1, 2] - target[1]
+    for _ in range(max_iter):
+        if not (math.isfinite(c0) and math.isfinite(c1)):
+            return False
+        if max(abs(c0), abs(c1)) < tol:
+            return True
+        det = s00 * s11 - s01 * s10
+        d0 = -(s11 * c0 - s01 * c1) / det
+        d1 = -(-s10 * c0 + s00 * c1) / det
+        a[0] += d0
+        a[1] += d1
+        for i in range(n):
+            for k in range(3):
+                th[i, k] = theta[i, k] + normal[3 * i + k, 0] * a[0] \
+                    + normal[3 * i + k, 1] * a[1]
+        for e in range(n - 1):
+            for k in range(3):
+                r = 3 * n + 3 * e + k
+                gg[e, k] = dg[e, k] + normal[r, 0] * a[0] + normal[r, 1] * a[1]
+        apply_chain_increment(x0, q, mchords, l0, th, gg, xy, qy)
+        n0 = xy[n - 1, 1] - target[0]
+        n1 = xy[n - 1, 2] - target[1]
+        # Broyden: S += (dc - S da) da^T / (da . da)
+        r0 = n0 - c0 - (s00 * d0 + s01 * d1)
+        r1 = n1 - c1 - (s10 * d0 + s11 * d1)
+        dd = d0 * d0 + d1 * d1
+        s00 += r0 * d0 / dd
+        s01 += r0 * d1 / dd
+        s10 += r1 * d0 / dd
+        s11 += r1 * d1 / dd
+        c0, c1 = n0, n1
+    return False
 
 
 @_jit

@@ -25,8 +25,9 @@ chain is then reversible for exp(-U/kBT) d^3x dHaar(R) per node, U = E - F.x,
 whatever h, and for a linear system every proposal is accepted.
 
 The chain proposals take the linear increment (no Newton solve) along chain coordinates
-instead: free and grafted ends :mod:`chain_coordinates`, hinged (twist free) ends the chart
-of :mod:`hinged_chart` (docs/model3d.md sections 3 and 3.3).
+instead: free and grafted ends :mod:`chain_coordinates`; hinged (twist free) ends on the
+hinged level set in chain coordinates, :mod:`hinged_manifold` (the default), or along the
+chart of :mod:`hinged_chart` (docs/model3d.md sections 3, 3.3 and 3.4).
 
 With ``friction="anisotropic"`` the translational friction of node i is
 l_i [zeta_perp I + (zeta_par - zeta_perp) d_i d_i^T] about its own director
@@ -55,11 +56,16 @@ from .chain_coordinates import apply_chain_increment, chain_geometry
 from .friction import band_matvec as _sym_band_matvec
 from .friction import friction_band
 from .hinged_chart import HingedChart
+from .hinged_manifold import HingedManifold
 from .kernel import BANDWIDTH
 from .rod import Rod3D, RodState, restrict_band
 from .rotations import left_jacobian
 
-__all__ = ["BrownianRod3D", "StepStatistics", "slender_body_drag", "rotational_drag"]
+__all__ = ["BrownianRod3D", "StepStatistics", "slender_body_drag", "rotational_drag",
+           "PROPOSALS"]
+
+#: the proposals of :class:`BrownianRod3D` (its ``proposal`` parameter)
+PROPOSALS = ("auto", "chain", "hinged-chain", "hinged-manifold", "newton")
 
 log = logging.getLogger(__name__)
 KL = BANDWIDTH
@@ -98,7 +104,7 @@ class _Cache:
 
     __slots__ = ("state", "potential", "force", "ks", "kmat", "sigma_chol", "logdet_sigma",
                  "noise_scale", "j_chol", "logdet_j", "geometry", "friction", "chart_point",
-                 "chart_lu", "logdet_chart", "chart_tangent")
+                 "chart_lu", "logdet_chart", "chart_tangent", "manifold_point")
 
 
 class BrownianRod3D:
@@ -132,20 +138,26 @@ class BrownianRod3D:
         max |Phi_x(y) - eta| / sqrt(diag Sigma) at convergence.
     max_newton : int
         Newton iterations before the proposal is rejected.
-    proposal : {"auto", "chain", "hinged-chain", "newton"}
+    proposal : {"auto", "chain", "hinged-chain", "hinged-manifold", "newton"}
         "chain": the linear backward-Euler increment taken along the chain
         coordinates (:mod:`chain_coordinates`; free and grafted ends; no Newton
         solve); "hinged-chain": the same increment taken along the hinged chart
-        (:mod:`hinged_chart`; ``hinged-twist-free`` ends); "newton": the nonlinear
+        (:mod:`hinged_chart`; ``hinged-twist-free`` ends); "hinged-manifold": the same
+        increment on the hinged level set in chain coordinates, projected back onto it
+        (:mod:`hinged_manifold`; ``hinged-twist-free`` ends); "newton": the nonlinear
         implicit equation in node coordinates (any boundary); "auto": "chain" or
-        "hinged-chain" where it applies, else "newton".
+        "hinged-manifold" where it applies, else "newton".
     compiled : bool
         Chain proposal only: run the compiled step (:mod:`stepper`, default) or its
         numpy twin (same random numbers, same result).
     reverse_check : bool
         Also solve the reverse proposal from y and reject unless it returns to x
         (guards against a Newton root other than the one the reverse move would
-        find; doubles the cost).
+        find; doubles the cost). The manifold step always checks its reverse move.
+    manifold_chord_weight : float
+        beta of the manifold step's metric (:mod:`hinged_manifold`): 0 (default)
+        projects onto the hinged states by turning the nodes only, 1 along the
+        Euclidean normal of the increments, which also stretches the chords.
     """
 
     def __init__(self, rod: Rod3D, kT: float, time_step: float, viscosity: float = 1e-3,
@@ -153,7 +165,7 @@ class BrownianRod3D:
                  rotational_drag_per_length: Optional[float] = None, loads=None, seed=0,
                  newton_tol: float = 1e-9, max_newton: int = 40, reverse_check: bool = False,
                  proposal: str = "auto", compiled: bool = True, friction: str = "isotropic",
-                 parallel_drag_ratio: float = 0.5):
+                 parallel_drag_ratio: float = 0.5, manifold_chord_weight: float = 0.0):
         self.rod = rod
         self.kT = check_real("kT", kT, low=0.0, low_open=True, unit="pN um")
         self.h = check_real("time_step", time_step, low=0.0, low_open=True, unit="s")
@@ -194,19 +206,22 @@ class BrownianRod3D:
         self.compiled = bool(compiled)
         chain_ok = all(d < 6 for d in rod.fixed_dofs) and rod.fixed_dofs.size in (0, 6)
         hinged_ok = rod.boundary == "hinged-twist-free"
-        if proposal not in ("auto", "chain", "hinged-chain", "newton"):
-            raise ParameterError("proposal must be 'auto', 'chain', 'hinged-chain' or 'newton'; "
-                                 f"got {proposal!r}")
+        if proposal not in PROPOSALS:
+            raise ParameterError("proposal must be one of " + ", ".join(map(repr, PROPOSALS))
+                                 + f"; got {proposal!r}")
         if proposal == "chain" and not chain_ok:
             raise ParameterError("proposal 'chain' needs free or grafted ends (every fixed DOF "
                                  f"on node 0); boundary is {rod.boundary!r}")
-        if proposal == "hinged-chain" and not hinged_ok:
-            raise ParameterError("proposal 'hinged-chain' needs 'hinged-twist-free' ends; "
+        if proposal in ("hinged-chain", "hinged-manifold") and not hinged_ok:
+            raise ParameterError(f"proposal {proposal!r} needs 'hinged-twist-free' ends; "
                                  f"boundary is {rod.boundary!r}")
         if proposal == "auto":
-            proposal = "chain" if chain_ok else ("hinged-chain" if hinged_ok else "newton")
+            proposal = "chain" if chain_ok else ("hinged-manifold" if hinged_ok else "newton")
         self.proposal = proposal
         self._chart: Optional[HingedChart] = None
+        self._manifold: Optional[HingedManifold] = None
+        #: beta of the manifold step's metric (:mod:`hinged_manifold`)
+        self.manifold_chord_weight = manifold_chord_weight
         #: a residual below this (in noise standard deviations) that Newton cannot
         #: reduce further is round-off and counts as converged
         self.roundoff_merit = 1e-6
@@ -286,7 +301,7 @@ class BrownianRod3D:
         c.ks = ks
         c.friction = self.friction_band(state)
         c.sigma_chol, c.logdet_sigma, c.noise_scale = self._sigma_cholesky(km, c.friction)
-        if self.proposal in ("chain", "hinged-chain"):
+        if self.proposal in ("chain", "hinged-chain", "hinged-manifold"):
             c.kmat = restrict_band(km, self.free, KL, 0, symmetric=True)
             a = self.h * c.kmat
             a[: c.friction.shape[0]] += c.friction
@@ -295,6 +310,12 @@ class BrownianRod3D:
             if self.proposal == "chain":
                 c.geometry = chain_geometry(state.positions, state.quaternions,
                                             self.rod.element_lengths)
+            elif self.proposal == "hinged-manifold":
+                if self._manifold is None:
+                    self._manifold = HingedManifold(self.rod.element_lengths, state.positions[0],
+                                                    chord_weight=self.manifold_chord_weight,
+                                                    compiled=self.compiled)
+                c.manifold_point = self._manifold.point(state.positions, state.quaternions)
             else:
                 if self._chart is None:
                     side = 1 if state.positions[-1, 0] >= state.positions[0, 0] else -1
@@ -369,6 +390,8 @@ class BrownianRod3D:
             return self._chain_step_python(cx)
         if self.proposal == "hinged-chain":
             return self._hinged_step(cx)
+        if self.proposal == "hinged-manifold":
+            return self._manifold_step(cx)
         x = cx.state
         free = self.free
         m = free.size
@@ -515,6 +538,47 @@ class BrownianRod3D:
                  - 2.0 * math.log(chart.end_to_end(wy) / chart.end_to_end(cx.chart_point))
                  + cy.logdet_chart - cx.logdet_chart)
         return self._metropolis_test(x, y, cy, log_a, uniform)
+
+    def _manifold_step(self, cx):
+        """The constraint-manifold step (:mod:`hinged_manifold`): the linear backward-Euler
+        increment dq mapped to chain increments v = T(x)^-1 dq (tangent to the hinged level
+        set), projected back onto it along B dc_x^T; the reverse increment's tangent part
+        v' at y must project back to x. log a = [chain log ratio with the reverse node
+        increment T(y) v'] - ln det G_B(y) + ln det G_B(x); the Jacobians of the two maps
+        are equal and cancel (derivation in :mod:`hinged_manifold`)."""
+        x = cx.state
+        mf = self._manifold
+        uniform, eta, dq = self._linear_increment(cx)
+        full = np.zeros(self.rod.n_dofs)
+        full[self.free] = dq
+        forward = mf.propose(cx.manifold_point, full.reshape(-1, 6))
+        if isinstance(forward, str):
+            return self._count_rejection(x, forward)
+        v, a, xy, qy = forward
+        y = RodState(xy, qy)
+        try:
+            cy = self._evaluate(y)
+        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            return self._count_rejection(x, "matrices")
+        reverse = mf.reverse(cx.manifold_point, cy.manifold_point, v, a)
+        if isinstance(reverse, str):
+            return self._count_rejection(x, reverse)
+        log_a = (self._chain_log_ratio(cx, cy, reverse[1].reshape(-1)[self.free], eta)
+                 - (cy.manifold_point.logdet_gram - cx.manifold_point.logdet_gram))
+        return self._metropolis_test(x, y, cy, log_a, uniform)
+
+    def _count_rejection(self, x, reason):
+        """Count a rejection of the manifold step and return x: "chart" (a node would turn
+        by more than pi/2, forward or back), "reverse" (the reverse move does not return to
+        x), else ("projection", "matrices": no point of the level set found, matrices not
+        factorisable at y) a Newton failure."""
+        if reason == "chart":
+            self.stats.chart_rejections += 1
+        elif reason == "reverse":
+            self.stats.reverse_failures += 1
+        else:
+            self.stats.newton_failures += 1
+        return x
 
     # -- compiled chain step -------------------------------------------------------------
     def _compiled_init(self, state: RodState):

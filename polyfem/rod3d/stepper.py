@@ -7,6 +7,15 @@ served stale.
 """
 from __future__ import annotations
 
-from ._compiled_step import SOURCES, chain_state, chain_step, factor_step_matrices, friction_band
+from ._compiled_step import (
+    SOURCES,
+    apply_chain_increment,
+    chain_state,
+    chain_step,
+    factor_step_matrices,
+    friction_band,
+    project_to_hinged,
+)
 
-__all__ = ["SOURCES", "chain_state", "chain_step", "factor_step_matrices", "friction_band"]
+__all__ = ["SOURCES", "apply_chain_increment", "chain_state", "chain_step",
+           "factor_step_matrices", "friction_band", "project_to_hinged"]

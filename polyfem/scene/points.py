@@ -245,7 +245,7 @@ class ScenePoint:
                 zeta * v["fluid"].get("parallel_drag_ratio", 0.5)
                 if v["fluid"].get("friction", "isotropic") == "anisotropic" else zeta),
             "integrator": v["run"]["integrator"],
-            "proposal": ((("hinged-chain" if v["boundary"]["kind"] == "hinged" else "chain")
+            "proposal": ((("hinged-manifold" if v["boundary"]["kind"] == "hinged" else "chain")
                           if proposal == "auto" else proposal)),
             "tip_force": [float(f) for f in v["loads"]["tip_force"]],
             "tip_moment": [float(m) for m in v["loads"]["tip_moment"]],

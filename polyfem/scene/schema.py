@@ -233,11 +233,14 @@ KEYS: Tuple[Key, ...] = (
        default_doc="'auto'"),
     _K("run.proposal", "choice", "auto",
        "3-D 'metropolis' only: 'chain' (the linear backward-Euler increment along the chain "
-       "coordinates, no Newton solve; free and grafted ends), 'hinged-chain' (the same "
-       "increment along the hinged chart; hinged ends), 'newton' (the implicit equation in "
-       "node coordinates; any ends; low acceptance for stiff filaments) or 'auto' ('chain' "
-       "for free and grafted ends, 'hinged-chain' for hinged; docs/model3d.md section 3.3).",
-       choices=("auto", "chain", "hinged-chain", "newton"), dimensions=(3,)),
+       "coordinates, no Newton solve; free and grafted ends), 'hinged-manifold' (the same "
+       "increment on the hinged states in chain coordinates, projected back onto them; "
+       "hinged ends), 'hinged-chain' (the same increment along the hinged chart; hinged "
+       "ends; lower acceptance), 'newton' (the implicit equation in node coordinates; any "
+       "ends; low acceptance for stiff filaments) or 'auto' ('chain' for free and grafted "
+       "ends, 'hinged-manifold' for hinged; docs/model3d.md sections 3.3-3.4).",
+       choices=("auto", "chain", "hinged-chain", "hinged-manifold", "newton"),
+       dimensions=(3,)),
     _K("run.theta", "number", 1.0,
        "theta in [0.5, 1]; 1 is backward Euler (default; 0.5 leaves the stiff axial modes "
        "undamped, THEORY.md section 6).", low=0.5, high=1.0, dimensions=(2,)),

@@ -427,12 +427,13 @@ def _dimension_checks(data: dict, raw: dict, errors: List[str]):
     if any(i in ("metropolis", "auto") for i in _each(run["integrator"])):
         if "hinged" in kinds and "chain" in proposals:
             errors.append("run.proposal: 'chain' needs free or grafted ends; hinged 3-D ends "
-                          "are stepped by 'hinged-chain' (or 'auto', which picks it) or "
-                          "'newton'")
-        if kinds - {"hinged"} and "hinged-chain" in proposals:
-            errors.append("run.proposal: 'hinged-chain' needs hinged ends; free and grafted "
-                          "3-D ends are stepped by 'chain' (or 'auto', which picks it) or "
-                          "'newton'")
+                          "are stepped by 'hinged-manifold' (or 'auto', which picks it), "
+                          "'hinged-chain' or 'newton'")
+        for hinged_only in ("hinged-chain", "hinged-manifold"):
+            if kinds - {"hinged"} and hinged_only in proposals:
+                errors.append(f"run.proposal: {hinged_only!r} needs hinged ends; free and "
+                              "grafted 3-D ends are stepped by 'chain' (or 'auto', which "
+                              "picks it) or 'newton'")
     # 'auto' (the 3-D default) is resolved per point (ScenePoint, builders3d.auto_integrator3d)
     for integ in _each(run["integrator"]):
         if integ not in INTEGRATORS_3D + ("auto",):
