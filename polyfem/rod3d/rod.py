@@ -8,6 +8,7 @@ with ``x -> x + u`` and ``q -> exp(theta) q`` (docs/model3d.md).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
@@ -274,20 +275,26 @@ def restrict_band(band, keep, kl: int, ku: int, symmetric: bool = False) -> np.n
             for k in range(1, ku + 1):
                 out[ku - k, :k] = 0.0   # rows before the range
         return out
-    if symmetric:
-        out = np.zeros((kl + 1, m))
-        for k in range(kl + 1):
-            j = np.arange(m - k)
-            big_i, big_j = keep[j + k], keep[j]
-            d = big_i - big_j
-            ok = d <= kl
-            out[k, j[ok]] = band[d[ok], big_j[ok]]
-        return out
-    out = np.zeros((kl + ku + 1, m))
-    for k in range(-ku, kl + 1):
+    rows, cols, src_rows, src_cols = _restriction_indices(keep.astype(np.int64).tobytes(), m, kl, ku,
+                                                                 symmetric)
+    out = np.zeros((kl + 1 if symmetric else kl + ku + 1, m))
+    out[rows, cols] = band[src_rows, src_cols]
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _restriction_indices(keep_bytes, m, kl, ku, symmetric):
+    """Index arrays (out rows, out columns, band rows, band columns) of
+    :func:`restrict_band` for one ``keep`` (cached: a rod restricts to the same DOFs at
+    every step)."""
+    keep = np.frombuffer(keep_bytes, dtype=np.int64)
+    parts = []
+    for k in (range(kl + 1) if symmetric else range(-ku, kl + 1)):
         j = np.arange(max(0, -k), min(m, m - k))
         big_i, big_j = keep[j + k], keep[j]
         d = big_i - big_j
-        ok = (d <= kl) & (d >= -ku)
-        out[ku + k, j[ok]] = band[ku + d[ok], big_j[ok]]
-    return out
+        ok = (d <= kl) if symmetric else (d <= kl) & (d >= -ku)
+        row = k if symmetric else ku + k
+        parts.append((np.full(ok.sum(), row), j[ok], d[ok] if symmetric else ku + d[ok],
+                      big_j[ok]))
+    return tuple(np.concatenate([p[i] for p in parts]) for i in range(4))
