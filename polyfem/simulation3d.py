@@ -248,7 +248,12 @@ class Simulation3D:
                      friction=self._friction_text(),
                      equilibration_dt=f"{self.equilibration_dt:.6g} s",
                      equilibration_steps=self.equilibration_steps,
-                     compiled=self.resolved_proposal == "chain")
+                     compiled={"chain": True, "hinged-manifold": "projection only"}.get(
+                         self.resolved_proposal, False))
+            if self.resolved_proposal == "hinged-manifold":
+                d["projection"] = ("onto the hinged states along the node rotations "
+                                   "(manifold_chord_weight 0), Newton-Broyden to 1e-13 max(L, 1 um), "
+                                   "reverse check to 1e-9 max(L, 1 um)")
         elif self.rod.boundary in HINGED_BOUNDARIES:
             d["sampler"] = ("independence Metropolis on the exact hinged chain (free chain "
                             "weighted by 1/R^2), one proposal per record")
