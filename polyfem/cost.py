@@ -120,11 +120,11 @@ SECONDS_PER_STEP_3D_NEWTON = 4.0e-3
 #: up to 3.7 ms with a second job on the other one; 2.3-4.9 ms at N = 20)
 SECONDS_PER_STEP_3D_HINGED_CHAIN = 1.0e-3
 SECONDS_PER_ELEMENT_STEP_3D_HINGED_CHAIN = 1.0e-4
-#: 3-D Metropolis step on the hinged level set (compiled projection, numpy rest; the hinged
-#: default): s per step and per element-step (measured 0.7-1.1 ms per step at N = 10 and
-#: 0.9-1.1 ms at N = 20, benchmarks/hinged_manifold_3d.py)
-SECONDS_PER_STEP_3D_HINGED_MANIFOLD = 6.0e-4
-SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD = 2.0e-5
+#: 3-D Metropolis step on the hinged level set (compiled geometry and projection, numpy
+#: state evaluation; the hinged default): s per step and per element-step (measured 0.33
+#: and 0.42 ms per step at N = 10 and 20, a microtubule, with a second job running)
+SECONDS_PER_STEP_3D_HINGED_MANIFOLD = 3.0e-4
+SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD = 1.0e-5
 SECONDS_PER_ELEMENT_STEP_3D_NEWTON = 1.0e-4
 
 

@@ -63,9 +63,10 @@ def test_tip_gradient_is_the_derivative_of_the_tip_under_chain_increments():
 
 
 def test_compiled_moves_match_their_numpy_twins():
-    """The compiled increment and projection (stepper.apply_chain_increment,
-    project_to_hinged) against chain_coordinates.apply_chain_increment and the numpy
-    iteration, to 1e-12, on large increments (|theta| up to 0.5 rad)."""
+    """The compiled geometry, increment and projection (stepper.chain_state,
+    apply_chain_increment, project_to_hinged) against chain_coordinates.chain_geometry,
+    apply_chain_increment and the numpy iteration, to 1e-12, on large increments
+    (|theta| up to 0.5 rad)."""
     rod = flexible_hinged_rod()
     x, q = hinged_draws(rod, 4, 12)
     rng = np.random.default_rng(0)
@@ -76,6 +77,11 @@ def test_compiled_moves_match_their_numpy_twins():
             slow = HingedManifold(rod.element_lengths, rod.origin, chord_weight=beta,
                                   compiled=False)
             p = slow.point(x[k], q[k])
+            pf = fast.point(x[k], q[k])
+            for name in ("triads", "chords", "material_chords", "spin_maps"):
+                assert np.abs(getattr(pf.geometry, name) - getattr(p.geometry, name)).max() \
+                    < 1e-12
+            assert abs(pf.logdet_gram - p.logdet_gram) < 1e-12
             inc = 0.2 * rng.standard_normal(6 * n - 3)
             xs, qs = apply_chain_increment(x[k], q[k], p.geometry, np.zeros(3),
                                            inc[: 3 * n].reshape(n, 3), inc[3 * n:].reshape(-1, 3))

@@ -115,13 +115,28 @@ class HingedManifold:
         p = ManifoldPoint()
         p.positions = np.asarray(positions, float)
         p.quaternions = np.asarray(quaternions, float)
-        p.geometry = chain_geometry(p.positions, p.quaternions, self.l0)
+        p.geometry = self.geometry(p.positions, p.quaternions)
         p.dc = self.tip_gradient(p.geometry)
         p.gram = (p.dc * self.b) @ p.dc.T
         sign, p.logdet_gram = np.linalg.slogdet(p.gram)
         if sign <= 0:
             raise np.linalg.LinAlgError("the constraint gradient is singular (R = 0)")
         return p
+
+    def geometry(self, positions, quaternions) -> ChainGeometry:
+        """The :class:`ChainGeometry` of a state: compiled
+        (:func:`polyfem.rod3d.stepper.chain_state`) unless ``compiled`` is False (then
+        :func:`polyfem.rod3d.chain_coordinates.chain_geometry`)."""
+        if not self.compiled:
+            return chain_geometry(positions, quaternions, self.l0)
+        from .stepper import chain_state
+
+        n_el = self.n_el
+        triads, spin = np.empty((n_el, 3, 3)), np.empty((n_el, 3, 3))
+        chords, mchords = np.empty((n_el, 3)), np.empty((n_el, 3))
+        chain_state(np.ascontiguousarray(positions), np.ascontiguousarray(quaternions),
+                    self.l0, triads, chords, mchords, spin)
+        return ChainGeometry(triads, chords, mchords, spin, self.l0)
 
     def constraint(self, positions) -> np.ndarray:
         """c = (y_N - y_o, z_N - z_o), um."""
