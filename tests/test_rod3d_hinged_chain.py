@@ -89,19 +89,21 @@ def test_chart_volume_is_the_one_over_r_squared_weight_of_the_hinged_chain():
     assert np.ptp(spread) > 0.3
 
 
-@pytest.mark.parametrize("kT_small", [1e-12])
-def test_hinged_chain_proposal_is_reversible_in_the_linear_limit(kT_small):
+@pytest.mark.parametrize("proposal", ["hinged-chain", "hinged-manifold"])
+def test_hinged_proposals_are_reversible_in_the_linear_limit(proposal):
     """Accept rate -> 1 as kT -> 0 and the spread of log a scales as sqrt(kT) (the leading
-    nonlinearity): 100 x kT gives 10 x the spread (within a factor 1.6)."""
+    nonlinearity): 100 x kT gives 10 x the spread (within a factor 1.6); for the chart's
+    step and for the manifold step (tests/test_rod3d_hinged_manifold.py)."""
     rod = brownian_rectangle_rod(boundary="hinged-twist-free")
     h = grafted_time_step(rod)
     spreads = []
-    for kT in (kT_small, 100 * kT_small):
-        bd = BrownianRod3D(rod, kT, h, seed=3, proposal="hinged-chain")
-        assert bd.proposal == "hinged-chain"
+    for kT in (1e-12, 1e-10):
+        bd = BrownianRod3D(rod, kT, h, seed=3, proposal=proposal)
+        assert bd.proposal == proposal
         bd.run(rod.reference_state(), 60)
         la = np.array(bd.stats.log_accept)
         assert bd.stats.acceptance_rate > 0.97 and bd.stats.chart_rejections == 0
+        assert bd.stats.reverse_failures == 0
         spreads.append(np.std(la))
     assert 10 / 1.6 < spreads[1] / spreads[0] < 10 * 1.6
 

@@ -3,7 +3,7 @@ BrownianRod3D(proposal="hinged-manifold"); docs/model3d.md section 3.4): the tip
 against finite differences, the compiled moves against their numpy twins, and the
 acceptance ratio's Jacobian and volume terms against an independent route (the hinged
 chart, whose volume is the exact chain's 1/R^2 weight); reversibility in the linear
-limit; the equilibrium at large deflection (long)."""
+limit (tests/test_rod3d_hinged_chain.py); the equilibrium at large deflection (long)."""
 import math
 import sys
 from pathlib import Path
@@ -19,8 +19,6 @@ from polyfem.rod3d.hinged_manifold import HingedManifold
 from polyfem.rod3d.rotations import log_quaternion, quaternion_conjugate, quaternion_multiply
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_rod3d_brownian import grafted_time_step  # noqa: E402
-from test_rod3d_brownian import rectangle_rod as brownian_rectangle_rod  # noqa: E402
 from test_rod3d_hinged_chain import (  # noqa: E402
     KT,
     _check_large_deflection,
@@ -181,23 +179,6 @@ def test_acceptance_ratio_terms_are_the_exact_proposal_density_ratio(beta):
         logs.append(used)
     # the term matters: half of it, or none, is off by > 1e3 times the tolerance
     assert np.max(np.abs(logs)) > 0.02
-
-
-@pytest.mark.parametrize("kT_small", [1e-12])
-def test_manifold_step_is_reversible_in_the_linear_limit(kT_small):
-    """Accept rate -> 1 as kT -> 0 and the spread of log a scales as sqrt(kT) (the leading
-    nonlinearity): 100 x kT gives 10 x the spread (within a factor 1.6)."""
-    rod = brownian_rectangle_rod(boundary="hinged-twist-free")
-    h = grafted_time_step(rod)
-    spreads = []
-    for kT in (kT_small, 100 * kT_small):
-        bd = BrownianRod3D(rod, kT, h, seed=3, proposal="hinged-manifold")
-        bd.run(rod.reference_state(), 60)
-        la = np.array(bd.stats.log_accept)
-        assert bd.stats.acceptance_rate > 0.97 and bd.stats.chart_rejections == 0
-        assert bd.stats.reverse_failures == 0
-        spreads.append(np.std(la))
-    assert 10 / 1.6 < spreads[1] / spreads[0] < 10 * 1.6
 
 
 def test_auto_picks_the_manifold_step_for_hinged_twist_free_ends():

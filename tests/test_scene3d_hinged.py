@@ -101,18 +101,13 @@ def test_hinged_3d_chain_proposal_is_refused_in_one_line():
                        "ends; hinged 3-D ends are stepped by 'hinged-manifold'"):
         parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
                                             'integrator = "metropolis"\nproposal = "chain"'))
-    with pytest.raises(ParameterError, match="run.proposal: 'hinged-chain' needs hinged "
-                       "ends; free and grafted 3-D ends are stepped by 'chain'"):
-        parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
-                                            'integrator = "metropolis"\n'
-                                            'proposal = "hinged-chain"')
-                    .replace('kind = "hinged"', 'kind = "free"'))
-    with pytest.raises(ParameterError, match="run.proposal: 'hinged-manifold' needs hinged "
-                       "ends"):
-        parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
-                                            'integrator = "metropolis"\n'
-                                            'proposal = "hinged-manifold"')
-                    .replace('kind = "hinged"', 'kind = "grafted"'))
+    for proposal, kind in (("hinged-chain", "free"), ("hinged-manifold", "grafted")):
+        with pytest.raises(ParameterError, match=f"run.proposal: '{proposal}' needs hinged "
+                           "ends; free and grafted 3-D ends are stepped by 'chain'"):
+            parse_scene(HINGED_ACTIN_3D.replace('integrator = "equilibrium"',
+                                                'integrator = "metropolis"\n'
+                                                f'proposal = "{proposal}"')
+                        .replace('kind = "hinged"', f'kind = "{kind}"'))
 
 
 def test_simulator_hinged_states_meet_the_constraints():

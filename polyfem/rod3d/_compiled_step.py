@@ -372,27 +372,10 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
                 s += tri_x[e, i, k] * dd[i]
             dg[e, k] = s / l0[e]
     # apply: rotations, material chords, rebuild positions from node 0
-    eq = np.empty(4)
-    for i in range(n):
-        t = math.sqrt(theta[i, 0] ** 2 + theta[i, 1] ** 2 + theta[i, 2] ** 2)
-        sfac = math.sin(0.5 * t) / t if t > 1e-4 else 0.5 - t * t / 48.0
-        eq[0] = math.cos(0.5 * t)
-        for k in range(3):
-            eq[1 + k] = sfac * theta[i, k]
-        _qmul(eq, q[i], qy[i])
-        nq = math.sqrt(qy[i, 0] ** 2 + qy[i, 1] ** 2 + qy[i, 2] ** 2 + qy[i, 3] ** 2)
-        for a in range(4):
-            qy[i, a] /= nq
+    x0y = np.empty(3)
     for k in range(3):
-        xy[0, k] = x[0, k] + dq[k]
-    # midpoint triads at y (positions not needed for them), then positions
-    chain_state(x, qy, l0, tri_y, ch_y, mc_y, sp_y)
-    for e in range(n_el):
-        for i in range(3):
-            s = 0.0
-            for k in range(3):
-                s += tri_y[e, i, k] * (mc_x[e, k] + dg[e, k])
-            xy[e + 1, i] = xy[e, i] + l0[e] * s
+        x0y[k] = x[0, k] + dq[k]
+    apply_chain_increment(x0y, q, mc_x, l0, theta, dg, xy, qy)
     # evaluate y
     if c.shape[0] > 1:
         friction_band(qy, w, drag, s0, c)
