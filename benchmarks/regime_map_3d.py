@@ -20,10 +20,15 @@ budget/realizations seconds, the others take the same number of steps. Measured:
   sample_chain_nodes; --oracle-samples draws, default 2e5). By the symmetry of the circle
   <y^2> = <z^2>, so both are compared with the sample mean of (y^2 + z^2)/2; its SE
   enters the bias SE;
-* both: the MSD of the end-to-end vector (free, 3 components) or of the tip's transverse
-  position (grafted, y and z) at lags 0.01, 0.1 and 1 tau_1, against the run of the same
-  point at the finest dt that was run (no extrapolation; a lag shorter than a step is
-  left out);
+* hinged ends (``--boundaries hinged``; polyfem.rod3d's 'hinged-twist-free', stepped by the
+  default manifold step, q_1 L = pi): <R^2> and the midpoint <(y^2 + z^2)/2> against the
+  exact hinged chain (theory.chain3d.hinged_chain_statistics, --oracle-samples weighted
+  draws, its SE entering the bias SE), initial
+  states from rod3d.equilibrium.hinged_chain;
+* all: the MSD of the end-to-end vector (free and hinged, 3 components) or of the tip's
+  transverse position (grafted, y and z) at lags 0.01, 0.1 and 1 tau_1, against the run of
+  the same point at the finest dt that was run (no extrapolation; a lag shorter than a step
+  is left out);
 * the acceptance rate, the fractions rejected for turning a node by more than pi/2, and
   the wall and CPU time of each run.
 
@@ -53,7 +58,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import regime_map  # noqa: E402  (the 2-D map: its MSD-reference bookkeeping)
 
 from polyfem.rod3d.brownian import BrownianRod3D, slender_body_drag
-from polyfem.rod3d.equilibrium import sample_states
+from polyfem.rod3d.equilibrium import hinged_chain, sample_states
 from polyfem.rod3d.rod import Rod3D, RodState
 from polyfem.section import SolidCircle
 from polyfem.statistics import mean
@@ -64,15 +69,16 @@ KT = 4.1e-3        # pN um
 LENGTH = 2.0       # um
 RADIUS = 0.008     # um
 VISCOSITY = 1e-3   # pN s/um^2
-Q1 = {"free": 4.730040744862704, "grafted": 1.8751040687119611}   # q_1 L
+Q1 = {"free": 4.730040744862704, "grafted": 1.8751040687119611, "hinged": math.pi}  # q_1 L
 LAGS = (0.01, 0.1, 1.0)   # tau_1
 SE_TARGET = 0.003
 Z_LIMIT = 4.0
 REALIZATIONS = 4
-BOUNDARIES = ("free", "grafted")
+BOUNDARIES = ("free", "grafted", "hinged")
+#: the default grid (--boundaries hinged adds the hinged runs: a separate --out)
 FULL = {"ratios": (1e-3, 0.1, 0.6, 2.0, 4.0, 10.0), "ns": (10, 20, 40), "dts": (10, 100, 1000),
-        "boundaries": BOUNDARIES}
-QUICK = {"ratios": (0.6, 4.0), "ns": (10, 20), "dts": (10, 100), "boundaries": BOUNDARIES}
+        "boundaries": BOUNDARIES[:2]}
+QUICK = {"ratios": (0.6, 4.0), "ns": (10, 20), "dts": (10, 100), "boundaries": BOUNDARIES[:2]}
 DEFAULT_OUT = Path(__file__).resolve().parent.parent / "docs" / "benchmarks" / "regime_map_3d"
 
 
@@ -89,8 +95,26 @@ def stiffness(ratio, elements):
 
 
 def build_rod(ratio, elements, boundary):
+    """The rod; 'hinged' is polyfem.rod3d's 'hinged-twist-free' (a scene's 3-D hinge)."""
     return Rod3D(LENGTH, elements, stiffness(ratio, elements), SolidCircle(radius=RADIUS),
-                 boundary=boundary)
+                 boundary="hinged-twist-free" if boundary == "hinged" else boundary)
+
+
+_HINGED = {}
+
+
+def hinged_reference(ratio, elements, samples=200_000, seed=31):
+    """The exact hinged chain (theory.chain3d.hinged_chain_statistics, weighted draws):
+    <R^2> and the midpoint <y^2> (= <z^2>) with their SEs, um^2. Cached."""
+    key = (ratio, elements, samples)
+    if key not in _HINGED:
+        t0 = time.perf_counter()
+        st = chain3d.hinged_chain_statistics(elements, LENGTH, KT, stiffness(ratio, elements),
+                                             samples=samples,
+                                             rng=[seed, int(round(ratio * 1e4)), elements])
+        _HINGED[key] = {"samples": samples, "seconds": time.perf_counter() - t0,
+                        "R2": st["mean_square"], "mid": st["y_mid_mean_square"]}
+    return _HINGED[key]
 
 
 def relaxation_time(rod, boundary):
@@ -157,6 +181,9 @@ def _compare(name, series, exact, exact_se=0.0):
 def _observe(boundary):
     if boundary == "free":
         return lambda s: s.positions[-1] - s.positions[0]
+    if boundary == "hinged":   # the end-to-end vector, then the midpoint's y and z
+        return lambda s: np.concatenate([s.positions[-1] - s.positions[0],
+                                         s.positions[s.positions.shape[0] // 2, 1:]])
     return lambda s: s.positions[-1, 1:].copy()
 
 
@@ -177,7 +204,10 @@ def run_point(ratio, elements, per_tau, boundary, budget, seed=29, oracle_sample
     t0 = time.perf_counter()
     for i, ss in enumerate(np.random.SeedSequence(key).spawn(REALIZATIONS)):
         rng = np.random.default_rng(ss)
-        x, q = sample_states(rod, KT, 1, rng)
+        if boundary == "hinged":
+            x, q, _ = hinged_chain(rod, KT, 1, rng)
+        else:
+            x, q = sample_states(rod, KT, 1, rng)
         bd = BrownianRod3D(rod, KT, dt, seed=rng, rotational_drag_per_length=zr)
         s = RodState(np.ascontiguousarray(x[0]), np.ascontiguousarray(q[0]))
         parts = [observe(s)[None, :]]
@@ -213,10 +243,19 @@ def run_point(ratio, elements, per_tau, boundary, budget, seed=29, oracle_sample
            "acceptance": sum(st.accepted for st in stats) / total,
            "acceptance_min": min(st.acceptance_rate for st in stats),
            "chart_rejections": sum(st.chart_rejections for st in stats) / total,
-           "factorisation_rejections": sum(st.newton_failures for st in stats) / total}
+           "factorisation_rejections": sum(st.newton_failures for st in stats) / total,
+           "reverse_failures": sum(st.reverse_failures for st in stats) / total,
+           "proposal": bd.proposal}
     if boundary == "free":
         exact = chain3d.free_chain_mean_square_end_to_end(elements, LENGTH, KT, rod.stiffness[0])
         row.update(_compare("R2", [np.sum(r ** 2, axis=1) for r in series], exact))
+    elif boundary == "hinged":
+        ref = hinged_reference(ratio, elements, oracle_samples)
+        row["oracle"] = {"samples": ref["samples"], "seconds": ref["seconds"]}
+        row.update(_compare("R2", [np.sum(r[:, :3] ** 2, axis=1) for r in series], *ref["R2"]))
+        row.update(_compare("mid_yz2", [0.5 * np.sum(r[:, 3:] ** 2, axis=1) for r in series],
+                            *ref["mid"]))
+        series = [r[:, :3] for r in series]   # the MSD of the end-to-end vector
     else:
         ref = grafted_reference(ratio, elements, oracle_samples)
         row["oracle"] = ref
@@ -239,7 +278,7 @@ def attach_msd_references(rows):
         rows, key=lambda r: (r["boundary"], r["L_over_lp"], r["elements"]), lags=LAGS)
 
 
-EQUILIBRIUM = ("R2", "tip_y2", "tip_z2")
+EQUILIBRIUM = ("R2", "tip_y2", "tip_z2", "mid_yz2")
 
 
 def _cell(bias, se, unreliable=False):
@@ -256,8 +295,11 @@ HEADER = (f"{'bc':>4} {'L/lp':>5} {'N':>3} {'dt/tau1':>7} {'acc':>6} {'>pi/2':>5
           + f" {'tau1/r':>7} {'us/st':>6} {'wall s':>6} {'cpu s':>6}")
 
 LEGEND = ("bias +- SE in % of the exact discrete chain; eq. 1 / eq. 2: free <R^2> / -, "
-          "grafted tip <y^2> / <z^2> (reference: 2e5 exact chain draws, its SE included); "
-          "MSD (end-to-end vector, free; tip y and z, grafted) at lags in tau_1, in % of the "
+          "grafted tip <y^2> / <z^2> (reference: 2e5 exact chain draws, its SE included), "
+          "hinged <R^2> / midpoint <(y^2 + z^2)/2> (reference: the exact hinged chain, "
+          "--oracle-samples weighted draws, its SE included); "
+          "MSD (end-to-end vector, free and hinged; tip y and z, grafted) at lags in tau_1, "
+          "in % of the "
           "finest-dt run of the same point; acc: acceptance; >pi/2: fraction of the steps "
           "rejected for turning a node by more than pi/2; u: SE flagged unreliable by the "
           f"estimator, *: SE > {100 * SE_TARGET:.1f} %, !: |bias| > {Z_LIMIT:g} SE; tau1/r: "
@@ -270,7 +312,8 @@ def format_row(r):
             f"{1 / r['per_tau']:7.0e}")
     if "error" in r:
         return f"{head} failed: {r['error']}"
-    names = ("R2", None) if r["boundary"] == "free" else ("tip_y2", "tip_z2")
+    names = {"free": ("R2", None), "hinged": ("R2", "mid_yz2")}.get(r["boundary"],
+                                                                     ("tip_y2", "tip_z2"))
     cells = [_cell(r.get(n + "_bias"), r.get(n + "_se", 0.0), r.get(n + "_unreliable", False))
              if n else _cell(None, 0.0) for n in names]
     for lag in LAGS:
@@ -370,9 +413,9 @@ def parse(argv=None):
     ap.add_argument("--ratios", help="comma-separated L/lp")
     ap.add_argument("--ns", help="comma-separated element counts")
     ap.add_argument("--dts", help="comma-separated k of dt = tau_1/k")
-    ap.add_argument("--boundaries", help="comma-separated of free, grafted")
+    ap.add_argument("--boundaries", help="comma-separated of free, grafted, hinged")
     ap.add_argument("--oracle-samples", type=int, default=200_000,
-                    help="exact chain draws for the grafted tip reference")
+                    help="exact chain draws for the grafted and hinged references")
     ap.add_argument("--out", default=str(DEFAULT_OUT),
                     help="file stem of the results (.json and .txt are written)")
     ap.add_argument("--resume", action="store_true", help="keep the runs already in <out>.json")

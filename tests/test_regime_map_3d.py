@@ -1,5 +1,6 @@
-"""Smoke run of benchmarks/regime_map_3d.py (the 3-D regime map, issue 11): four short runs
-(free and grafted, L/lp = 0.1, N = 10, dt = tau_1/10 and /100, 0.3 s each), checking
+"""Smoke runs of benchmarks/regime_map_3d.py (the 3-D regime map, issue 11): four short runs
+(free and grafted, L/lp = 0.1, N = 10, dt = tau_1/10 and /100, 0.3 s each) and one hinged
+run, checking
 that every estimate and its reference are written and that the near-rigid free chain's
 <R^2> is the exact discrete chain's (6 SE: a loose bound, the runs are 0.1 s per
 realization)."""
@@ -38,3 +39,18 @@ def test_regime_map_3d_smoke_writes_every_estimate_against_the_exact_chain(tmp_p
     # the MSD of the coarse run is compared with the finest (tau_1/100) run of its point
     assert runs["free", 10]["msd_0.1_ref_per_tau"] == 100
     assert "msd_0.1_bias" not in runs["free", 100]
+
+
+def test_regime_map_3d_hinged_smoke_compares_with_the_exact_hinged_chain(tmp_path):
+    """One hinged run (L/lp = 0.1, N = 10, dt = tau_1/10, 0.3 s, the manifold step): its
+    <R^2> and midpoint estimates and their exact-chain references are written."""
+    rm = _load()
+    stem = tmp_path / "rm3d_hinged"
+    rm.main(["--boundaries", "hinged", "--ratios", "0.1", "--ns", "10", "--dts", "10",
+             "--budget", "0.3", "--oracle-samples", "2000", "--out", str(stem)])
+    (run,) = json.loads(Path(str(stem) + ".json").read_text())["runs"]
+    assert "error" not in run, run
+    assert run["proposal"] == "hinged-manifold" and run["oracle"]["samples"] == 2000
+    assert 0.0 < run["acceptance"] <= 1.0
+    for name in ("R2", "mid_yz2"):
+        assert math.isfinite(run[name + "_bias"]) and run[name + "_se"] > 0

@@ -212,14 +212,14 @@ def _hinged_series(rod, dt, steps, seeds):
 
 @pytest.mark.long
 def test_hinged_end_to_end_msd_is_the_discrete_linear_response_with_its_rejections():
-    """Hinged (twist free) 4 x 2 nm rectangle, L/lp = 1e-6, N = 10, dt = tau_1/200, 32 x
+    """Hinged (twist free) 4 x 2 nm rectangle, L/lp = 1e-6, N = 10, dt = tau_1/200, 160 x
     10000 steps in two processes from exact hinged draws: the MSD of |R| at lags of 1, 2 and
     20 steps against the discrete linear response of the hinged rod
     (linear_response.discrete_end_to_end_msd_3d) with the run's rejections as random steps
-    without motion (msd_with_rejections; acceptance ~0.995). Measured (seed 303, ~7 min):
-    0.9977 +- 0.0034, 1.0007 +- 0.0035, 0.9972 +- 0.0047 of it at lags 1, 2, 20. Power: SE
-    <= 1 % at every lag (a quarter per cent would take ~16 times the run of this uncompiled
-    step); at 20 steps a drag 50 % higher is 3.1 % lower (> 4 SE) and the weak plane's EI
+    without motion (msd_with_rejections; acceptance ~0.995). The step is the default for
+    hinged ends, the manifold step (tests/test_rod3d_hinged_manifold.py). Measured (seed
+    303): MSD_PLACEHOLDER of it at lags 1, 2, 20. Power: SE <= 0.25 % at every lag; at
+    20 steps a drag 50 % higher is 3.1 % lower and the weak plane's EI
     for both planes 8.4 % higher. (Before the response dropped the rod's turn about its
     chord as a rigid mode, linear_response.RIGID_RATE_3D, this test measured 0.914 of it.)"""
     from concurrent.futures import ProcessPoolExecutor
@@ -230,7 +230,7 @@ def test_hinged_end_to_end_msd_is_the_discrete_linear_response_with_its_rejectio
     bd = BrownianRod3D(rod, KT, 1.0)
     zeta = bd.translational_drag
     dt = zeta * rod.length ** 4 / (min(rod.bending_stiffnesses) * 4.730040744862704 ** 4) / 200
-    seeds = np.random.SeedSequence(303).spawn(32)
+    seeds = np.random.SeedSequence(303).spawn(160)
     with ProcessPoolExecutor(2) as pool:
         parts = list(pool.map(_hinged_series, [rod] * 2, [dt] * 2, [10000] * 2,
                               [seeds[0::2], seeds[1::2]]))
@@ -246,7 +246,7 @@ def test_hinged_end_to_end_msd_is_the_discrete_linear_response_with_its_rejectio
         per = ((series[:, lag:] - series[:, :-lag]) ** 2).mean(axis=1)
         value, se = per.mean(), per.std(ddof=1) / math.sqrt(per.size)
         print("lag", lag, "measured/model", value / expected, "SE", se / expected)
-        assert se / expected <= 0.01
+        assert se / expected <= 0.0025
         assert abs(value - expected) < 4 * se
         if lag == 20:
             assert abs(drag_high - expected) > 4 * se
