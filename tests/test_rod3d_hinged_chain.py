@@ -218,7 +218,8 @@ def test_hinged_end_to_end_msd_is_the_discrete_linear_response_with_its_rejectio
     (linear_response.discrete_end_to_end_msd_3d) with the run's rejections as random steps
     without motion (msd_with_rejections; acceptance ~0.995). The step is the default for
     hinged ends, the manifold step (tests/test_rod3d_hinged_manifold.py). Measured (seed
-    303): MSD_PLACEHOLDER of it at lags 1, 2, 20. Power: SE <= 0.25 % at every lag; at
+    303, 6.6 min): 0.9975 +- 0.0014, 0.9990 +- 0.0014, 1.0012 +- 0.0024 of it at lags 1, 2,
+    20. Power: SE <= 0.25 % at every lag; at
     20 steps a drag 50 % higher is 3.1 % lower and the weak plane's EI
     for both planes 8.4 % higher. (Before the response dropped the rod's turn about its
     chord as a rigid mode, linear_response.RIGID_RATE_3D, this test measured 0.914 of it.)"""
