@@ -226,6 +226,8 @@ def project_to_hinged(x0, q, mchords, l0, theta, dg, normal, gram, target, tol, 
         if max(abs(c0), abs(c1)) < tol:
             return True
         det = s00 * s11 - s01 * s10
+        if det == 0.0 or not math.isfinite(det):
+            return False    # a singular slope: no projection (the caller rejects)
         d0 = -(s11 * c0 - s01 * c1) / det
         d1 = -(-s10 * c0 + s00 * c1) / det
         a[0] += d0
@@ -245,6 +247,8 @@ def project_to_hinged(x0, q, mchords, l0, theta, dg, normal, gram, target, tol, 
         r0 = n0 - c0 - (s00 * d0 + s01 * d1)
         r1 = n1 - c1 - (s10 * d0 + s11 * d1)
         dd = d0 * d0 + d1 * d1
+        if dd == 0.0:
+            return False
         s00 += r0 * d0 / dd
         s01 += r0 * d1 / dd
         s10 += r1 * d0 / dd

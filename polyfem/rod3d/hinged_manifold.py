@@ -169,7 +169,8 @@ class HingedManifold:
         """Solve c(x (+) (tangent + B dc_x^T a)) = 0 for a: Newton-Broyden from a = 0 with
         the slope dc_x B dc_x^T (its exact value at a = 0), updated by Broyden's rank-one
         rule (deterministic, so the reverse move repeats it exactly). Returns (a,
-        positions, quaternions), or None if |c| does not fall below the tolerance.
+        positions, quaternions), or None if |c| does not fall below the tolerance (or the
+        slope becomes singular).
         Compiled (:func:`polyfem.rod3d.stepper.project_to_hinged`) unless ``compiled`` is
         False."""
         normal = self.b[:, None] * p.dc.T                    # (m, 2)
@@ -196,7 +197,13 @@ class HingedManifold:
                 return None
             if np.abs(c).max() < self.tolerance:
                 return a, x, q
-            da = -np.linalg.solve(slope, c)
+            det = slope[0, 0] * slope[1, 1] - slope[0, 1] * slope[1, 0]
+            if det == 0.0 or not np.isfinite(det):
+                return None     # a singular slope: no projection (the caller rejects)
+            da = -np.array([slope[1, 1] * c[0] - slope[0, 1] * c[1],
+                            -slope[1, 0] * c[0] + slope[0, 0] * c[1]]) / det
+            if not float(da @ da) > 0.0:
+                return None
             a = a + da
             x, q = self.apply(p, tangent + normal @ a)
             c_new = self.constraint(x)
