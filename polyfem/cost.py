@@ -111,9 +111,11 @@ SECONDS_PER_STEP_3D = 2.0e-5
 SECONDS_PER_ELEMENT_STEP_3D = 1.0e-5
 SECONDS_PER_ELEMENT_DRAW_3D = 1.0e-6
 #: 3-D Metropolis step with the Newton proposal (node coordinates, numpy; held-twist
-#: hinged ends): s per step and per element-step (measured 4.3, 5.2 and 7.4 ms per step at
-#: N = 10, 20, 40, hinged actin-like rod, acceptance 0.8-1; rounded up)
-SECONDS_PER_STEP_3D_NEWTON = 4.0e-3
+#: hinged ends): s per step and per element-step (4 ms + 0.1 ms N before the banded
+#: restriction to the hinged DOFs was cached; after it the hinged actin-like scene of
+#: tests/test_cost.py at N = 10 ran in 0.95 s against 3.02 s predicted, so both were
+#: scaled by 0.42)
+SECONDS_PER_STEP_3D_NEWTON = 1.7e-3
 #: 3-D Metropolis step with the chain proposal along the hinged chart (numpy, one dense LU
 #: of the chart's tangent per state): s per step and per element-step,
 #: 2 ms at N = 10, the middle of what was measured there (1.1 ms per step on a quiet core,
@@ -125,7 +127,7 @@ SECONDS_PER_ELEMENT_STEP_3D_HINGED_CHAIN = 1.0e-4
 #: and 0.42 ms per step at N = 10 and 20, a microtubule, with a second job running)
 SECONDS_PER_STEP_3D_HINGED_MANIFOLD = 3.0e-4
 SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD = 1.0e-5
-SECONDS_PER_ELEMENT_STEP_3D_NEWTON = 1.0e-4
+SECONDS_PER_ELEMENT_STEP_3D_NEWTON = 4.0e-5
 
 
 def step_seconds(elements: int, integrator: str = "theta", dimension: int = 2,
