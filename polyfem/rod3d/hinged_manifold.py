@@ -112,6 +112,8 @@ class HingedManifold:
         return out
 
     def point(self, positions, quaternions) -> ManifoldPoint:
+        """The :class:`ManifoldPoint` of a hinged state (positions um, unit quaternions);
+        LinAlgError where G_B is singular (no normal direction moves the tip)."""
         p = ManifoldPoint()
         p.positions = np.asarray(positions, float)
         p.quaternions = np.asarray(quaternions, float)
@@ -120,7 +122,8 @@ class HingedManifold:
         p.gram = (p.dc * self.b) @ p.dc.T
         sign, p.logdet_gram = np.linalg.slogdet(p.gram)
         if sign <= 0:
-            raise np.linalg.LinAlgError("the constraint gradient is singular (R = 0)")
+            raise np.linalg.LinAlgError("G_B = dc B dc^T is singular: no normal direction "
+                                        "moves the tip off the axis")
         return p
 
     def geometry(self, positions, quaternions) -> ChainGeometry:
