@@ -76,7 +76,8 @@ class HingedManifold:
 
     def __init__(self, element_lengths, origin, rotation_weights=None,
                  chord_weight: float = 0.0, tolerance: Optional[float] = None,
-                 max_iterations: int = 50, compiled: bool = True):
+                 max_iterations: int = 50, compiled: bool = True,
+                 max_turn: float = 0.9 * np.pi):
         self.l0 = np.asarray(element_lengths, float)
         self.n_el = self.l0.size
         n = self.n_el + 1
@@ -92,6 +93,11 @@ class HingedManifold:
         self.return_tolerance = 1e-9 * max(length, 1.0)
         self.max_iterations = int(max_iterations)
         self.compiled = bool(compiled)
+        if not 0.0 < max_turn < np.pi:
+            raise ValueError("max_turn must lie in (0, pi)")
+        #: the largest node turn |theta_i| of a tangent increment and of a full increment
+        #: (rad); below pi, so that exp is one-to-one on every node's increment
+        self.max_turn = float(max_turn)
 
     # -- one state ---------------------------------------------------------------------------
     def tip_gradient(self, geometry: ChainGeometry) -> np.ndarray:
@@ -222,27 +228,38 @@ class HingedManifold:
     def propose(self, p: ManifoldPoint, node_increment):
         """Steps 1-2 of the module docstring for a node increment dq (n, 6) with zero
         rows on the held DOFs: (v, a, positions, quaternions), or the string "chart"
-        (some |theta_i| > pi/2) or "projection" (no convergence)."""
+        (a node of v, or of the full increment v + B dc^T a, turns by more than
+        ``max_turn``) or "projection" (no convergence)."""
+        n = self.n_el + 1
         _, theta, dg = p.geometry.to_chain(node_increment)
-        if np.max(np.linalg.norm(theta, axis=1)) > 0.5 * np.pi:
+        if np.max(np.linalg.norm(theta, axis=1)) > self.max_turn:
             return "chart"
         v = np.concatenate([theta.reshape(-1), dg.reshape(-1)])
         out = self.project(p, v)
         if out is None:
             return "projection"
+        full = (v + self.normal(p, out[0]))[: 3 * n].reshape(n, 3)
+        if np.max(np.linalg.norm(full, axis=1)) > self.max_turn:
+            return "chart"
         return (v,) + out
 
     def reverse(self, px: ManifoldPoint, py: ManifoldPoint, v, a):
         """Step 3: the tangent part v' at y of the reverse increment -(v + B dc_x^T a), and
         the node increment T(y) v' (n, 6) that the reverse proposal would have drawn;
-        or the string "chart" or "reverse" (its projection does not return to x)."""
+        or the string "chart" (a node of v' turns by more than ``max_turn``) or "reverse"
+        (its projection does not return to x: positions to ``return_tolerance``, rotations
+        to 1e-9 in the quaternions up to sign; with every node's full increment below pi
+        this makes the reverse increment exactly -(v + B dc_x^T a))."""
         n = self.n_el + 1
         w = -(v + self.normal(px, a))
         back = w - self.normal(py, self.normal_part(py, w))
         theta = back[: 3 * n].reshape(n, 3)
-        if np.max(np.linalg.norm(theta, axis=1)) > 0.5 * np.pi:
+        if np.max(np.linalg.norm(theta, axis=1)) > self.max_turn:
             return "chart"
         out = self.project(py, back)
         if out is None or np.max(np.abs(out[1] - px.positions)) > self.return_tolerance:
+            return "reverse"
+        q = px.quaternions
+        if np.max(np.minimum(np.abs(out[2] - q), np.abs(out[2] + q)).max(axis=1)) > 1e-9:
             return "reverse"
         return back, py.geometry.to_nodes(np.zeros(3), theta, back[3 * n:].reshape(-1, 3))
