@@ -12,7 +12,8 @@ twist <phi^2> against the exact hinged chain (1e6 weighted draws, the test's ora
 as measured/exact +- SE, and writes JSON (--json).
 
     python benchmarks/hinged_chain_equilibrium_3d.py [--chains 704] [--seed 2201]
-        [--proposal hinged-chain|hinged-manifold] [--workers 2] [--out hinged_eq_batches]
+        [--proposal hinged-chain|hinged-manifold] [--rotational-drag-factor 1]
+        [--workers 2] [--out hinged_eq_batches]
         [--json out.json]
 """
 import argparse
@@ -35,8 +36,8 @@ KEYS = ("mean_square", "y_mid_mean_square", "z_mid_mean_square", "twist_mean_squ
 
 
 def _batch(args):
-    start, stop, seed, path, proposal = args
-    sums, acc = _large_deflection_chains(range(start, stop), STEPS, seed, proposal)
+    start, stop, seed, path, proposal, factor = args
+    sums, acc = _large_deflection_chains(range(start, stop), STEPS, seed, proposal, factor)
     np.savez(path, sums=sums, acc=acc)
     return path
 
@@ -50,28 +51,33 @@ def main():
     ap.add_argument("--out", default="hinged_eq_batches")
     ap.add_argument("--proposal", default="hinged-chain",
                     choices=("hinged-chain", "hinged-manifold"))
+    ap.add_argument("--rotational-drag-factor", type=float, default=1.0,
+                    help="scales the case's rotational drag (equilibrium-neutral; 1e-4 "
+                         "makes the nodes turn by up to ~pi per step)")
     ap.add_argument("--json")
     a = ap.parse_args()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    tag = a.proposal + ("" if a.rotational_drag_factor == 1.0
+                        else f"_drag{a.rotational_drag_factor:g}")
     todo = []
     for start in range(0, a.chains, a.batch):
         stop = min(start + a.batch, a.chains)
-        path = out / f"{a.proposal}_seed{a.seed}_{start:05d}_{stop:05d}.npz"
+        path = out / f"{tag}_seed{a.seed}_{start:05d}_{stop:05d}.npz"
         if not path.exists():
-            todo.append((start, stop, a.seed, str(path), a.proposal))
+            todo.append((start, stop, a.seed, str(path), a.proposal, a.rotational_drag_factor))
     with ProcessPoolExecutor(a.workers) as pool:
         for done in pool.map(_batch, todo):
             print("finished", done, flush=True)
-    parts = [np.load(p) for p in sorted(out.glob(f"{a.proposal}_seed{a.seed}_*.npz"))]
+    parts = [np.load(p) for p in sorted(out.glob(f"{tag}_seed{a.seed}_*.npz"))]
     sums = np.concatenate([p["sums"] for p in parts])
     acc = np.concatenate([p["acc"] for p in parts])
     rod, st, _ = _large_deflection_case()
     exact = chain3d.hinged_chain_statistics(rod.elements, rod.length, KT, st,
                                             samples=1_000_000, rng=5)
     rows = {}
-    print(f"{a.proposal}: {sums.shape[0]} chains x {STEPS} steps, acceptance "
-          f"{acc.mean():.4f}")
+    print(f"{a.proposal}, rotational drag x {a.rotational_drag_factor:g}: {sums.shape[0]} "
+          f"chains x {STEPS} steps, acceptance {acc.mean():.4f}")
     print(f"{'observable':>20} {'measured/exact':>15} {'SE':>8} {'z':>7}")
     for row, key in zip(sums.T, KEYS):
         value, se = row.mean(), row.std(ddof=1) / math.sqrt(row.size)
@@ -82,6 +88,7 @@ def main():
     if a.json:
         Path(a.json).write_text(json.dumps({"chains": int(sums.shape[0]), "steps": STEPS,
                                             "seed": a.seed, "proposal": a.proposal,
+                                            "rotational_drag_factor": a.rotational_drag_factor,
                                             "acceptance": float(acc.mean()),
                                             "rows": rows}, indent=1))
 

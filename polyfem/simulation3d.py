@@ -227,7 +227,8 @@ class Simulation3D:
             st = model.stats
             stats.update(steps=st.steps, accepted=st.accepted,
                          chart_rejections=st.chart_rejections,
-                         newton_failures=st.newton_failures)
+                         newton_failures=st.newton_failures,
+                         reverse_failures=st.reverse_failures)
         for o, st in zip(self.observables, states):
             for key, value in o.finish(st).items():
                 out[f"{o.name}.{key}"] = np.asarray(value)
@@ -248,12 +249,13 @@ class Simulation3D:
                      friction=self._friction_text(),
                      equilibration_dt=f"{self.equilibration_dt:.6g} s",
                      equilibration_steps=self.equilibration_steps,
-                     compiled={"chain": True, "hinged-manifold": "projection only"}.get(
+                     compiled={"chain": True, "hinged-manifold": "geometry and projection"}.get(
                          self.resolved_proposal, False))
             if self.resolved_proposal == "hinged-manifold":
                 d["projection"] = ("onto the hinged states along the node rotations "
                                    "(manifold_chord_weight 0), Newton-Broyden to 1e-13 max(L, 1 um), "
-                                   "reverse check to 1e-9 max(L, 1 um)")
+                                   "reverse check to 1e-9 max(L, 1 um), node turns up to "
+                                   "0.9 pi")
         elif self.rod.boundary in HINGED_BOUNDARIES:
             d["sampler"] = ("independence Metropolis on the exact hinged chain (free chain "
                             "weighted by 1/R^2), one proposal per record")
@@ -302,6 +304,7 @@ class Simulation3D:
             "acceptance_rate": total("accepted") / max(steps, 1),
             "chart_rejection_rate": total("chart_rejections") / max(steps, 1),
             "newton_failure_rate": total("newton_failures") / max(steps, 1),
+            "reverse_failure_rate": total("reverse_failures") / max(steps, 1),
             "equilibration_acceptance_rate": (total("equilibration_accepted")
                                               / max(total("equilibration_steps"), 1)),
             "wall_time_s": float(sum(float(r.get("stats.wall_time", 0.0)) for r in results)),

@@ -108,11 +108,12 @@ def test_hinged_proposals_are_reversible_in_the_linear_limit(proposal):
     assert 10 / 1.6 < spreads[1] / spreads[0] < 10 * 1.6
 
 
-def _large_deflection_case(proposal="hinged-chain"):
+def _large_deflection_case(proposal="hinged-chain", rotational_drag_factor=1.0):
     """L = 2 lp, N = 4, axial and shear strains rms 0.1, EI3 = 2 EI2 (the HMC case of
     tests/test_theory_hinged3d.py), rotational drag 100 zeta l0^2/12 (equilibrium-neutral;
     it lets the step resolve the rotations), dt = tau_1/10: the rod, its stiffnesses and
-    a BrownianRod3D factory (``proposal``)."""
+    a BrownianRod3D factory (``proposal``; the rotational drag times
+    ``rotational_drag_factor``)."""
     rod, st, _ = hmc_case()
     length, l0, ei = rod.length, rod.element_lengths[0], st[4]
     zeta = slender_body_drag(1e-3, length, 0.01)
@@ -120,14 +121,16 @@ def _large_deflection_case(proposal="hinged-chain"):
 
     def model(rng):
         return BrownianRod3D(rod, KT, h, translational_drag=zeta,
-                             rotational_drag_per_length=100 * zeta * l0 ** 2 / 12, seed=rng,
+                             rotational_drag_per_length=rotational_drag_factor * 100 * zeta
+                             * l0 ** 2 / 12, seed=rng,
                              proposal=proposal)
     return rod, st, model
 
 
-def _large_deflection_chains(indices, steps, seed, proposal="hinged-chain"):
+def _large_deflection_chains(indices, steps, seed, proposal="hinged-chain",
+                             rotational_drag_factor=1.0):
     """Per-chain means of R^2, y_mid^2, z_mid^2 and the tip twist^2, and acceptances."""
-    rod, _, model = _large_deflection_case(proposal)
+    rod, _, model = _large_deflection_case(proposal, rotational_drag_factor)
     n = rod.n_nodes
     sums, acc = [], []
     for c in indices:

@@ -90,7 +90,8 @@ class StepStatistics:
     newton_failures: int = 0
     newton_iterations: int = 0
     reverse_failures: int = 0
-    #: chain proposals that turned a node by more than pi/2 (rejected)
+    #: chain proposals that turned a node by more than pi/2 (the manifold step: more than
+    #: its max_turn, 0.9 pi) (rejected)
     chart_rejections: int = 0
     log_accept: list = field(default_factory=list)
 
@@ -569,7 +570,7 @@ class BrownianRod3D:
 
     def _count_rejection(self, x, reason):
         """Count a rejection of the manifold step and return x: "chart" (a node would turn
-        by more than pi/2, forward or back), "reverse" (the reverse move does not return to
+        by more than the manifold's max_turn, forward or back), "reverse" (the reverse move does not return to
         x), else ("projection", "matrices": no point of the level set found, matrices not
         factorisable at y) a Newton failure."""
         if reason == "chart":

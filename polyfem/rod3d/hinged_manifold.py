@@ -25,11 +25,13 @@ group in the metric B; docs/model3d.md section 3.4). From x:
 
 1. v = T(x)^-1 dq, dq the chain proposals' linear backward-Euler increment on the hinged
    free DOFs (zero y_N, z_N), so dc_x v = 0: v is tangent to M at x;
-2. y = x (+) (v + B dc_x^T a), a in R^2 from the fixed-slope Newton iteration
-   a <- a - (dc_x B dc_x^T)^-1 c until |c| < tol (:meth:`HingedManifold.project`);
+2. y = x (+) (v + B dc_x^T a), a in R^2 from a Newton-Broyden iteration from a = 0 with
+   the slope dc_x B dc_x^T until |c| < tol (:meth:`HingedManifold.project`);
 3. the reverse increment is exactly w = -(v + B dc_x^T a) (x = y (+) w); its tangent
    part at y, v' = w - B dc_y^T G_B(y)^-1 dc_y w, must project back to x (else reject: the
-   reverse check) and lie inside the chart (|theta'_i| <= pi/2, as v);
+   reverse check: positions and rotations) and lie inside the chart: every node turn of
+   v, v' and the full increment is at most ``max_turn`` (0.9 pi; below pi exp is one-to-one
+   on a node's increment, so a reverse projection that returns to x used exactly w);
 4. log a = [the chain log ratio with the reverse node increment T(y) v'] -
    ln det G_B(y) + ln det G_B(x).
 
