@@ -145,7 +145,8 @@ def _large_deflection_chains(indices, steps, seed, proposal="hinged-chain",
     return np.array(sums), np.array(acc)
 
 
-def _large_deflection_run(chains, steps, seed, workers=1, proposal="hinged-chain"):
+def _large_deflection_run(chains, steps, seed, workers=1, proposal="hinged-chain",
+                          rotational_drag_factor=1.0):
     """The chains of :func:`_large_deflection_chains` (in ``workers`` processes), the mean
     acceptance and the exact hinged chain (1e6 weighted draws)."""
     if workers > 1:
@@ -155,9 +156,10 @@ def _large_deflection_run(chains, steps, seed, workers=1, proposal="hinged-chain
             parts = list(pool.map(_large_deflection_chains,
                                   [range(w, chains, workers) for w in range(workers)],
                                   [steps] * workers, [seed] * workers,
-                                  [proposal] * workers))
+                                  [proposal] * workers, [rotational_drag_factor] * workers))
     else:
-        parts = [_large_deflection_chains(range(chains), steps, seed, proposal)]
+        parts = [_large_deflection_chains(range(chains), steps, seed, proposal,
+                                          rotational_drag_factor)]
     rod, st, _ = _large_deflection_case()
     exact = chain3d.hinged_chain_statistics(rod.elements, rod.length, KT, st,
                                             samples=1_000_000, rng=5)

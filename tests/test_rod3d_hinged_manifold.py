@@ -208,3 +208,20 @@ def test_manifold_step_samples_the_exact_hinged_chain_at_large_deflection():
     out = _check_large_deflection(sums, exact, 0.01)
     print("acceptance", acc, out)
     assert acc > 0.8
+
+
+@pytest.mark.long
+def test_manifold_step_with_large_node_turns_samples_the_exact_hinged_chain():
+    """The same case with 1e-4 times its rotational drag (equilibrium-neutral): the nodes
+    turn by up to ~pi per step, so the 0.9 pi bound, the full-increment bound and the
+    rotation part of the reverse check are all at work (acceptance ~0.38, ~0.2 of the steps
+    rejected by the bound). 128 chains x 6000 steps (~3 min), SE <= 0.3 % on <R^2>; within
+    4 SE of the exact hinged chain in all four observables. Measured (seed 2202, the
+    benchmark's): <R^2> 0.9972 +- 0.0025, midpoint <y^2> 1.0105 +- 0.0084, <z^2> 1.0007 +-
+    0.0078, twist 0.9993 +- 0.0035."""
+    sums, acc, exact = _large_deflection_run(128, 6000, 2202, workers=2,
+                                             proposal="hinged-manifold",
+                                             rotational_drag_factor=1e-4)
+    out = _check_large_deflection(sums, exact, 0.003)
+    print("acceptance", acc, out)
+    assert 0.2 < acc < 0.6
