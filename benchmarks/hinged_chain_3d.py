@@ -21,6 +21,7 @@ Newton proposal ``--newton-steps``), wall milliseconds per step.
 """
 import argparse
 import json
+import os
 import time
 
 import numpy as np
@@ -54,6 +55,14 @@ RODS = {
     "actin": dict(length=10.2, section='[section]\nshape = "circle"\nouter_radius = 0.0035',
                   material="persistence_length = 17.0"),
 }
+
+
+def write_json(path, data):
+    """Write ``data`` to ``path`` (its folder made if needed); nothing if ``path`` is empty."""
+    if path:
+        os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+        with open(path, "w") as fh:
+            json.dump(data, fh, indent=1)
 
 
 def run_case(rod_name, n, dt_over_tau, proposal, steps, drag_factor=1.0, seed=1, **options):
@@ -105,13 +114,7 @@ def main():
               f"{r['proposal']:>13} {r['drag_factor']:>8g} {r['steps']:>5} "
               f"{r['acceptance']:>7.3f} {r['newton_failures']:>7.3f} "
               f"{r['chart_rejections']:>6.3f} {r['ms_per_step']:>8.2f}")
-    if a.json:
-        import os
-
-        os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
-        with open(a.json, "w") as fh:
-            json.dump({"rows": rows, "steps": a.steps, "newton_steps": a.newton_steps}, fh,
-                      indent=1)
+    write_json(a.json, {"rows": rows, "steps": a.steps, "newton_steps": a.newton_steps})
 
 
 if __name__ == "__main__":

@@ -18,13 +18,11 @@ wall milliseconds per step (compiled projection).
     python benchmarks/hinged_manifold_3d.py [--steps 400] [--json out.json]
 """
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hinged_chain_3d import run_case  # noqa: E402
+from hinged_chain_3d import run_case, write_json  # noqa: E402
 
 CASES = ([("microtubule", 10, k) for k in (0.1, 0.01, 0.001, 1e-4, 1e-5)]
          + [("microtubule", 20, k) for k in (0.1, 0.01, 0.001)]
@@ -49,10 +47,7 @@ def main():
         print(f"{r['rod']:>12} {r['N']:>3} {r['dt_over_tau_c']:>8g} {r['proposal']:>16} "
               f"{beta!s:>5} {r['acceptance']:>7.3f} {r['chart_rejections']:>6.3f} "
               f"{r['reverse_failures']:>7.3f} {r['ms_per_step']:>8.2f}")
-    if a.json:
-        os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
-        with open(a.json, "w") as fh:
-            json.dump({"rows": rows, "steps": a.steps}, fh, indent=1)
+    write_json(a.json, {"rows": rows, "steps": a.steps})
 
 
 if __name__ == "__main__":

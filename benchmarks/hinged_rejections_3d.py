@@ -22,8 +22,6 @@ Prints a table and writes JSON (--json). Acceptances of 400 steps have an SE of 
     python benchmarks/hinged_rejections_3d.py [--steps 400] [--json out.json]
 """
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
@@ -43,7 +41,7 @@ from polyfem.scene import parse_scene
 from polyfem.scene.builders3d import build_rod3d
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from hinged_chain_3d import RODS, SCENE  # noqa: E402
+from hinged_chain_3d import RODS, SCENE, write_json  # noqa: E402
 
 # rotational friction scaled by 1e4 on: (label, mask(node, dof) over the 6 DOFs per node)
 MASKS = {
@@ -153,10 +151,7 @@ def main():
     for r in rows:
         print(f"{r['ends']:>8} {r['proposal']:>13} {r['chart']:>10} {r['dt_over_tau_c']:>8g} "
               f"{r['drag_factor']:>8g} {r['friction_x1e4_on']:>17} {r['acceptance']:>7.3f}")
-    if a.json:
-        os.makedirs(os.path.dirname(a.json) or ".", exist_ok=True)
-        with open(a.json, "w") as fh:
-            json.dump({"rows": rows, "steps": a.steps}, fh, indent=1)
+    write_json(a.json, {"rows": rows, "steps": a.steps})
 
 
 if __name__ == "__main__":

@@ -517,7 +517,7 @@ def _point_block(p) -> List[str]:
     if settings.get("dimension") == 3 and settings.get("integrator") == "metropolis":
         manifold = settings.get("proposal") == "hinged-manifold"
         lines.append(f"  rejections: {work.get('chart_rejection_rate', 0.0):.4f} of the steps "
-                     f"turned a node by more than {'0.9 pi' if manifold else 'pi/2'}, "
+                     f"turned a node by more than {settings.get('node_turn_limit', 'pi/2')}, "
                      f"{work.get('newton_failure_rate', 0.0):.4f} had no "
                      + ("projection onto the hinged states or no factorisable step matrix, "
                         f"{work.get('reverse_failure_rate', 0.0):.4f} failed the reverse check"

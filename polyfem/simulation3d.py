@@ -37,7 +37,8 @@ import numpy as np
 
 from .errors import ParameterError, check_choice, check_integer, check_real
 from .observables3d import Observable3D, tip_msd_estimates
-from .rod3d.brownian import BrownianRod3D
+from .rod3d import hinged_manifold
+from .rod3d.brownian import PROPOSALS, BrownianRod3D
 from .rod3d.equilibrium import HINGED_BOUNDARIES, hinged_chain, sample_states
 from .rod3d.rod import Rod3D, RodState
 
@@ -97,9 +98,7 @@ class Simulation3D:
         self.equilibration_dt = (self.time_step if equilibration_dt is None else check_real(
             "run.equilibration_dt", equilibration_dt, low=0.0, low_open=True, unit="s"))
         self.integrator = check_choice("run.integrator", integrator, ["metropolis", "equilibrium"])
-        self.proposal = check_choice("run.proposal", proposal,
-                                     ["auto", "chain", "hinged-chain", "hinged-manifold",
-                                      "newton"])
+        self.proposal = check_choice("run.proposal", proposal, list(PROPOSALS))
         self.initial = check_choice("run.initial", initial, ["equilibrium", "straight"])
         self.translational_drag = float(translational_drag)
         self.rotational_drag = float(rotational_drag)
@@ -252,10 +251,8 @@ class Simulation3D:
                      compiled={"chain": True, "hinged-manifold": "geometry and projection"}.get(
                          self.resolved_proposal, False))
             if self.resolved_proposal == "hinged-manifold":
-                d["projection"] = ("onto the hinged states along the node rotations "
-                                   "(manifold_chord_weight 0), Newton-Broyden to 1e-13 max(L, 1 um), "
-                                   "reverse check to 1e-9 max(L, 1 um), node turns up to "
-                                   "0.9 pi")
+                d["projection"] = hinged_manifold.describe()
+                d["node_turn_limit"] = f"{hinged_manifold.MAX_TURN / math.pi:g} pi"
         elif self.rod.boundary in HINGED_BOUNDARIES:
             d["sampler"] = ("independence Metropolis on the exact hinged chain (free chain "
                             "weighted by 1/R^2), one proposal per record")

@@ -570,8 +570,8 @@ class BrownianRod3D:
 
     def _count_rejection(self, x, reason):
         """Count a rejection of the manifold step and return x: "chart" (a node would turn
-        by more than the manifold's max_turn, forward or back), "reverse" (the reverse move does not return to
-        x), else ("projection", "matrices": no point of the level set found, matrices not
+        by more than the manifold's max_turn, forward or back), "reverse" (the reverse move
+        does not return to x), else ("projection", "matrices": no point of the level set found, matrices not
         factorisable at y) a Newton failure."""
         if reason == "chart":
             self.stats.chart_rejections += 1

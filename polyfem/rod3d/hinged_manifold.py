@@ -61,7 +61,23 @@ import numpy as np
 from .chain_coordinates import ChainGeometry, apply_chain_increment, chain_geometry
 from .rotations import hat_batch
 
-__all__ = ["HingedManifold", "ManifoldPoint"]
+__all__ = ["HingedManifold", "ManifoldPoint", "MAX_TURN", "describe"]
+
+#: |c| at which the projection has converged, per max(L, 1 um)
+PROJECTION_TOLERANCE = 1e-13
+#: max |x' - x| of the reverse check, per max(L, 1 um)
+RETURN_TOLERANCE = 1e-9
+#: the default bound on a node turn of an increment (rad)
+MAX_TURN = 0.9 * np.pi
+
+
+def describe(chord_weight: float = 0.0) -> str:
+    """The projection's numerical choices at the defaults of :class:`HingedManifold`, in
+    words (for the run record; the turn bound is :data:`MAX_TURN`)."""
+    normal = "the node rotations" if chord_weight == 0 else f"B, chord weight {chord_weight:g}"
+    return (f"onto the hinged states along {normal}, Newton-Broyden to "
+            f"{PROJECTION_TOLERANCE:.0e} max(L, 1 um), reverse check to "
+            f"{RETURN_TOLERANCE:.0e} max(L, 1 um)").replace("e-0", "e-")
 
 
 class ManifoldPoint:
@@ -79,7 +95,7 @@ class HingedManifold:
     def __init__(self, element_lengths, origin, rotation_weights=None,
                  chord_weight: float = 0.0, tolerance: Optional[float] = None,
                  max_iterations: int = 50, compiled: bool = True,
-                 max_turn: float = 0.9 * np.pi):
+                 max_turn: float = MAX_TURN):
         self.l0 = np.asarray(element_lengths, float)
         self.n_el = self.l0.size
         n = self.n_el + 1
@@ -90,9 +106,10 @@ class HingedManifold:
         self.b = np.concatenate([np.repeat(b, 3), np.full(3 * self.n_el, float(chord_weight))])
         length = float(self.l0.sum())
         #: |c| at which the projection has converged (um)
-        self.tolerance = 1e-13 * max(length, 1.0) if tolerance is None else float(tolerance)
+        self.tolerance = (PROJECTION_TOLERANCE * max(length, 1.0) if tolerance is None
+                          else float(tolerance))
         #: max |x' - x| of the reverse check (um)
-        self.return_tolerance = 1e-9 * max(length, 1.0)
+        self.return_tolerance = RETURN_TOLERANCE * max(length, 1.0)
         self.max_iterations = int(max_iterations)
         self.compiled = bool(compiled)
         if not 0.0 < max_turn < np.pi:
@@ -262,6 +279,7 @@ class HingedManifold:
         if out is None or np.max(np.abs(out[1] - px.positions)) > self.return_tolerance:
             return "reverse"
         q = px.quaternions
-        if np.max(np.minimum(np.abs(out[2] - q), np.abs(out[2] + q)).max(axis=1)) > 1e-9:
+        if np.max(np.minimum(np.abs(out[2] - q), np.abs(out[2] + q)).max(axis=1)) \
+                > RETURN_TOLERANCE:
             return "reverse"
         return back, py.geometry.to_nodes(np.zeros(3), theta, back[3 * n:].reshape(-1, 3))

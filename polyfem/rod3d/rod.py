@@ -275,8 +275,8 @@ def restrict_band(band, keep, kl: int, ku: int, symmetric: bool = False) -> np.n
             for k in range(1, ku + 1):
                 out[ku - k, :k] = 0.0   # rows before the range
         return out
-    rows, cols, src_rows, src_cols = _restriction_indices(keep.astype(np.int64).tobytes(), m, kl, ku,
-                                                                 symmetric)
+    rows, cols, src_rows, src_cols = _restriction_indices(
+        keep.astype(np.int64).tobytes(), m, kl, ku, symmetric)
     out = np.zeros((kl + 1 if symmetric else kl + ku + 1, m))
     out[rows, cols] = band[src_rows, src_cols]
     return out
