@@ -279,7 +279,7 @@ class HingedManifold:
         if out is None or np.max(np.abs(out[1] - px.positions)) > self.return_tolerance:
             return "reverse"
         q = px.quaternions
-        if np.max(np.minimum(np.abs(out[2] - q), np.abs(out[2] + q)).max(axis=1)) \
-                > RETURN_TOLERANCE:
+        if np.max(np.minimum(np.abs(out[2] - q).max(axis=1),
+                             np.abs(out[2] + q).max(axis=1))) > RETURN_TOLERANCE:
             return "reverse"
         return back, py.geometry.to_nodes(np.zeros(3), theta, back[3 * n:].reshape(-1, 3))
