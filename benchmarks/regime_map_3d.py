@@ -29,7 +29,9 @@ budget/realizations seconds, the others take the same number of steps. Measured:
   transverse position (grafted, y and z) at lags 0.01, 0.1 and 1 tau_1, against the run of
   the same point at the finest dt that was run (no extrapolation; a lag shorter than a step
   is left out);
-* the acceptance rate, the fractions rejected for turning a node by more than pi/2, and
+* the acceptance rate, the fractions rejected for turning a node by more than the
+  proposal's bound (pi/2 for the chain proposal, free and grafted; 0.9 pi for the hinged
+  manifold step, `hinged_manifold.MAX_TURN`), and
   the wall and CPU time of each run.
 
 SEs come from polyfem.statistics.mean (blocking per realization, realizations pooled);
@@ -289,7 +291,7 @@ def _cell(bias, se, unreliable=False):
     return f"{100 * bias:+8.3f} +-{100 * se:6.3f}{flag:<3}"
 
 
-HEADER = (f"{'bc':>4} {'L/lp':>5} {'N':>3} {'dt/tau1':>7} {'acc':>6} {'>pi/2':>5} "
+HEADER = (f"{'bc':>4} {'L/lp':>5} {'N':>3} {'dt/tau1':>7} {'acc':>6} {'>turn':>5} "
           f"{'eq. 1 %':>21} {'eq. 2 %':>21} "
           + " ".join(f"{'MSD(' + str(g) + ') %':>21}" for g in LAGS)
           + f" {'tau1/r':>7} {'us/st':>6} {'wall s':>6} {'cpu s':>6}")
@@ -300,8 +302,9 @@ LEGEND = ("bias +- SE in % of the exact discrete chain; eq. 1 / eq. 2: free <R^2
           "--oracle-samples weighted draws, its SE included); "
           "MSD (end-to-end vector, free and hinged; tip y and z, grafted) at lags in tau_1, "
           "in % of the "
-          "finest-dt run of the same point; acc: acceptance; >pi/2: fraction of the steps "
-          "rejected for turning a node by more than pi/2; u: SE flagged unreliable by the "
+          "finest-dt run of the same point; acc: acceptance; >turn: fraction of the steps "
+          "rejected for turning a node by more than the proposal's bound (pi/2 free and "
+          "grafted, 0.9 pi hinged); u: SE flagged unreliable by the "
           f"estimator, *: SE > {100 * SE_TARGET:.1f} %, !: |bias| > {Z_LIMIT:g} SE; tau1/r: "
           f"duration of each of the {REALIZATIONS} realizations in tau_1; us/st: wall "
           "microseconds per step; wall/cpu s: one run")
@@ -373,7 +376,7 @@ def summary(rows):
                  "accepted steps per realization):")
     for r in low:
         lines.append(f"  {r['boundary']:>7} L/lp {r['L_over_lp']:<5g} N {r['elements']:>2} "
-                     f"dt tau_1/{r['per_tau']:<4}: {r['acceptance']:.2e} (>pi/2: "
+                     f"dt tau_1/{r['per_tau']:<4}: {r['acceptance']:.2e} (>turn: "
                      f"{r['chart_rejections']:.3f}; {accepted_per_realization(r):.0f} accepted "
                      "per realization" + (", frozen)" if accepted_per_realization(r)
                                           < FROZEN_ACCEPTED else ")"))

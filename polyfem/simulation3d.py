@@ -39,6 +39,7 @@ from .errors import ParameterError, check_choice, check_integer, check_real
 from .observables3d import Observable3D, tip_msd_estimates
 from .rod3d import hinged_manifold
 from .rod3d.brownian import PROPOSALS, BrownianRod3D
+from .rod3d.chain_coordinates import MAX_TURN
 from .rod3d.equilibrium import HINGED_BOUNDARIES, hinged_chain, sample_states
 from .rod3d.rod import Rod3D, RodState
 
@@ -121,7 +122,9 @@ class Simulation3D:
         self.chosen_by = chosen_by
         self.chunk_samples = int(chunk_samples)
         # the proposal actually used (resolved once, for the record)
-        self.resolved_proposal = self._model(self.time_step, 0).proposal
+        probe = self._model(self.time_step, 0)
+        self.resolved_proposal = probe.proposal
+        self.resolved_anchor = probe.chain_anchor
 
     # -- pieces ---------------------------------------------------------------------------
     def _model(self, dt: float, rng) -> BrownianRod3D:
@@ -252,7 +255,11 @@ class Simulation3D:
                          self.resolved_proposal, False))
             if self.resolved_proposal == "hinged-manifold":
                 d["projection"] = hinged_manifold.describe()
-                d["node_turn_limit"] = f"{hinged_manifold.MAX_TURN / math.pi:g} pi"
+            if self.resolved_proposal == "chain":
+                d["chain_anchor"] = {"centroid": "friction-weighted centroid (nodal lengths)",
+                                     "node0": "node 0"}[self.resolved_anchor]
+            if self.resolved_proposal in ("chain", "hinged-manifold"):
+                d["node_turn_limit"] = f"{MAX_TURN / math.pi:g} pi"
         elif self.rod.boundary in HINGED_BOUNDARIES:
             d["sampler"] = ("independence Metropolis on the exact hinged chain (free chain "
                             "weighted by 1/R^2), one proposal per record")

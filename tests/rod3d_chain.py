@@ -25,10 +25,13 @@ def flexible_free_rod(l_over_lp, elements=10, length=2.0):
     return rod, stiffness, ei, slender_body_drag(1e-3, length, rod.section.diameter)
 
 
-def free_chain_mean_square(l_over_lp, dt_factor, steps, seed, realizations=16, **step):
+def free_chain_mean_square(l_over_lp, dt_factor, steps, seed, realizations=16,
+                           rotational_drag_factor=100.0, **step):
     """<R^2> of the free rod (N = 10, L = 2 um) through the compiled chain-proposal step at
-    dt = dt_factor/lambda_1, rotational drag 100 zeta l0^2/12, ``realizations`` runs of
-    ``steps`` steps from exact draws; ``step``: more BrownianRod3D arguments.
+    dt = dt_factor/lambda_1, rotational drag ``rotational_drag_factor`` zeta l0^2/12 (None:
+    the section's own spin drag 4 pi eta r^2, :func:`polyfem.rod3d.brownian.rotational_drag`),
+    ``realizations`` runs of ``steps`` steps from exact draws; ``step``: more BrownianRod3D
+    arguments.
     Returns (mean, SE over realizations, exact discrete chain, continuum WLC, acceptance)."""
     length, n = 2.0, 10
     rod, stiffness, ei, zeta = flexible_free_rod(l_over_lp, n, length)
@@ -38,8 +41,9 @@ def free_chain_mean_square(l_over_lp, dt_factor, steps, seed, realizations=16, *
     for ss in np.random.SeedSequence(seed).spawn(realizations):
         rng = np.random.default_rng(ss)
         x, q = sample_states(rod, KT, 1, rng)
-        bd = BrownianRod3D(rod, KT, dt, seed=rng,
-                           rotational_drag_per_length=100 * zeta * l0 ** 2 / 12, **step)
+        drag = (None if rotational_drag_factor is None
+                else rotational_drag_factor * zeta * l0 ** 2 / 12)
+        bd = BrownianRod3D(rod, KT, dt, seed=rng, rotational_drag_per_length=drag, **step)
         _, r2 = bd.run(RodState(np.ascontiguousarray(x[0]), np.ascontiguousarray(q[0])), steps,
                        observe=lambda s: np.sum((s.positions[-1] - s.positions[0]) ** 2))
         per.append(r2.mean())

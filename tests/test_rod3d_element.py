@@ -143,27 +143,35 @@ def test_element_energy_depends_on_the_relative_rotation_only_through_log():
         assert e == pytest.approx(STIFF[3] * a * a / (2 * 0.5), rel=1e-12)
 
 
-def test_chain_coordinates_tangent_maps_and_exact_reverse_increment():
+@pytest.mark.parametrize("anchored", [False, True])
+def test_chain_coordinates_tangent_maps_and_exact_reverse_increment(anchored):
     """T^-1 T = I; T is the derivative of the chain increment map (central differences);
-    the increment -dz from y returns exactly to x (the chain proposal's reverse move)."""
+    the increment -dz from y returns exactly to x (the chain proposal's reverse move); with
+    an anchor point (weights a, the free rods' centroid) the anchor moves by exactly u_a."""
     from polyfem.rod3d.chain_coordinates import apply_chain_increment, chain_geometry
 
     rng = np.random.default_rng(8)
     x, q = random_state(6, rng, bend=0.5, noise=0.03)
     l0 = np.full(5, 0.3)
+    a = None
+    if anchored:
+        a = np.array([0.5, 1, 1, 1, 1, 0.5]) / 5.0
     geo = chain_geometry(x, q, l0)
     u0, th, dg = rng.normal(size=3), 0.3 * rng.normal(size=(6, 3)), 0.05 * rng.normal(size=(5, 3))
-    back = geo.to_chain(geo.to_nodes(u0, th, dg))
+    back = geo.to_chain(geo.to_nodes(u0, th, dg, a), a)
     assert back[0] == pytest.approx(u0) and back[1] == pytest.approx(th)
     assert back[2] == pytest.approx(dg, abs=1e-12)
     eps = 1e-6
-    xp, qp = apply_chain_increment(x, q, geo, eps * u0, eps * th, eps * dg)
-    xm, qm = apply_chain_increment(x, q, geo, -eps * u0, -eps * th, -eps * dg)
-    dq = geo.to_nodes(u0, th, dg)
+    xp, qp = apply_chain_increment(x, q, geo, eps * u0, eps * th, eps * dg, a)
+    xm, qm = apply_chain_increment(x, q, geo, -eps * u0, -eps * th, -eps * dg, a)
+    dq = geo.to_nodes(u0, th, dg, a)
     assert (xp - xm) / (2 * eps) == pytest.approx(dq[:, :3], abs=1e-7)
-    xy, qy = apply_chain_increment(x, q, geo, u0, th, dg)
+    xy, qy = apply_chain_increment(x, q, geo, u0, th, dg, a)
+    if anchored:
+        assert np.abs(a @ xy - (a @ x + u0)).max() < 1e-14
+        assert np.abs(a @ dq[:, :3] - u0).max() < 1e-14
     gy = chain_geometry(xy, qy, l0)
-    xb, qb = apply_chain_increment(xy, qy, gy, -u0, -th, -dg)
+    xb, qb = apply_chain_increment(xy, qy, gy, -u0, -th, -dg, a)
     assert np.abs(xb - x).max() < 1e-13
     assert np.abs(np.abs(np.sum(qb * q, axis=1)) - 1).max() < 1e-13
 

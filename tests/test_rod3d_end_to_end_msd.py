@@ -236,7 +236,8 @@ def test_3d_summary_holds_the_end_to_end_msd_against_the_discrete_rod(tmp_path):
     where the two agree to 2 %), within 4 SE from 1 tau_c on (SE 10-25 %, a display check),
     and at 0.1 tau_c (SE ~3 %), the response taking the run's few rejections as random steps
     without motion. The theory's plateau is the sum of both planes. With the spin drag at
-    tau_c/50 the step accepts 0.84, where the rejected steps are not random
+    tau_c/5 the step accepts 0.91 (at tau_c/50 0.98; 0.84 there with the chain anchored at
+    node 0 instead of its centroid), where the rejected steps are not random
     (compare.RANDOM_REJECTION_MIN_ACCEPTANCE): the MSD is shown with no theory, and the note
     says why. Above L/lp = 0.03 (E 1300-fold lower) the MSD is shown with no theory."""
     from polyfem.run import run_scene
@@ -259,10 +260,10 @@ def test_3d_summary_holds_the_end_to_end_msd_against_the_discrete_rod(tmp_path):
     assert acceptance > 0.98 and f"acceptance {acceptance:.4g}" in disc[0]["note"]
     for r in disc:
         assert abs(r["z"]) < 4, r
-    spin = run_scene(FREE_MICROTUBULE_3D.replace('duration = "40 tau"', 'duration = "4 tau"'),
-                     tmp_path / "spin.h5")
+    spin = run_scene(FREE_MICROTUBULE_3D.replace('duration = "40 tau"', 'duration = "4 tau"')
+                     .replace('dt = "tau/50"', 'dt = "tau/5"'), tmp_path / "spin.h5")
     acceptance = spin["work"]["acceptance_rate"]
-    assert 0.8 < acceptance < 0.9
+    assert 0.85 < acceptance < 0.95
     rows = [r for r in spin["comparison"] if r["quantity"].startswith("MSD(")]
     assert rows and all(r["theory"] is None and f"accepted {acceptance:.3g}" in r["note"]
                         for r in rows), rows

@@ -322,16 +322,32 @@ def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
 
 
 @_jit
-def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
+def _place_anchor(x, xy, anchor, ua):
+    """Translate xy (n, 3) so that sum a_i xy_i = sum a_i x_i + u_a (``anchor`` = a)."""
+    n = x.shape[0]
+    for k in range(3):
+        sh = ua[k]
+        for i in range(n):
+            sh += anchor[i] * x[i, k]
+        for i in range(n):
+            sh -= anchor[i] * xy[i, k]
+        for i in range(n):
+            xy[i, k] += sh
+
+
+@_jit
+def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u, anchor, max_turn,
                fx, jchol_x, schol_x, geo_x, scal_x,
                xy, qy, fy, jmat_y, jchol_y, schol_y, geo_y, scal_y, kmat_y, strains, out):
     """One chain-proposal step. ``geo_*`` = (triads, chords, mchords, spin) tuples,
     ``scal_*`` = [U, log det J, log det Sigma]. ``c`` is the friction in lower band
     storage: one row (isotropic, constant) or three (anisotropic: recomputed at y from qy,
     nodal lengths ``w`` and ``drag`` = (zeta_perp, zeta_par, zeta_r), :func:`friction_band`).
+    ``anchor`` (n,): the weights a of the chain's anchor point (:mod:`chain_coordinates`;
+    a = e_0 is node 0, bitwise the node-0 map).
     On return out[0] = log a; the result is
     1 (accepted: the y arrays hold the new state and its caches), 0 (rejected),
-    -1 (a node turned by more than pi/2), -2 (a factorisation failed)."""
+    -1 (a node turned by more than ``max_turn``, rad), -2 (a factorisation failed)."""
     n = x.shape[0]
     n_el = n - 1
     m = xi.shape[0]
@@ -354,7 +370,7 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
         for k in range(3):
             theta[i, k] = dq[6 * i + 3 + k]
             tn += theta[i, k] ** 2
-        if tn > (0.5 * math.pi) ** 2:
+        if tn > max_turn * max_turn:
             out[0] = -np.inf
             return -1
     dg = np.empty((n_el, 3))
@@ -375,11 +391,18 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
             for i in range(3):
                 s += tri_x[e, i, k] * dd[i]
             dg[e, k] = s / l0[e]
-    # apply: rotations, material chords, rebuild positions from node 0
+    # the anchor's increment u_a = sum_i a_i u_i
+    ua = np.zeros(3)
+    for i in range(n):
+        for k in range(3):
+            ua[k] += anchor[i] * dq[6 * i + k]
+    # apply: rotations, material chords, rebuild positions from node 0 at x_0 + u_a, then
+    # translate so that the anchor point moves by u_a
     x0y = np.empty(3)
     for k in range(3):
-        x0y[k] = x[0, k] + dq[k]
+        x0y[k] = x[0, k] + ua[k]
     apply_chain_increment(x0y, q, mc_x, l0, theta, dg, xy, qy)
+    _place_anchor(x, xy, anchor, ua)
     # evaluate y
     if c.shape[0] > 1:
         friction_band(qy, w, drag, s0, c)
@@ -402,7 +425,7 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
         for k in range(3):
             back[6 * i + 3 + k] = -theta[i, k]
     for k in range(3):
-        back[k] = -dq[k]
+        back[k] = -ua[k]
     for e in range(n_el):
         for i in range(3):
             s = -theta[e, i]
@@ -415,6 +438,13 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u,
             for k in range(3):
                 s += tri_y[e, i, k] * dg[e, k]
             back[6 * (e + 1) + i] = back[6 * e + i] + cr[i] - l0[e] * s
+    # the reverse increment's anchor moves by -u_a
+    for k in range(3):
+        sh = -ua[k]
+        for i in range(n):
+            sh -= anchor[i] * back[6 * i + k]
+        for i in range(n):
+            back[6 * i + k] += sh
     bf = np.empty(m)
     for j in range(m):
         bf[j] = back[s0 + j]

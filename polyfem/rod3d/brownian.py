@@ -52,7 +52,7 @@ from scipy.linalg import cho_solve_banded, cholesky_banded, lu_factor, lu_solve
 from scipy.linalg.lapack import dgbtrf, dgbtrs
 
 from ..errors import ParameterError, check_real
-from .chain_coordinates import apply_chain_increment, chain_geometry
+from .chain_coordinates import MAX_TURN, apply_chain_increment, chain_geometry
 from .friction import band_matvec as _sym_band_matvec
 from .friction import friction_band
 from .hinged_chart import HingedChart
@@ -62,10 +62,12 @@ from .rod import Rod3D, RodState, restrict_band
 from .rotations import left_jacobian
 
 __all__ = ["BrownianRod3D", "StepStatistics", "slender_body_drag", "rotational_drag",
-           "PROPOSALS"]
+           "PROPOSALS", "CHAIN_ANCHORS"]
 
 #: the proposals of :class:`BrownianRod3D` (its ``proposal`` parameter)
 PROPOSALS = ("auto", "chain", "hinged-chain", "hinged-manifold", "newton")
+#: the anchors of the chain proposal (:class:`BrownianRod3D` ``chain_anchor``)
+CHAIN_ANCHORS = ("auto", "centroid", "node0")
 
 log = logging.getLogger(__name__)
 KL = BANDWIDTH
@@ -90,8 +92,8 @@ class StepStatistics:
     newton_failures: int = 0
     newton_iterations: int = 0
     reverse_failures: int = 0
-    #: chain proposals that turned a node by more than pi/2 (the manifold step: more than
-    #: its max_turn, 0.9 pi) (rejected)
+    #: chain and manifold proposals that turned a node by more than
+    #: ``max_turn`` (default 0.9 pi) (rejected)
     chart_rejections: int = 0
     log_accept: list = field(default_factory=list)
 
@@ -159,6 +161,15 @@ class BrownianRod3D:
         beta of the manifold step's metric (:mod:`hinged_manifold`): 0 (default)
         projects onto the hinged states by turning the nodes only, 1 along the
         Euclidean normal of the increments, which also stretches the chords.
+    chain_anchor : {"auto", "centroid", "node0"}
+        Chain proposal: the point that places the rebuilt chain (:mod:`chain_coordinates`,
+        "Anchor"). "centroid": the friction-weighted centroid (nodal lengths; free ends
+        only); "node0": the first node; "auto": "centroid" for free ends, else "node0".
+        Both are exact; the centroid accepts more (docs/model3d.md section 3).
+    max_turn : float
+        Chain and manifold proposals: the largest node turn of an increment, rad, in
+        (0, pi) (default :data:`chain_coordinates.MAX_TURN`, 0.9 pi); beyond it a
+        proposal is rejected (outside the chart of one step).
     """
 
     def __init__(self, rod: Rod3D, kT: float, time_step: float, viscosity: float = 1e-3,
@@ -166,7 +177,8 @@ class BrownianRod3D:
                  rotational_drag_per_length: Optional[float] = None, loads=None, seed=0,
                  newton_tol: float = 1e-9, max_newton: int = 40, reverse_check: bool = False,
                  proposal: str = "auto", compiled: bool = True, friction: str = "isotropic",
-                 parallel_drag_ratio: float = 0.5, manifold_chord_weight: float = 0.0):
+                 parallel_drag_ratio: float = 0.5, manifold_chord_weight: float = 0.0,
+                 chain_anchor: str = "auto", max_turn: float = MAX_TURN):
         self.rod = rod
         self.kT = check_real("kT", kT, low=0.0, low_open=True, unit="pN um")
         self.h = check_real("time_step", time_step, low=0.0, low_open=True, unit="s")
@@ -219,6 +231,21 @@ class BrownianRod3D:
         if proposal == "auto":
             proposal = "chain" if chain_ok else ("hinged-manifold" if hinged_ok else "newton")
         self.proposal = proposal
+        if chain_anchor not in CHAIN_ANCHORS:
+            raise ParameterError("chain_anchor must be one of "
+                                 + ", ".join(map(repr, CHAIN_ANCHORS)) + f"; got {chain_anchor!r}")
+        if chain_anchor == "auto":
+            chain_anchor = "centroid" if rod.fixed_dofs.size == 0 else "node0"
+        if chain_anchor == "centroid" and rod.fixed_dofs.size:
+            raise ParameterError("chain_anchor 'centroid' needs free ends (a held node 0 "
+                                 f"anchors the chain); boundary is {rod.boundary!r}")
+        #: the chain's anchor ("centroid" or "node0") and its weights a (n,), None for
+        #: node 0 (:mod:`chain_coordinates`)
+        self.chain_anchor = chain_anchor
+        self.anchor_weights = w / w.sum() if chain_anchor == "centroid" else None
+        #: the largest node turn of a chain or manifold increment (rad)
+        self.max_turn = check_real("max_turn", max_turn, low=0.0, high=math.pi,
+                                   low_open=True, high_open=True)
         self._chart: Optional[HingedChart] = None
         self._manifold: Optional[HingedManifold] = None
         #: beta of the manifold step's metric (:mod:`hinged_manifold`)
@@ -315,7 +342,8 @@ class BrownianRod3D:
                 if self._manifold is None:
                     self._manifold = HingedManifold(self.rod.element_lengths, state.positions[0],
                                                     chord_weight=self.manifold_chord_weight,
-                                                    compiled=self.compiled)
+                                                    compiled=self.compiled,
+                                                    max_turn=self.max_turn)
                 c.manifold_point = self._manifold.point(state.positions, state.quaternions)
             else:
                 if self._chart is None:
@@ -493,18 +521,20 @@ class BrownianRod3D:
         uniform, eta, dq_free = self._linear_increment(cx)
         dq = np.zeros(self.rod.n_dofs)
         dq[self.free] = dq_free
-        u0, theta, dg = cx.geometry.to_chain(dq)
-        if np.max(np.linalg.norm(theta, axis=1)) > 0.5 * math.pi:
+        anchor = self.anchor_weights
+        u0, theta, dg = cx.geometry.to_chain(dq, anchor)
+        if np.max(np.linalg.norm(theta, axis=1)) > self.max_turn:
             self.stats.chart_rejections += 1   # outside the chart of the step: reject
             return x
-        xy, qy = apply_chain_increment(x.positions, x.quaternions, cx.geometry, u0, theta, dg)
+        xy, qy = apply_chain_increment(x.positions, x.quaternions, cx.geometry, u0, theta, dg,
+                                       anchor)
         y = RodState(xy, qy)
         try:
             cy = self._evaluate(y)
         except (np.linalg.LinAlgError, ValueError):
             self.stats.newton_failures += 1   # matrices not factorisable at y: reject
             return x
-        back = cy.geometry.to_nodes(-u0, -theta, -dg).reshape(-1)[self.free]
+        back = cy.geometry.to_nodes(-u0, -theta, -dg, anchor).reshape(-1)[self.free]
         return self._metropolis_test(x, y, cy, self._chain_log_ratio(cx, cy, back, eta),
                                      uniform)
 
@@ -611,6 +641,11 @@ class BrownianRod3D:
         self._cfriction = np.ascontiguousarray(self.friction_band(state))
         self._drag = np.array([self.translational_drag, self.parallel_drag,
                                self.rotational_drag])
+        if self.anchor_weights is None:
+            self._anchor = np.zeros(n)
+            self._anchor[0] = 1.0
+        else:
+            self._anchor = np.ascontiguousarray(self.anchor_weights)
         ok, lj, ls = stepper.factor_step_matrices(self._kmat, s0, self._cfriction, self.h,
                                                   self.kT, bx["jmat"], bx["jchol"], bx["schol"])
         if not ok:
@@ -635,9 +670,10 @@ class BrownianRod3D:
         code = stepper.chain_step(
             bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction,
             self._node_lengths, self._drag, self.loads,
-            self.h, self.kT, self._s0, xi, uniform, bx["f"], bx["jchol"], bx["schol"],
-            bx["geo"], bx["scal"], by["x"], by["q"], by["f"], by["jmat"], by["jchol"],
-            by["schol"], by["geo"], by["scal"], self._kmat, self._strains, self._out)
+            self.h, self.kT, self._s0, xi, uniform, self._anchor, self.max_turn, bx["f"],
+            bx["jchol"], bx["schol"], bx["geo"], bx["scal"], by["x"], by["q"], by["f"],
+            by["jmat"], by["jchol"], by["schol"], by["geo"], by["scal"], self._kmat,
+            self._strains, self._out)
         if code == -1:
             self.stats.chart_rejections += 1
         elif code == -2:

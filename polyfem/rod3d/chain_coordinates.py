@@ -17,7 +17,15 @@ Increments: dz = (u_0, theta_i spatial spins, dg_e). The tangent map T = dq/dz
     T:     u_{e+1} - u_e = omega_r,e x d_e + l0 R_r,e dg_e
     T^-1:  dg_e = R_r,e^T (u_{e+1} - u_e + d_e x omega_r,e)/l0
 
-(docs/model3d.md section 3).
+*Anchor.* The chain is placed by an anchor point x_a = sum_i a_i x_i with fixed weights
+a_i (sum 1) instead of node 0: for fixed rotations (x_a, g) -> x is still linear with a
+constant determinant, so the measure statement above holds for any fixed a. a = e_0
+(``anchor=None``) is node 0, which must be used when node 0 is held (grafted, hinged);
+free rods use the friction-weighted centroid, a_i proportional to the nodal lengths:
+the chain map's second-order position error (chords carried by finitely turned triads),
+which the reverse proposal density sees in the friction metric, is then centred, i.e.
+shifted by the translation that minimises its friction-weighted square, instead of
+growing from one end (docs/model3d.md section 3, with the measured acceptance).
 """
 from __future__ import annotations
 
@@ -34,7 +42,12 @@ from .rotations import (
     rotation_matrix,
 )
 
-__all__ = ["ChainGeometry", "chain_geometry", "apply_chain_increment"]
+__all__ = ["ChainGeometry", "chain_geometry", "apply_chain_increment", "MAX_TURN"]
+
+#: the largest node turn |theta_i| of a chain increment (rad); a proposal beyond it is
+#: rejected (outside the chart of one step). Below pi exp is one-to-one on a node's
+#: increment, so every state has one preimage and -theta_i from y is the exact inverse.
+MAX_TURN = 0.9 * np.pi
 
 
 def _cross(a, b):
@@ -57,23 +70,29 @@ class ChainGeometry:
     spin_maps: np.ndarray
     l0: np.ndarray
 
-    def to_chain(self, dq):
-        """T^-1: node increments (n, 6) -> (u_0 (3,), theta (n, 3), dg (N, 3))."""
+    def to_chain(self, dq, anchor=None):
+        """T^-1: node increments (n, 6) -> (u_a (3,), theta (n, 3), dg (N, 3)); u_a the
+        increment of the anchor point (module docstring: ``anchor`` the weights a (n,),
+        None for node 0)."""
         dq = np.asarray(dq, float).reshape(-1, 6)
         u, th = dq[:, :3], dq[:, 3:]
         om = th[:-1] + np.einsum("eij,ej->ei", self.spin_maps, th[1:] - th[:-1])
         dd = u[1:] - u[:-1] + _cross(self.chords, om)
         dg = np.einsum("eji,ej->ei", self.triads, dd) / self.l0[:, None]
-        return u[0].copy(), th.copy(), dg
+        ua = u[0].copy() if anchor is None else np.asarray(anchor, float) @ u
+        return ua, th.copy(), dg
 
-    def to_nodes(self, u0, theta, dg):
-        """T: chain increments -> node increments (n, 6)."""
+    def to_nodes(self, ua, theta, dg, anchor=None):
+        """T: chain increments -> node increments (n, 6) (``anchor`` as in
+        :meth:`to_chain`)."""
         om = theta[:-1] + np.einsum("eij,ej->ei", self.spin_maps, theta[1:] - theta[:-1])
         dd = _cross(om, self.chords) + self.l0[:, None] * np.einsum("eij,ej->ei",
                                                                       self.triads, dg)
         u = np.empty((theta.shape[0], 3))
-        u[0] = u0
-        u[1:] = u0 + np.cumsum(dd, axis=0)
+        u[0] = ua
+        u[1:] = ua + np.cumsum(dd, axis=0)
+        if anchor is not None:
+            u += ua - np.asarray(anchor, float) @ u
         return np.concatenate([u, theta], axis=1)
 
 
@@ -101,9 +120,12 @@ def chain_geometry(positions, quaternions, element_lengths) -> ChainGeometry:
     return ChainGeometry(rr, d, g, m, l0)
 
 
-def apply_chain_increment(positions, quaternions, geometry: ChainGeometry, u0, theta, dg):
-    """The state reached by the chain increment: x_0 + u_0, exp(theta_i) q_i, g + dg, and
-    positions rebuilt from node 0. Returns (positions, quaternions)."""
+def apply_chain_increment(positions, quaternions, geometry: ChainGeometry, u0, theta, dg,
+                          anchor=None):
+    """The state reached by the chain increment: exp(theta_i) q_i, g + dg, the positions
+    rebuilt from node 0 at x_0 + u_0 and, with weights ``anchor`` (module docstring),
+    translated so that the anchor point moves by u0: sum a_i y_i = sum a_i x_i + u0.
+    Returns (positions, quaternions)."""
     q = quaternion_multiply(exp_quaternion(theta), quaternions)
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     _, qm, _ = _midpoint(q)
@@ -113,4 +135,7 @@ def apply_chain_increment(positions, quaternions, geometry: ChainGeometry, u0, t
     x = np.empty_like(np.asarray(positions, float))
     x[0] = positions[0] + u0
     x[1:] = x[0] + np.cumsum(d, axis=0)
+    if anchor is not None:
+        a = np.asarray(anchor, float)
+        x += (a @ positions + u0) - a @ x
     return np.ascontiguousarray(x), np.ascontiguousarray(q)

@@ -58,7 +58,7 @@ from typing import Optional
 
 import numpy as np
 
-from .chain_coordinates import ChainGeometry, apply_chain_increment, chain_geometry
+from .chain_coordinates import MAX_TURN, ChainGeometry, apply_chain_increment, chain_geometry
 from .rotations import hat_batch
 
 __all__ = ["HingedManifold", "ManifoldPoint", "MAX_TURN", "describe"]
@@ -67,8 +67,6 @@ __all__ = ["HingedManifold", "ManifoldPoint", "MAX_TURN", "describe"]
 PROJECTION_TOLERANCE = 1e-13
 #: max |x' - x| of the reverse check, per max(L, 1 um)
 RETURN_TOLERANCE = 1e-9
-#: the default bound on a node turn of an increment (rad)
-MAX_TURN = 0.9 * np.pi
 
 
 def describe(chord_weight: float = 0.0) -> str:
