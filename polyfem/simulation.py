@@ -123,7 +123,9 @@ class Simulation:
             "newton_per_step": newton / max(steps, 1),
             "rejected_solves": sum(int(r.get("stats.rejected_solves", 0)) for r in results),
             "integrator": type(self.model.integrator).__name__,
-            "integrator_settings": self.model.integrator.describe(),
+            "integrator_settings": {**self.model.integrator.describe(),
+                                    **({"chain_anchor": self.model.chain_anchor}
+                                       if self.model.chain_anchor else {})},
             "drag": self.model.drag.describe(),
             "acceptance_rate": 1.0 - sum(int(r.get("stats.metropolis_rejections", 0))
                                          for r in results) / max(steps, 1),

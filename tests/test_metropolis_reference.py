@@ -36,8 +36,11 @@ def _model(boundary, length_over_lp, loads=False):
                             loads=f)
 
 
-@pytest.mark.parametrize("boundary,ratio,loads", [("free", 2.0, False), ("grafted", 0.5, True)])
+@pytest.mark.parametrize("boundary,ratio,loads", [("free", 3.0, False), ("grafted", 0.5, True)])
 def test_compiled_chain_step_follows_the_numpy_twin(boundary, ratio, loads):
+    """Step by step from the compiled kernel's own state (so that the two do not drift
+    apart by round-off, which the stiff axial modes amplify to ~1e-9 L per step): the same
+    proposal (1e-9 L) and the same accept/reject decision, 60 steps with both outcomes."""
     model = _model(boundary, ratio, loads)
     assert model.strain_proposal
     fil = model.filament
@@ -49,26 +52,25 @@ def test_compiled_chain_step_follows_the_numpy_twin(boundary, ratio, loads):
     c = band_to_dense(model.drag_band)
     q = r.q[None].copy()
     fq = r.fq[None].copy()
-    counters = np.zeros((1, metropolis.N_COUNTERS), np.int64)
-    records = np.zeros((1, steps, fil.n_dofs))
-    status = np.zeros(1, np.int64)
     integ = model.integrator
-    metropolis.run_block(q, fq, counters, noise, dt, KT, model.loads, model.drag_band,
-                         model.noise_band, model.element_factors, model.anisotropy, model.free,
-                         fil.element_lengths, fil.params, fil.law.response, fil.measure_code,
-                         1e-6, 1e-6, 1.0, integ.max_newton, integ.max_safeguarded,
-                         integ.residual_tolerance, False, True, 1,
-                         np.arange(fil.n_dofs), records, status)
-    x = r.q.copy()
     accepted = 0
     for k in range(steps):
-        x, ok, log_a = chain_step(fil, c, model.loads, KT, dt, x, noise[0, k])
+        start = q[0].copy()
+        counters = np.zeros((1, metropolis.N_COUNTERS), np.int64)
+        records = np.zeros((1, 1, fil.n_dofs))
+        status = np.zeros(1, np.int64)
+        metropolis.run_block(q, fq, counters, noise[:, k:k + 1], dt, KT, model.loads,
+                             model.drag_band, model.noise_band, model.element_factors,
+                             model.anisotropy, model.free, fil.element_lengths, fil.params,
+                             fil.law.response, fil.measure_code, 1e-6, 1e-6, 1.0,
+                             integ.max_newton, integ.max_safeguarded, integ.residual_tolerance,
+                             False, True, 1, np.arange(fil.n_dofs), records, status)
+        x, ok, log_a = chain_step(fil, c, model.loads, KT, dt, start, noise[0, k])
+        assert ok == (counters[0, metropolis.C_REJECT] == 0), (k, log_a)
         accepted += ok
-        np.testing.assert_allclose(records[0, k], x, rtol=0, atol=1e-9 * fil.length)
-    rejected = counters[0, metropolis.C_REJECT]
-    assert rejected == steps - accepted
+        np.testing.assert_allclose(records[0, 0], x, rtol=0, atol=1e-9 * fil.length)
     # a real test of the accept/reject branch: both happen
-    assert 0 < accepted < steps
+    assert 0 < accepted < steps, accepted
 
 
 @pytest.mark.parametrize("boundary", ["free", "grafted"])

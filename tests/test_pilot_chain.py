@@ -28,10 +28,10 @@ end_to_end_msd = {}
 """ + ACTIN_TOML
 
 FREE_FLEXIBLE_2D = """
-title = "free actin 2-D, L = 10 lp, N = 40, Metropolis"
+title = "free actin 2-D, L = 30 lp, N = 60, Metropolis"
 [filament]
-length = 170.0
-elements = 40
+length = 510.0
+elements = 60
 [boundary]
 kind = "free"
 [run]
@@ -47,30 +47,34 @@ end_to_end_msd = {}
 
 
 def test_a_2d_chain_step_that_would_not_move_is_refused(tmp_path, capsys, monkeypatch):
-    """Free, L = 10 lp, N = 40, tau_c/1000, 'metropolis': the chain proposal accepts none
-    of the pilot's 50 steps. `run` and `check` refuse it in one line, exit 2, no file. The
-    claim, with the guard off: a realization (5000 steps of equilibration, 100 recorded)
-    accepts 37 of its 5100 steps (0.007)."""
+    """Free, L = 30 lp, N = 60, tau_c/1000, 'metropolis': the chain proposal accepts none
+    of the pilot's 50 steps (L = 10 lp, N = 40 accepted 0 with the chain anchored at node
+    0 and accepts 0.06 with the centroid anchor). `run` and `check` refuse it in one line,
+    exit 2, no file. The claim, with the guard off: a realization (5000 steps of
+    equilibration, 100 recorded) accepts 0.08 of its 5100 steps (0.007 with the node-0
+    anchor), i.e. it is all but frozen; the acceptance depends on the state (50 steps
+    from exact draws of seeds 0-5: 0, 0, 0.18, 0.10, 0, 0.08), and the pilot's seed-0
+    state is one of the stuck ones."""
     from polyfem.scene import build_task, builders, parse_scene
 
     path, out = tmp_path / "stuck.toml", tmp_path / "stuck.h5"
     path.write_text(FREE_FLEXIBLE_2D)
     err = refused_line(path, out, capsys)
-    assert "a pilot of 50 Metropolis steps of the chain proposal (free ends, L/lp = 10, " \
-           "N = 40)" in err, err
+    assert "a pilot of 50 Metropolis steps of the chain proposal (free ends, L/lp = 30, " \
+           "N = 60)" in err, err
     assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
     monkeypatch.setattr(builders, "metropolis_pilot_advice", lambda point, model, initial: None)
     r = build_task(parse_scene(FREE_FLEXIBLE_2D.replace('"0.01 tau"', '"0.1 tau"'))
                    .points[0]).run(0, np.random.SeedSequence(2))
     steps, rejected = int(r["stats.steps"]), int(r["stats.metropolis_rejections"])
-    assert steps == 5100 and steps - rejected < 0.01 * steps, (steps, rejected)
+    assert steps == 5100 and steps - rejected < 0.15 * steps, (steps, rejected)
 
 
 def test_a_3d_chain_step_with_low_acceptance_is_warned_with_the_twist_time(caplog):
     """Free actin in 3-D, L = 0.6 lp, N = 30, tau_c/1000, spin drag: the pilot accepts
-    ~0.02 (docs/model3d.md section 3.2: 0.010 in 2000 steps); building the point warns,
-    naming the twist relaxation time zeta_r l0^2/GJ against run.dt. The L = 4 lp, N = 20
-    rod accepts none and is refused."""
+    0.34 (docs/model3d.md section 3: 0.28 in 2000 steps; 0.010 with the chain anchored at
+    node 0); building the point warns, naming the twist relaxation time zeta_r l0^2/GJ
+    against run.dt. The L = 4 lp, N = 40 rod accepts none and is refused."""
     from polyfem.errors import ParameterError
     from polyfem.scene import build_task, builders3d, parse_scene
 
@@ -91,7 +95,7 @@ def test_a_3d_chain_step_with_low_acceptance_is_warned_with_the_twist_time(caplo
         pytest.approx(tau_tw, rel=1e-9)
     assert "rejected steps do not move" in lines[0]
     stiff = FREE_ACTIN_3D.replace("length = 10.2", "length = 68.0").replace(
-        "elements = 30", "elements = 20")
+        "elements = 30", "elements = 40")
     with pytest.raises(ParameterError, match="accepted 0.00 of them: the run would record"):
         build_task(parse_scene(stiff).points[0])
 
@@ -123,7 +127,7 @@ tip = {}
 
 
 @pytest.mark.parametrize("text", [FREE_ACTIN_3D, FREE_FLEXIBLE_2D.replace(
-    "length = 170.0", "length = 10.2").replace("elements = 40", "elements = 10")],
+    "length = 510.0", "length = 10.2").replace("elements = 60", "elements = 10")],
     ids=["3d", "2d"])
 def test_the_chain_pilot_leaves_the_run_bitwise_unchanged(text, monkeypatch):
     """The pilot steps a model of its own (seed 0) before the run: a realization afterwards

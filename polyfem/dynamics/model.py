@@ -166,6 +166,11 @@ class BrownianFilament:
         #: the chain-coordinate proposal needs every fixed DOF on node 0 (free, grafted)
         self.strain_proposal = bool(self.metropolis and np.all(fixed < 3)
                                     and getattr(self.integrator, "proposal", "auto") != "cartesian")
+        #: where the chain proposal places the rebuilt chain (docs/model.md 10.1): the
+        #: friction-weighted centroid for free ends, node 0 where node 0 is held
+        self.chain_anchor = (None if not self.strain_proposal else
+                             "friction-weighted centroid (nodal lengths)" if fixed.size == 0
+                             else "node 0")
         n = filament.n_dofs
         self.loads = np.zeros(n) if loads is None else np.ascontiguousarray(loads, float)
         if self.loads.shape != (n,):

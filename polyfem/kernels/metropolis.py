@@ -245,6 +245,50 @@ def strain_increment(y, x, l0, cy, sy, cx, sx, out):
 
 
 @njit(cache=True, nogil=True)
+def anchor_weights(l0, out):
+    """out (n_nodes,) = a_i = l_i / L, the nodal lengths over the length: the weights of
+    the free chain's anchor point, its friction-weighted centroid (docs/model.md 10.1)."""
+    nn = l0.shape[0] + 1
+    for i in range(nn):
+        out[i] = 0.0
+    total = 0.0
+    for e in range(nn - 1):
+        out[e] += 0.5 * l0[e]
+        out[e + 1] += 0.5 * l0[e]
+        total += l0[e]
+    for i in range(nn):
+        out[i] /= total
+
+
+@njit(cache=True, nogil=True)
+def place_anchor(x, dq, a, y):
+    """Translate the positions of y (rebuilt from node 0) so that the anchor point moves by
+    the anchor's increment: sum_i a_i y_i = sum_i a_i (x_i + dq_i) (``a`` the weights)."""
+    for k in range(2):
+        t = 0.0
+        for i in range(a.shape[0]):
+            t += a[i] * (x[3 * i + k] + dq[3 * i + k])
+        for i in range(a.shape[0]):
+            t -= a[i] * y[3 * i + k]
+        for i in range(a.shape[0]):
+            y[3 * i + k] += t
+
+
+@njit(cache=True, nogil=True)
+def anchor_increment(y, x, a, out):
+    """Translate the position increments of ``out`` (the reverse increment y -> x built from
+    node 0) so that the anchor point moves back: sum_i a_i out_i = sum_i a_i (x_i - y_i)."""
+    for k in range(2):
+        t = 0.0
+        for i in range(a.shape[0]):
+            t += a[i] * (x[3 * i + k] - y[3 * i + k])
+        for i in range(a.shape[0]):
+            t -= a[i] * out[3 * i + k]
+        for i in range(a.shape[0]):
+            out[3 * i + k] += t
+
+
+@njit(cache=True, nogil=True)
 def polar_update(x, dq, l0, out):
     """out = the increment dq taken along the polar chain coordinates: node 0's position
     and every section rotation psi linearly, every chord's angle phi_e and length
@@ -558,7 +602,10 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     reverse increment is dq' = :func:`strain_increment` (y -> x). For a linear model
     with a constant friction metric this is exact (accept rate 1); the rest is
     corrected by Metropolis-Hastings (module docstring). Valid when the fixed DOFs all
-    belong to node 0 (free, grafted), which the caller checks.
+    belong to node 0 (free, grafted), which the caller checks. With free ends r_0 is
+    replaced by the anchor point sum_i a_i r_i, the friction-weighted centroid
+    (:func:`anchor_weights`, :func:`place_anchor`, :func:`anchor_increment`): the same
+    constant Jacobian, fewer rejections (docs/model.md 10.1).
     """
     n = q.shape[1]
     nsteps = noise.shape[1]
@@ -569,6 +616,13 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     jac_y = np.zeros((6, n))
     dq = np.zeros(n)
     h = dt
+    # free ends: the chain is placed by its friction-weighted centroid (docs/model.md 10.1)
+    anchored = True
+    for i in range(n):
+        if not free[i]:
+            anchored = False
+    anchor = np.zeros(nel + 1)
+    anchor_weights(l0, anchor)
     status[b] = STATUS_OK
     x = q[b]
     fx = fq[b]
@@ -599,6 +653,8 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         else:
             _curvilinear_update(x, dq, 1.0, l0, free, y, cpb, spb, cn, sn)
             logj_y = 0.0
+        if anchored:
+            place_anchor(x, dq, anchor, y)
         counters[b, C_NEWTON] += 1
         accept = False
         uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
@@ -613,6 +669,8 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                 polar_increment(y, x, tmp2)
             else:
                 strain_increment(y, x, l0, cn, sn, cpb, spb, tmp2)
+            if anchored:
+                anchor_increment(y, x, anchor, tmp2)
             for i in range(n):
                 if not free[i]:
                     tmp2[i] = 0.0

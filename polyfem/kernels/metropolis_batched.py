@@ -57,6 +57,7 @@ from .metropolis import (
     N_COUNTERS,
     STATUS_FAILED,
     STATUS_OK,
+    anchor_weights,
     log_det_finish,
     log_det_node_wild,
     log_det_step,
@@ -625,6 +626,52 @@ def _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, out):
 
 
 @njit(**_opts)
+def _place_anchor(x, dq, a, nl, y):
+    """metropolis.place_anchor lane by lane: sum_i a_i y_i = sum_i a_i (x_i + dq_i)."""
+    t = np.zeros(W)
+    for k in range(2):
+        for ln in range(U(nl)):
+            t[ln] = 0.0
+        for i in range(a.shape[0]):
+            o = U(W * (3 * i + k))
+            ai = a[i]
+            for ln in range(U(nl)):
+                t[ln] += ai * (x[o + ln] + dq[o + ln])
+        for i in range(a.shape[0]):
+            o = U(W * (3 * i + k))
+            ai = a[i]
+            for ln in range(U(nl)):
+                t[ln] -= ai * y[o + ln]
+        for i in range(a.shape[0]):
+            o = U(W * (3 * i + k))
+            for ln in range(U(nl)):
+                y[o + ln] += t[ln]
+
+
+@njit(**_opts)
+def _anchor_increment(y, x, a, nl, out):
+    """metropolis.anchor_increment lane by lane: sum_i a_i out_i = sum_i a_i (x_i - y_i)."""
+    t = np.zeros(W)
+    for k in range(2):
+        for ln in range(U(nl)):
+            t[ln] = 0.0
+        for i in range(a.shape[0]):
+            o = U(W * (3 * i + k))
+            ai = a[i]
+            for ln in range(U(nl)):
+                t[ln] += ai * (x[o + ln] - y[o + ln])
+        for i in range(a.shape[0]):
+            o = U(W * (3 * i + k))
+            ai = a[i]
+            for ln in range(U(nl)):
+                t[ln] -= ai * out[o + ln]
+        for i in range(a.shape[0]):
+            o = U(W * (3 * i + k))
+            for ln in range(U(nl)):
+                out[o + ln] += t[ln]
+
+
+@njit(**_opts)
 def _potential(energy, q, load_dofs, fext, nl, out):
     """U = E - F.q per lane (metropolis._potential; only the free DOFs with a load)."""
     for ln in range(nl):
@@ -663,6 +710,13 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     for e in range(nel):
         inv_l0[e] = 1.0 / l0[e]
     c2 = 2.0 * cband
+    # free ends: the chain's anchor is its friction-weighted centroid (metropolis)
+    anchored = True
+    for i in range(n):
+        if not free[i]:
+            anchored = False
+    anchor = np.zeros(nel + 1)
+    anchor_weights(l0, anchor)
     nload = 0
     for i in range(n):
         if free[i] and fext[i] != 0.0:
@@ -747,6 +801,8 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                 for ln in range(U(nl)):
                     dq[o + ln] = 0.0
         _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey)
+        if anchored:
+            _place_anchor(x, dq, anchor, nl, y)
         # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
         _mean_rotation(y, ey, nel, nl)
         _trig(ey, E_ANG, E_C, E_S, nel, nl)
@@ -755,6 +811,8 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         _potential(en, y, load_dofs, fext, nl, uy)
         # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
         _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, back)
+        if anchored:
+            _anchor_increment(y, x, anchor, nl, back)
         for i in range(n):
             if not free[i]:
                 o = U(W * i)

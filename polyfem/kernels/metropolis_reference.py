@@ -50,9 +50,19 @@ def material_stiffness(q, l0, params):
     return km
 
 
-def chain_update(q, dq, l0):
+def anchor_weights(l0):
+    """a_i = l_i / L (n_nodes,): the nodal lengths, the weights of the free chain's anchor
+    point (its friction-weighted centroid, docs/model.md 10.1)."""
+    a = np.zeros(l0.size + 1)
+    a[:-1] += 0.5 * l0
+    a[1:] += 0.5 * l0
+    return a / l0.sum()
+
+
+def chain_update(q, dq, l0, anchor=None):
     """q + dq along the chain coordinates: psi and r_0 linearly, every element's (a, b)
-    by its linearised increment, the chain rebuilt from node 0 (docs/model.md 10.1)."""
+    by its linearised increment, the chain rebuilt from node 0 (docs/model.md 10.1); with
+    weights ``anchor`` then translated so that sum a_i r_i moves by sum a_i dr_i."""
     out = q.copy()
     out[2::3] = q[2::3] + dq[2::3]
     out[:2] = q[:2] + dq[:2]
@@ -70,12 +80,15 @@ def chain_update(q, dq, l0):
         cn, sn = math.cos(pb + dpb), math.sin(pb + dpb)
         out[i0 + 3] = out[i0] + l0[e] * (an * cn - bn * sn)
         out[i0 + 4] = out[i0 + 1] + l0[e] * (an * sn + bn * cn)
+    if anchor is not None:
+        for k in range(2):
+            out[k::3] += anchor @ (q[k::3] + dq[k::3]) - anchor @ out[k::3]
     return out
 
 
-def chain_increment(y, x, l0):
-    """The dq with ``chain_update(y, dq) == x`` (solved element by element for the
-    chord-component increments, then mapped back to node increments)."""
+def chain_increment(y, x, l0, anchor=None):
+    """The dq with ``chain_update(y, dq, l0, anchor) == x`` (solved element by element for
+    the chord-component increments, then mapped back to node increments)."""
     dq = np.zeros(y.size)
     dq[2::3] = x[2::3] - y[2::3]
     dq[:2] = x[:2] - y[:2]
@@ -95,6 +108,9 @@ def chain_increment(y, x, l0):
         v = (bx - by + ay * dpb) * l0[e]
         dq[i0 + 3] = dq[i0] + u * cy - v * sy
         dq[i0 + 4] = dq[i0 + 1] + u * sy + v * cy
+    if anchor is not None:
+        for k in range(2):
+            dq[k::3] += anchor @ (x[k::3] - y[k::3]) - anchor @ dq[k::3]
     return dq
 
 
@@ -108,14 +124,15 @@ def _log_det(a):
     return 2.0 * np.log(np.diag(np.linalg.cholesky(a))).sum()
 
 
-def chain_step(filament, drag_matrix, loads, kT, h, q, z):
+def chain_step(filament, drag_matrix, loads, kT, h, q, z, centroid=None):
     """One step from q (n,) with the noise row z (n + 1 standard normals: the proposal's,
     eta = L z on the free DOFs with L L^T = Sigma(x) their lower Cholesky factor | the
     acceptance variate). drag_matrix: the drag C (n, n) (with the element part). The
     drag noise sqrt(2 kT h) (S z + sum_e G_e z_e) plus the stress noise
     sqrt(kT) h sum_e sqrt(l0) B_e^T L_e z_e of the theta step has covariance Sigma(x):
-    this step samples the same Gaussian from one factor. Returns (new state, accepted,
-    log a)."""
+    this step samples the same Gaussian from one factor. ``centroid``: anchor the chain at
+    its friction-weighted centroid (True), at node 0 (False), or as the kernel does (None:
+    the centroid for free ends). Returns (new state, accepted, log a)."""
     l0 = filament.element_lengths
     params = filament.params
     free = filament.free_mask
@@ -128,14 +145,18 @@ def chain_step(filament, drag_matrix, loads, kT, h, q, z):
         u = filament.energy(state) - loads[free] @ state[free]
         return ((drag_matrix + h * km)[ix], kT * h * (2.0 * drag_matrix + h * km)[ix], f, u)
 
+    # free ends: the chain is placed by its friction-weighted centroid
+    if centroid is None:
+        centroid = bool(np.all(free))
+    anchor = anchor_weights(l0) if centroid else None
     jx, sx, fx, ux = parts(q)
     eta = np.zeros(n)
     eta[free] = np.linalg.cholesky(sx) @ z[:n][free]
     dq = np.zeros(n)
     dq[free] = np.linalg.solve(jx, (h * (loads - fx) + eta)[free])
-    y = chain_update(q, dq, l0)
+    y = chain_update(q, dq, l0, anchor)
     jy, sy, fy, uy = parts(y)
-    back = chain_increment(y, q, l0)
+    back = chain_increment(y, q, l0, anchor)
     phi = jy @ back[free] + h * (fy - loads)[free]
     log_a = (-(uy - ux) / kT + _log_normal(sy, phi) + _log_det(jy)
              - _log_normal(sx, eta[free]) - _log_det(jx))
