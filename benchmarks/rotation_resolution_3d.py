@@ -140,12 +140,12 @@ def main(argv=None):
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     drag = drag_rows(args.steps)
-    print(f"{'N':>3} {'zeta_r x':>9} {'dt/tau_tw':>10} {'acceptance':>10} {'turned > pi/2':>14}")
+    print(f"{'N':>3} {'zeta_r x':>9} {'dt/tau_tw':>10} {'acceptance':>10} {'turned > bound':>14}")
     for r in drag:
         print(f"{r['N']:>3} {r['drag_scale']:>9.0e} {r['dt_over_tau_twist']:>10.3g} "
               f"{r['acceptance']:>10.3f} {r['chart_rejections']:>14.3f}")
     stiff = stiffness_rows(args.steps)
-    print(f"\n{'N = 10, physical drag':<22} {'acceptance':>10} {'turned > pi/2':>14}")
+    print(f"\n{'N = 10, physical drag':<22} {'acceptance':>10} {'turned > bound':>14}")
     for r in stiff:
         print(f"{r['case']:<22} {r['acceptance']:>10.3f} {r['chart_rejections']:>14.3f}")
     spin = newton_spin_row()

@@ -417,11 +417,11 @@ _PILOT_KNOWN = {
                "N = 20: 0.08 at tau_c/100, 0.51 at tau_c/1000; hinged 3-D rod, L/lp = 1, "
                "N = 10: 0.00 at 1e-4 tau_c, 0.10 at 1e-5 tau_c; docs/model.md section 10.1, "
                "docs/model3d.md section 3)"),
-    "chain": ("its acceptance falls with L/lp, with N and with shear softness (2-D free "
-              "L/lp = 10, N = 10: 0.05 at tau_1/10, 0.19 at tau_1/1000, docs/benchmarks.md "
-              "'Regime map'); where the section rotations relax faster than run.dt it "
-              "rejects for that (free actin, L/lp = 0.6, N = 30, tau_c/1000: 0.19, and 0.88 "
-              "with 1e6 times the rotational drag; docs/model.md section 10.1)"),
+    "chain": ("its acceptance falls with L/lp, with N and with shear softness (2-D free, "
+              "Rayleigh rotational drag, L/lp = 10, N = 40: 0.61 at tau_1/10, 0.12 at "
+              "tau_1/1000; L/lp = 0.6, N = 40: 0.94 and 0.73; docs/model.md section 10.1, "
+              "'Anchor'), and it depends on the state (a strongly bent state can reject "
+              "for many steps)"),
 }
 
 

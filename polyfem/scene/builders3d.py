@@ -25,8 +25,9 @@ def auto_integrator3d(point: ScenePoint):
     :data:`~polyfem.scene.builders.DYNAMIC_OBSERVABLES`), no tip force, Brownian mode,
     ``run.proposal`` at its default, and a flexible filament (L/lp >=
     :data:`~polyfem.scene.builders.RIGID_MEASURE_ADVICE_RATIO`), on which the Metropolis
-    step is exact but accepts few proposals (docs/model3d.md section 3: 0.05 at L = lp,
-    N = 10, spin drag) and its records are correlated over many steps. Every 3-D boundary
+    step is exact but accepts few proposals (docs/model3d.md section 3: free actin with
+    spin drag, L/lp = 2, N = 30: 0.07-0.18) and its records are correlated over many
+    steps. Every 3-D boundary
     (free, grafted, hinged with twist free) has an exact sampler
     (:mod:`polyfem.rod3d.equilibrium`). ``point.values`` must hold ``"auto"``."""
     from .builders import DYNAMIC_OBSERVABLES, RIGID_MEASURE_ADVICE_RATIO
@@ -151,8 +152,8 @@ def metropolis_pilot_advice(point: ScenePoint, sim):
     known = (f"an element's twist relaxes in zeta_r l0^2/GJ = {tau_tw:.2g} s "
              f"({tau_tw / dt:.2g} run.dt), and the chain proposal accepts most steps only "
              "where run.dt is far below it (free actin, L/lp = 0.6, N = 10, the rotational "
-             "drag scaled so that dt = 180, 1/56 and 1/5600 zeta_r l0^2/GJ: 0.15, 0.78, "
-             "0.998; docs/model3d.md section 3.2)")
+             "drag scaled so that dt = 180, 1/56 and 1/5600 zeta_r l0^2/GJ: 0.54, 0.96, "
+             "1.000; docs/model3d.md section 3.2)")
     if tau_tw / dt < 0.02:
         known += (f"; a run.dt that resolves it (~{tau_tw / 50:.2g} s) takes "
                   f"{50 * dt / tau_tw:.2g} x the steps: no exact 3-D step follows the "
