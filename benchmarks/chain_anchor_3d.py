@@ -1,11 +1,12 @@
 """The anchor of the free 3-D chain proposal: node 0 against the friction-weighted centroid
 (docs/model3d.md section 3, "Anchor"), and the node-turn bound pi/2 against 0.9 pi.
 
-Free actin-like rods as a scene builds them (solid circle r = 3.5 nm, lp = 17 um, water,
-kBT = 4.1e-3 pN um, the physical spin drag zeta_r = 4 pi eta r^2 about every axis;
-`filament.dimension = 3`, the defaults of docs/scenes.md), L/lp = 0.24 (L = 4 um, as
-examples/ex07), 0.6 and 2, N = 10 and 30, dt = tau_1/100 and tau_1/1000 of the scene. The
-chain proposal runs ``--steps`` steps from one exact equilibrium draw (seed 0) with
+Free actin-like rods as a scene builds them (benchmarks/rotation_resolution_3d.py:
+solid circle r = 3.5 nm, lp = 17 um, water, kBT = 4.1e-3 pN um, the physical spin drag
+zeta_r = 4 pi eta r^2 about every axis; `filament.dimension = 3`, the defaults of
+docs/scenes.md), L/lp = 0.24 (L = 4 um, as examples/ex07), 0.6 and 2, N = 10 and 30,
+dt = tau_1/100 and tau_1/1000 of the scene. The chain proposal runs ``--steps`` steps
+from one exact equilibrium draw (seed 0) with
   * anchor node 0, turns <= pi/2 (the step before 2026-12-25),
   * anchor node 0, turns <= 0.9 pi,
   * anchor centroid, turns <= 0.9 pi (the default now).
@@ -18,36 +19,19 @@ import argparse
 import json
 import math
 import os
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from polyfem.rod3d.brownian import BrownianRod3D
-from polyfem.rod3d.equilibrium import sample_states
-from polyfem.rod3d.rod import RodState
-from polyfem.scene import parse_scene
-from polyfem.scene.builders3d import build_rod3d
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from rotation_resolution_3d import point  # noqa: E402
 
-SCENE = """
-title = "free actin 3-D"
-[filament]
-dimension = 3
-length = {length}
-elements = {n}
-[section]
-shape = "circle"
-outer_radius = 0.0035
-[material]
-model = "isotropic"
-persistence_length = 17.0
-[boundary]
-kind = "free"
-[run]
-dt = "{dt}"
-duration = "1 tau"
-[observe]
-end_to_end_msd = {{}}
-"""
+from polyfem.rod3d.brownian import BrownianRod3D  # noqa: E402
+from polyfem.rod3d.equilibrium import sample_states  # noqa: E402
+from polyfem.rod3d.rod import RodState  # noqa: E402
+from polyfem.scene.builders3d import build_rod3d  # noqa: E402
 
 VARIANTS = (("node0", 0.5 * math.pi), ("node0", 0.9 * math.pi), ("centroid", 0.9 * math.pi))
 CASES = [(length, n, per_tau) for length in (4.0, 10.2, 34.0) for n in (10, 30)
@@ -55,7 +39,7 @@ CASES = [(length, n, per_tau) for length in (4.0, 10.2, 34.0) for n in (10, 30)
 
 
 def run_case(length, n, per_tau, anchor, max_turn, steps):
-    pt = parse_scene(SCENE.format(length=length, n=n, dt=f"tau/{per_tau}")).points[0]
+    pt = point(n, "free", f"tau/{per_tau}", length)
     rod = build_rod3d(pt)
     ph = pt.physics
     x, q = sample_states(rod, ph["kT"], 1, np.random.default_rng(0))

@@ -36,7 +36,7 @@ SCENE = """
 title = "free actin 3-D"
 [filament]
 dimension = 3
-length = 10.2
+length = {length}
 elements = {n}
 [section]
 shape = "circle"
@@ -54,8 +54,9 @@ end_to_end_msd = {{}}
 """
 
 
-def point(n, kind="free", dt="tau/1000"):
-    return parse_scene(SCENE.format(n=n, kind=kind, dt=dt)).points[0]
+def point(n, kind="free", dt="tau/1000", length=10.2):
+    """The scene point of an actin rod of ``length`` um (default 0.6 lp), N = n."""
+    return parse_scene(SCENE.format(n=n, kind=kind, dt=dt, length=length)).points[0]
 
 
 def acceptance(rod, pt, zeta_r, steps):

@@ -261,31 +261,29 @@ def anchor_weights(l0, out):
 
 
 @njit(cache=True, nogil=True)
-def place_anchor(x, dq, a, y):
-    """Translate the positions of y (rebuilt from node 0) so that the anchor point moves by
-    the anchor's increment: sum_i a_i y_i = sum_i a_i (x_i + dq_i) (``a`` the weights)."""
-    for k in range(2):
-        t = 0.0
-        for i in range(a.shape[0]):
-            t += a[i] * (x[3 * i + k] + dq[3 * i + k])
-        for i in range(a.shape[0]):
-            t -= a[i] * y[3 * i + k]
-        for i in range(a.shape[0]):
-            y[3 * i + k] += t
+def free_ends(free):
+    """True where no DOF is held (free ends: the chain is placed by its centroid)."""
+    for i in range(free.shape[0]):
+        if not free[i]:
+            return False
+    return True
 
 
 @njit(cache=True, nogil=True)
-def anchor_increment(y, x, a, out):
-    """Translate the position increments of ``out`` (the reverse increment y -> x built from
-    node 0) so that the anchor point moves back: sum_i a_i out_i = sum_i a_i (x_i - y_i)."""
+def translate_to_anchor(v, a, p, s, sign):
+    """Translate the positions of v (n,) so that sum_i a_i v_i = sum_i a_i (p_i + sign s_i)
+    (``a`` the anchor weights): the chain's anchor point moves by the anchor's increment.
+    The step places the proposal (v = y rebuilt from node 0, p = x, s = dq, sign = 1) and
+    its reverse increment (v = the increment y -> x built from node 0, p = x, s = y,
+    sign = -1)."""
     for k in range(2):
         t = 0.0
         for i in range(a.shape[0]):
-            t += a[i] * (x[3 * i + k] - y[3 * i + k])
+            t += a[i] * (p[3 * i + k] + sign * s[3 * i + k])
         for i in range(a.shape[0]):
-            t -= a[i] * out[3 * i + k]
+            t -= a[i] * v[3 * i + k]
         for i in range(a.shape[0]):
-            out[3 * i + k] += t
+            v[3 * i + k] += t
 
 
 @njit(cache=True, nogil=True)
@@ -604,7 +602,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     corrected by Metropolis-Hastings (module docstring). Valid when the fixed DOFs all
     belong to node 0 (free, grafted), which the caller checks. With free ends r_0 is
     replaced by the anchor point sum_i a_i r_i, the friction-weighted centroid
-    (:func:`anchor_weights`, :func:`place_anchor`, :func:`anchor_increment`): the same
+    (:func:`anchor_weights`, :func:`translate_to_anchor`): the same
     constant Jacobian, fewer rejections (docs/model.md 10.1).
     """
     n = q.shape[1]
@@ -617,10 +615,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     dq = np.zeros(n)
     h = dt
     # free ends: the chain is placed by its friction-weighted centroid (docs/model.md 10.1)
-    anchored = True
-    for i in range(n):
-        if not free[i]:
-            anchored = False
+    anchored = free_ends(free)
     anchor = np.zeros(nel + 1)
     anchor_weights(l0, anchor)
     status[b] = STATUS_OK
@@ -654,7 +649,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             _curvilinear_update(x, dq, 1.0, l0, free, y, cpb, spb, cn, sn)
             logj_y = 0.0
         if anchored:
-            place_anchor(x, dq, anchor, y)
+            translate_to_anchor(y, anchor, x, dq, 1.0)
         counters[b, C_NEWTON] += 1
         accept = False
         uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
@@ -670,7 +665,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             else:
                 strain_increment(y, x, l0, cn, sn, cpb, spb, tmp2)
             if anchored:
-                anchor_increment(y, x, anchor, tmp2)
+                translate_to_anchor(tmp2, anchor, x, y, -1.0)
             for i in range(n):
                 if not free[i]:
                     tmp2[i] = 0.0

@@ -58,6 +58,7 @@ from .metropolis import (
     STATUS_FAILED,
     STATUS_OK,
     anchor_weights,
+    free_ends,
     log_det_finish,
     log_det_node_wild,
     log_det_step,
@@ -626,8 +627,9 @@ def _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, out):
 
 
 @njit(**_opts)
-def _place_anchor(x, dq, a, nl, y):
-    """metropolis.place_anchor lane by lane: sum_i a_i y_i = sum_i a_i (x_i + dq_i)."""
+def _translate_to_anchor(v, a, p, s, sign, nl):
+    """metropolis.translate_to_anchor lane by lane: sum_i a_i v_i = sum_i a_i (p_i +
+    sign s_i)."""
     t = np.zeros(W)
     for k in range(2):
         for ln in range(U(nl)):
@@ -636,39 +638,16 @@ def _place_anchor(x, dq, a, nl, y):
             o = U(W * (3 * i + k))
             ai = a[i]
             for ln in range(U(nl)):
-                t[ln] += ai * (x[o + ln] + dq[o + ln])
+                t[ln] += ai * (p[o + ln] + sign * s[o + ln])
         for i in range(a.shape[0]):
             o = U(W * (3 * i + k))
             ai = a[i]
             for ln in range(U(nl)):
-                t[ln] -= ai * y[o + ln]
+                t[ln] -= ai * v[o + ln]
         for i in range(a.shape[0]):
             o = U(W * (3 * i + k))
             for ln in range(U(nl)):
-                y[o + ln] += t[ln]
-
-
-@njit(**_opts)
-def _anchor_increment(y, x, a, nl, out):
-    """metropolis.anchor_increment lane by lane: sum_i a_i out_i = sum_i a_i (x_i - y_i)."""
-    t = np.zeros(W)
-    for k in range(2):
-        for ln in range(U(nl)):
-            t[ln] = 0.0
-        for i in range(a.shape[0]):
-            o = U(W * (3 * i + k))
-            ai = a[i]
-            for ln in range(U(nl)):
-                t[ln] += ai * (x[o + ln] - y[o + ln])
-        for i in range(a.shape[0]):
-            o = U(W * (3 * i + k))
-            ai = a[i]
-            for ln in range(U(nl)):
-                t[ln] -= ai * out[o + ln]
-        for i in range(a.shape[0]):
-            o = U(W * (3 * i + k))
-            for ln in range(U(nl)):
-                out[o + ln] += t[ln]
+                v[o + ln] += t[ln]
 
 
 @njit(**_opts)
@@ -711,10 +690,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         inv_l0[e] = 1.0 / l0[e]
     c2 = 2.0 * cband
     # free ends: the chain's anchor is its friction-weighted centroid (metropolis)
-    anchored = True
-    for i in range(n):
-        if not free[i]:
-            anchored = False
+    anchored = free_ends(free)
     anchor = np.zeros(nel + 1)
     anchor_weights(l0, anchor)
     nload = 0
@@ -802,7 +778,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                     dq[o + ln] = 0.0
         _chain_update(x, dq, l0, inv_l0, free, ex, n, nl, y, ey)
         if anchored:
-            _place_anchor(x, dq, anchor, nl, y)
+            _translate_to_anchor(y, anchor, x, dq, 1.0, nl)
         # force, energy, K_m, B_e at y, with the trig of y's own mean rotations
         _mean_rotation(y, ey, nel, nl)
         _trig(ey, E_ANG, E_C, E_S, nel, nl)
@@ -812,7 +788,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
         # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
         _chain_increment(y, x, l0, inv_l0, ey, ex, n, nl, back)
         if anchored:
-            _anchor_increment(y, x, anchor, nl, back)
+            _translate_to_anchor(back, anchor, x, y, -1.0, nl)
         for i in range(n):
             if not free[i]:
                 o = U(W * i)
