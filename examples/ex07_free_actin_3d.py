@@ -4,9 +4,9 @@ the exact discrete chain and the continuum worm-like chain (docs/model3d.md).
     python examples/ex07_free_actin_3d.py [steps]
 
 Actin: L = 4 um, lp = 17 um (E chosen for EI = lp kBT on a solid 3.5 nm radius
-section), N = 10, water. The rotational drag is raised to zeta_t l0^2/12 per length so that
-the step resolves the section rotations (any positive friction leaves the equilibrium
-unchanged; with the section's own spin drag 4 pi eta r^2 most proposals are rejected).
+section), N = 10, water, the section's own spin drag 4 pi eta r^2 about every axis (the
+default; the chain proposal, anchored at the filament's friction-weighted centroid,
+accepts about half the steps at dt = tau_1; docs/model3d.md section 3).
 """
 import math
 import sys
@@ -32,9 +32,7 @@ def run(steps=20000, seed=1):
     rod = Rod3D(length, n, stiffness, sec, boundary="free")
     zeta = slender_body_drag(1e-3, length, sec.diameter)
     tau1 = zeta / (ei * (4.73 / length) ** 4)
-    l0 = length / n
-    bd = BrownianRod3D(rod, KT, tau1, viscosity=1e-3, seed=seed,
-                       rotational_drag_per_length=zeta * l0 ** 2 / 12)
+    bd = BrownianRod3D(rod, KT, tau1, viscosity=1e-3, seed=seed)
     _, r2 = bd.run(rod.reference_state(), steps,
                    observe=lambda s: float(np.sum((s.positions[-1] - s.positions[0]) ** 2)))
     r2 = r2[steps // 10:]
