@@ -174,13 +174,14 @@ def test_free_3d_end_to_end_msd_at_a_quarter_percent_is_the_response_slowed_by_r
     """The same dynamics at SE <= 0.25 % (256 x 20000 steps in two processes, ~6 min): at
     lags of 1, 2, 5 and 20 steps (0.005-0.1 tau_1) the measured MSD is the discrete linear
     response of a chain that rejects its steps at random with the run's own rejected
-    fraction (linear_response.msd_with_rejections; acceptance 0.981). That model is the
-    whole one-step deficit: a rejected step does not move, so the one-step MSD is a times
-    the response's, 1.9 % low, which the test sees at > 4 SE against the response that
-    accepts every step. Measured (seed 202, 246 s): 0.9991 +- 0.0008, 1.0007 +- 0.0008,
-    0.9993 +- 0.0010, 0.9968 +- 0.0021 of the model at lags 1, 2, 5, 20 (0.9803 and
-    0.9929 of the every-step response at lags 1 and 20); 96 realizations of seed 101:
-    z = +0.71, +0.68, +0.40, +0.42."""
+    fraction (linear_response.msd_with_rejections; acceptance 0.989 with the centroid
+    anchor, 0.981 with node 0). That model is the whole one-step deficit: a rejected step
+    does not move, so the one-step MSD is a times the response's, 1.1 % low, which the test
+    sees at > 4 SE against the response that accepts every step. Measured (seed 202,
+    180 s, centroid anchor): 0.9991 +- 0.0008, 1.0005 +- 0.0008, 0.9992 +- 0.0010,
+    0.9957 +- 0.0021 of the model at lags 1, 2, 5, 20 (0.9890 and 0.9936 of the every-step
+    response at lags 1 and 20); with node 0 (246 s): 0.9991, 1.0007, 0.9993, 0.9968, and
+    96 realizations of seed 101: z = +0.71, +0.68, +0.40, +0.42."""
     rod = rectangle_rod(10, "free")
     zeta = BrownianRod3D(rod, KT, 1.0).translational_drag
     dt = tau_1(rod, zeta) / 200
