@@ -48,8 +48,9 @@ end_to_end_msd = {}
 
 def test_a_2d_chain_step_that_would_not_move_is_refused(tmp_path, capsys, monkeypatch):
     """Free, L = 30 lp, N = 60, tau_c/1000, 'metropolis': the chain proposal accepts none
-    of the pilot's 50 steps (L = 10 lp, N = 40 accepted 0 with the chain anchored at node
-    0 and accepts 0.06 with the centroid anchor). `run` and `check` refuse it in one line,
+    of the pilot's 50 steps, nor of 50 more from a second equilibrium state (L = 10 lp,
+    N = 40 accepted 0 with the chain anchored at node 0 and accepts 0.06 with the centroid
+    anchor). `run` and `check` refuse it in one line,
     exit 2, no file. The claim, with the guard off: a realization (5000 steps of
     equilibration, 100 recorded) accepts 0.08 of its 5100 steps (0.007 with the node-0
     anchor), i.e. it is all but frozen; the acceptance depends on the state (50 steps
@@ -63,6 +64,7 @@ def test_a_2d_chain_step_that_would_not_move_is_refused(tmp_path, capsys, monkey
     assert "a pilot of 50 Metropolis steps of the chain proposal (free ends, L/lp = 30, " \
            "N = 60)" in err, err
     assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
+    assert "and 0.00 of 50 more from a second equilibrium state" in err, err
     monkeypatch.setattr(builders, "metropolis_pilot_advice", lambda point, model, initial: None)
     r = build_task(parse_scene(FREE_FLEXIBLE_2D.replace('"0.01 tau"', '"0.1 tau"'))
                    .points[0]).run(0, np.random.SeedSequence(2))
@@ -74,7 +76,9 @@ def test_a_3d_chain_step_with_low_acceptance_is_warned_with_the_twist_time(caplo
     """Free actin in 3-D, L = 0.6 lp, N = 30, tau_c/1000, spin drag: the pilot accepts
     0.34 (docs/model3d.md section 3: 0.28 in 2000 steps; 0.010 with the chain anchored at
     node 0); building the point warns, naming the twist relaxation time zeta_r l0^2/GJ
-    against run.dt. The L = 4 lp, N = 40 rod accepts none and is refused."""
+    against run.dt. The L = 10 lp, N = 80 rod accepts none of 50 steps from either of two
+    equilibrium states and is refused (L = 4 lp, N = 40 accepted 0 and then 0.10 from a
+    second state: warned)."""
     from polyfem.errors import ParameterError
     from polyfem.scene import build_task, builders3d, parse_scene
 
@@ -94,9 +98,9 @@ def test_a_3d_chain_step_with_low_acceptance_is_warned_with_the_twist_time(caplo
     assert builders3d.twist_relaxation_time(rod, point.physics["rotational_drag"]) == \
         pytest.approx(tau_tw, rel=1e-9)
     assert "rejected steps do not move" in lines[0]
-    stiff = FREE_ACTIN_3D.replace("length = 10.2", "length = 68.0").replace(
-        "elements = 30", "elements = 40")
-    with pytest.raises(ParameterError, match="accepted 0.00 of them: the run would record"):
+    stiff = FREE_ACTIN_3D.replace("length = 10.2", "length = 170.0").replace(
+        "elements = 30", "elements = 80")
+    with pytest.raises(ParameterError, match="second equilibrium state: the run would record"):
         build_task(parse_scene(stiff).points[0])
 
 

@@ -426,7 +426,7 @@ _PILOT_KNOWN = {
 
 
 def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
-                 proposal: str = "Newton", known: str = None):
+                 proposal: str = "Newton", known: str = None, second=None):
     """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps (seed 0, from
     the run's initial state) at the point's dt that accepted the fraction ``accepted``
     (``failures``: the fraction without a factorisable step matrix or Newton root, where
@@ -435,7 +435,10 @@ def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
     initial state), a warning where the acceptance is below :data:`PILOT_WARN` (a rejected
     step is a step without motion, so the dynamics are slowed in proportion). ``known``:
     what is known of this proposal's acceptance (default :data:`_PILOT_KNOWN`; docs/model.md
-    section 10.1, docs/model3d.md section 3)."""
+    section 10.1, docs/model3d.md section 3). ``second``: the acceptance of a second pilot
+    of ``steps`` steps from another equilibrium state (seed 1), taken where the first
+    accepted none (the acceptance depends on the state): the point is refused only if
+    neither moved, else warned about with both numbers."""
     if accepted >= PILOT_WARN:
         return None
     dt, tau = point.seconds["run.dt"], point.tau_c
@@ -445,9 +448,11 @@ def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
             f"{ratio:.3g}, N = {point.values['filament']['elements']}) from an equilibrium "
             f"state accepted {accepted:.2f} of them"
             + (f" ({failures:.2f} without a factorisable step matrix or Newton root)"
-               if failures is not None else ""))
+               if failures is not None else "")
+            + (f", and {second:.2f} of {steps} more from a second equilibrium state"
+               if second is not None else ""))
     known = "; " + (known or _PILOT_KNOWN[proposal])
-    if accepted < PILOT_REFUSE:
+    if accepted < PILOT_REFUSE and (second is None or second < PILOT_REFUSE):
         return True, (what + ": the run would record its initial state over and over" + known
                       + "; lower run.dt, or for static observables use run.integrator = "
                       "'equilibrium' (exact draws; without observe.end_to_end_msd)")
@@ -459,14 +464,19 @@ def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
 def metropolis_pilot_advice(point: ScenePoint, model, initial: str):
     """:func:`pilot_advice` for a 2-D Metropolis point (the chain or the Newton proposal):
     :data:`PILOT_STEPS` steps of ``model`` at the collection dt from a realization of
-    seed 0 started as the run starts (``initial``)."""
+    seed 0 started as the run starts (``initial``), and as many from seed 1 where the
+    first accepted none."""
     import numpy as np
 
-    r = model.new_realization(np.random.SeedSequence(0), initial=initial, index=0)
-    model.advance([r], PILOT_STEPS, point.seconds["run.dt"])
-    st = r.statistics
+    def pilot(seed):
+        r = model.new_realization(np.random.SeedSequence(seed), initial=initial, index=0)
+        model.advance([r], PILOT_STEPS, point.seconds["run.dt"])
+        return r.statistics
+
+    st = pilot(0)
+    second = pilot(1).acceptance_rate if st.acceptance_rate < PILOT_REFUSE else None
     return pilot_advice(point, st.steps, st.acceptance_rate,
-                        proposal="chain" if model.strain_proposal else "Newton")
+                        proposal="chain" if model.strain_proposal else "Newton", second=second)
 
 
 def refuse_or_warn(advice) -> None:

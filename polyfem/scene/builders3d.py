@@ -142,11 +142,14 @@ def metropolis_pilot_advice(point: ScenePoint, sim):
     the Newton proposal): the pilot run by :meth:`~polyfem.simulation3d.Simulation3D.pilot`.
     For the chain proposal the line names the twist relaxation time
     (:func:`twist_relaxation_time`) against run.dt."""
-    from .builders import PILOT_STEPS, pilot_advice
+    from .builders import PILOT_REFUSE, PILOT_STEPS, pilot_advice
 
     r = sim.pilot(PILOT_STEPS)
+    second = (sim.pilot(PILOT_STEPS, seed=1)["accepted"] if r["accepted"] < PILOT_REFUSE
+              else None)
     if sim.resolved_proposal == "newton":
-        return pilot_advice(point, r["steps"], r["accepted"], r["newton_failures"])
+        return pilot_advice(point, r["steps"], r["accepted"], r["newton_failures"],
+                            second=second)
     tau_tw = twist_relaxation_time(sim.rod, sim.rotational_drag)
     dt = point.seconds["run.dt"]
     known = (f"an element's twist relaxes in zeta_r l0^2/GJ = {tau_tw:.2g} s "
@@ -158,7 +161,8 @@ def metropolis_pilot_advice(point: ScenePoint, sim):
         known += (f"; a run.dt that resolves it (~{tau_tw / 50:.2g} s) takes "
                   f"{50 * dt / tau_tw:.2g} x the steps: no exact 3-D step follows the "
                   "physical time correlations here at a practical cost")
-    return pilot_advice(point, r["steps"], r["accepted"], proposal="chain", known=known)
+    return pilot_advice(point, r["steps"], r["accepted"], proposal="chain", known=known,
+                        second=second)
 
 
 class StaticTask3D:
