@@ -22,7 +22,7 @@ import numpy as np
 
 from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
-from ..kernels import metropolis, metropolis_batched, stepper
+from ..kernels import hinged_manifold, metropolis, metropolis_batched, stepper
 from ..seeding import child_seed
 from .drag import (
     KICK_ANGLE_ADVICE,
@@ -164,11 +164,19 @@ class BrownianFilament:
                     "(use run.integrator = 'metropolis' for an exact equilibrium otherwise)")
         fixed = np.flatnonzero(~filament.free_mask)
         #: the chain-coordinate proposal needs every fixed DOF on node 0 (free, grafted)
-        self.strain_proposal = bool(self.metropolis and np.all(fixed < 3)
-                                    and getattr(self.integrator, "proposal", "auto") != "cartesian")
+        chain = self.metropolis and getattr(self.integrator, "proposal", "auto") != "cartesian"
+        self.strain_proposal = bool(chain and np.all(fixed < 3))
+        #: hinged ends (y_0, y_N held): the chain proposal projected back onto the hinged
+        #: states by turning the rotations (polyfem.kernels.hinged_manifold, docs/model.md 10.7)
+        self.hinged_manifold = bool(chain and hinged_manifold.held_dofs_hinged(filament.free_mask))
+        #: the hinged step places the chain's abscissa by its friction-weighted centroid
+        self.hinged_anchor = np.zeros(filament.element_lengths.size + 1)
+        metropolis.anchor_weights(filament.element_lengths, self.hinged_anchor)
         #: where the chain proposal places the rebuilt chain (docs/model.md 10.1): the
         #: friction-weighted centroid for free ends, node 0 where node 0 is held
-        self.chain_anchor = (None if not self.strain_proposal else
+        self.chain_anchor = ("node 0 in y, the friction-weighted centroid (nodal lengths) in x; "
+                             "projected onto y_N = y_0 along the section rotations"
+                             if self.hinged_manifold else None if not self.strain_proposal else
                              "friction-weighted centroid (nodal lengths)" if fixed.size == 0
                              else "node 0")
         n = filament.n_dofs
@@ -577,7 +585,8 @@ class BrownianFilament:
             if problem:
                 log.warning(problem)
         # the chain proposal and the sampler solve no Newton problem
-        kick = 0.0 if (self.sampler or self.strain_proposal) else self.thermal_kick(dt)
+        kick = (0.0 if (self.sampler or self.strain_proposal or self.hinged_manifold)
+                else self.thermal_kick(dt))
         if kick > 0.5 and self.element_thermal_angle() > KICK_ANGLE_ADVICE \
                 and dt not in self._warned:
             self._warned.add(dt)
@@ -627,7 +636,14 @@ class BrownianFilament:
                 nrec = m // record_every if record_every else 0
                 recs = np.zeros((b, nrec, rec_dofs.size))
                 before = counters[:, steps_counter].copy()
-                if self.metropolis:
+                if self.hinged_manifold:
+                    kernel = (hinged_manifold.run_block_parallel if (self.threads and b > 1)
+                              else hinged_manifold.run_block)
+                    kernel(q, fq, counters, noise, dt, self.kT, self.loads, self.drag_band,
+                           self.anisotropy, self.free, fil.element_lengths, fil.params,
+                           fil.law.response, fil.measure_code, hinged_manifold.END_WEIGHT,
+                           self.hinged_anchor, record_every, rec_dofs, recs, status)
+                elif self.metropolis:
                     # realizations as SIMD lanes (bitwise the one-realization kernel's
                     # numbers; falls back to it where the batched kernel does not apply)
                     kernel = (metropolis_batched.run_block_batched_parallel

@@ -163,3 +163,126 @@ def chain_step(filament, drag_matrix, loads, kT, h, q, z, centroid=None):
     u = 0.5 * math.erfc(-z[n] / math.sqrt(2.0))
     accepted = bool(u > 0.0 and math.log(u) < log_a)
     return (y if accepted else q.copy()), accepted, log_a
+
+
+def chain_coordinates(q, l0, anchor=None):
+    """zeta = (x_0, y_0, psi_0..psi_N, a_0, b_0, ..) of a state q: node 0, the rotations and
+    the chords in the frames of their mean rotations (divided by l0); with weights
+    ``anchor`` the first entry is the anchor abscissa sum_i a_i x_i instead. Complex-safe."""
+    psi = q[2::3]
+    pb = 0.5 * (psi[:-1] + psi[1:])
+    dx = np.diff(q[0::3])
+    dy = np.diff(q[1::3])
+    a = (dx * np.cos(pb) + dy * np.sin(pb)) / l0
+    b = (-dx * np.sin(pb) + dy * np.cos(pb)) / l0
+    first = q[:2] if anchor is None else np.array([anchor @ q[0::3], q[1]])
+    return np.concatenate([first, psi, np.ravel(np.column_stack([a, b]))])
+
+
+def chain_state(zeta, l0, anchor=None):
+    """The state q of chain coordinates zeta (inverse of :func:`chain_coordinates`)."""
+    nel = l0.size
+    psi = zeta[2:nel + 3]
+    ab = zeta[nel + 3:].reshape(nel, 2)
+    pb = 0.5 * (psi[:-1] + psi[1:])
+    dx = l0 * (ab[:, 0] * np.cos(pb) - ab[:, 1] * np.sin(pb))
+    dy = l0 * (ab[:, 0] * np.sin(pb) + ab[:, 1] * np.cos(pb))
+    q = np.zeros(3 * (nel + 1), dtype=zeta.dtype)
+    q[0::3] = zeta[0] + np.concatenate([[0.0], np.cumsum(dx)])
+    q[1::3] = zeta[1] + np.concatenate([[0.0], np.cumsum(dy)])
+    q[2::3] = psi
+    if anchor is not None:
+        q[0::3] += zeta[0] - anchor @ q[0::3]
+    return q
+
+
+def chain_jacobian(zeta, l0, anchor=None):
+    """T = dq/dzeta (n, n) by complex-step differentiation (exact to round-off)."""
+    n = zeta.size
+    t = np.zeros((n, n))
+    for j in range(n):
+        z = zeta.astype(complex)
+        z[j] += 1e-30j
+        t[:, j] = chain_state(z, l0, anchor).imag / 1e-30
+    return t
+
+
+def hinged_manifold_step(filament, drag_matrix, loads, kT, h, q, z, end_weight=1.0,
+                         centroid=True):
+    """One step of the hinged manifold kernel (:mod:`polyfem.kernels.hinged_manifold`,
+    docs/model.md 10.7) from q with the noise row z, in dense chain coordinates: the chain
+    proposal's increment, projected back to y_N = y_0 along B dc^T (B = w_i on the
+    rotations), the reverse increment's tangent part, and
+
+        log a = chain log ratio (reverse increment T_y v') + ln G_B(x) - ln G_B(y).
+
+    ``centroid``: the chain's abscissa is placed by its friction-weighted centroid (else
+    by node 0). Returns (new state, accepted, log a); (q, False, nan) where a projection
+    fails or the reverse projection does not return to q."""
+    l0 = filament.element_lengths
+    anchor = anchor_weights(l0) if centroid else None
+    params = filament.params
+    free = filament.free_mask
+    n = q.size
+    nn = l0.size + 1
+    ix = np.ix_(free, free)
+    iy, iyn = 1, n - 2
+    weights = np.zeros(n)
+    weights[2:nn + 2] = 1.0
+    weights[2] = weights[nn + 1] = end_weight
+
+    def parts(state):
+        km = material_stiffness(state, l0, params)
+        f = filament.internal_force(state)
+        u = filament.energy(state) - loads[free] @ state[free]
+        return ((drag_matrix + h * km)[ix], kT * h * (2.0 * drag_matrix + h * km)[ix], f, u)
+
+    def gradient(zeta):
+        t = chain_jacobian(zeta, l0, anchor)
+        return t, t[iyn] - t[iy]
+
+    def projected(zeta, v, direction):
+        alpha = 0.0
+        for _ in range(30):
+            zc = (zeta + v + alpha * direction).astype(complex)
+            c0 = chain_state(zc.real, l0, anchor)
+            c = c0[iyn] - c0[iy]
+            if abs(c) <= 1e-12 * l0.sum():
+                c0[iyn] = q[iyn]
+                return c0
+            zc += 1e-30j * direction
+            qc = chain_state(zc, l0, anchor)
+            alpha -= c / ((qc[iyn] - qc[iy]).imag / 1e-30)
+        return None
+
+    zx = chain_coordinates(q, l0, anchor)
+    tx, dcx = gradient(zx)
+    dirx = weights * dcx
+    gx = dcx @ dirx
+    jx, sx, fx, ux = parts(q)
+    eta = np.zeros(n)
+    eta[free] = np.linalg.cholesky(sx) @ z[:n][free]
+    dq = np.zeros(n)
+    dq[free] = np.linalg.solve(jx, (h * (loads - fx) + eta)[free])
+    v = np.linalg.solve(tx, dq)
+    y = projected(zx, v, dirx)
+    if y is None:
+        return q.copy(), False, math.nan
+    zy = chain_coordinates(y, l0, anchor)
+    ty, dcy = gradient(zy)
+    diry = weights * dcy
+    gy = dcy @ diry
+    w = zx - zy
+    vr = w - diry * (dcy @ w) / gy
+    back = ty @ vr
+    jy, sy, fy, uy = parts(y)
+    phi = jy @ back[free] + h * (fy - loads)[free]
+    log_a = (-(uy - ux) / kT + _log_normal(sy, phi) + _log_det(jy)
+             - _log_normal(sx, eta[free]) - _log_det(jx) + math.log(gx) - math.log(gy))
+    u = 0.5 * math.erfc(-z[n] / math.sqrt(2.0))
+    accepted = bool(u > 0.0 and math.log(u) < log_a)
+    if accepted:
+        xr = projected(zy, vr, diry)
+        if xr is None or not np.allclose(xr, q, rtol=0, atol=1e-8 * l0.mean()):
+            return q.copy(), False, math.nan
+    return (y if accepted else q.copy()), accepted, log_a
