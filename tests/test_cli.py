@@ -234,24 +234,24 @@ end_to_end_msd = {}
 """ + ACTIN_TOML
 
 
-def test_a_2d_metropolis_step_that_would_not_move_is_refused_before_any_work(tmp_path, capsys,
-                                                                             monkeypatch):
-    """Hinged actin, L = 2 lp, tau_c/1000: the Metropolis step's Newton proposal accepts
-    none of the pilot's 50 steps (a run of this scene read <R^2> at z = +1082, acceptance
-    0.0000, before the pilot existed). `run` and `check` refuse it in one line, exit 2,
-    no file. The claim, with the guard off: 200 steps record one state (MSD 0 at every lag)."""
-    from polyfem.scene import build_task, builders, parse_scene
+def test_a_flexible_hinged_2d_metropolis_scene_now_moves(tmp_path, capsys):
+    """Hinged actin, L = 2 lp, tau_c/1000: the Metropolis step's Newton proposal accepted
+    none of the pilot's 50 steps, and `run` refused the scene (a run of it read <R^2> at
+    z = +1082, acceptance 0.0000, before the pilot existed). Hinged ends now take the chain
+    proposal projected onto the hinged states (docs/model.md 10.7): `check` passes it
+    without a pilot warning, and its 200 steps accept most proposals and move the chain."""
+    from polyfem.scene import build_task, parse_scene
 
-    path, out = tmp_path / "stuck2d.toml", tmp_path / "stuck2d.h5"
+    path = tmp_path / "hinged2d.toml"
     path.write_text(HINGED_FLEXIBLE_METROPOLIS)
-    err = refused_line(path, out, capsys)
-    assert "a pilot of 50 Metropolis steps of the Newton proposal (hinged ends" in err, err
-    assert "accepted 0.00" in err and "run.integrator = 'equilibrium'" in err, err
-    monkeypatch.setattr(builders, "metropolis_pilot_advice", lambda point, model, initial: None)
+    capsys.readouterr()
+    assert main(["check", str(path)]) == 0
+    assert "pilot" not in capsys.readouterr().err
     r = build_task(parse_scene(HINGED_FLEXIBLE_METROPOLIS).points[0]).run(
         0, np.random.SeedSequence(2))
-    assert int(r["stats.metropolis_rejections"]) == int(r["stats.steps"]) == 200
-    assert r["end_to_end_msd.msd"].size > 3 and np.all(r["end_to_end_msd.msd"] == 0.0)
+    assert int(r["stats.steps"]) == 200
+    assert int(r["stats.metropolis_rejections"]) < 0.5 * 200
+    assert np.all(r["end_to_end_msd.msd"][1:] > 0.0)
 
 
 def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys,
@@ -350,9 +350,9 @@ def test_check_says_that_the_free_msd_samples_a_dt_dependent_share_of_the_stretc
 
 
 def test_the_pilot_leaves_the_run_bitwise_unchanged(monkeypatch):
-    """The Newton-proposal pilot steps the point's own model before the run (hinged
-    microtubule, N = 20, tau_c/1000, where it accepts ~0.5): a realization afterwards gives
-    bitwise the numbers it gives without the pilot."""
+    """The pilot steps the point's own model before the run (hinged microtubule, N = 20,
+    tau_c/1000): a realization afterwards gives bitwise the numbers it gives without the
+    pilot."""
     from polyfem.scene import build_task, builders, parse_scene
 
     text = (HINGED_FLEXIBLE_METROPOLIS.split("[section]")[0].replace("length = 34.0", "length = 10.0")

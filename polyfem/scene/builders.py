@@ -154,12 +154,13 @@ def _thermalized_rotations_avoided(point: ScenePoint):
     does so with a relaxation time of 10 x dt, a friction that changes with dt, and the
     short-lag dynamics with it. The Metropolis step keeps the physical (Rayleigh) drag and
     samples the exact equilibrium; it is taken where its chain proposal applies and accepts
-    most proposals: free or grafted ends, a stiff filament (L/lp below
+    most proposals: free, grafted or hinged ends (hinged: the chain proposal projected
+    onto the hinged states, docs/model.md 10.7), a stiff filament (L/lp below
     :data:`RIGID_MEASURE_ADVICE_RATIO`), a constant step, a built-in linear law."""
     v, ph = point.values, point.physics
     angle = _rotations_thermalized(point)
     if (angle is None or v["run"]["schedule"] != "constant"
-            or v["boundary"]["kind"] not in ("free", "grafted")
+            or v["boundary"]["kind"] not in ("free", "grafted", "hinged")
             or v["filament"]["length"] / ph["persistence_length"] >= RIGID_MEASURE_ADVICE_RATIO
             or float(v["fluid"].get("shear_damping_time", 0.0) or 0.0) != 0.0):
         return None
@@ -253,8 +254,8 @@ def step_advice(point: ScenePoint) -> list:
             f"here (rms thermal shear angle {shear_angle:.2g} rad per element) with a "
             "relaxation time of 10 x the largest step, a friction that changes with dt, so the "
             "MSD at lags up to ~100 steps depends on dt (grafted chi = 6, L = 10 um: +23 % at "
-            "0.01 tau_c from tau_c/1000 to tau_c/2000; docs/model.md section 6); for free or "
-            "grafted stiff filaments at a constant step run.integrator = 'auto' takes the "
+            "0.01 tau_c from tau_c/1000 to tau_c/2000; docs/model.md section 6); for free, "
+            "grafted or hinged stiff filaments at a constant step run.integrator = 'auto' takes the "
             "Metropolis step with the physical drag instead; here take run.integrator = "
             "'metropolis' or a named fluid.rotational_drag, and check the MSD at two steps")
 
@@ -417,6 +418,10 @@ _PILOT_KNOWN = {
                "N = 20: 0.08 at tau_c/100, 0.51 at tau_c/1000; hinged 3-D rod, L/lp = 1, "
                "N = 10: 0.00 at 1e-4 tau_c, 0.10 at 1e-5 tau_c; docs/model.md section 10.1, "
                "docs/model3d.md section 3)"),
+    "hinged chain": ("its acceptance falls with L/lp and N (2-D hinged, Rayleigh rotational "
+                     "drag: L/lp = 0.002, N = 40: 0.99-1.00; L/lp = 2, N = 40: 0.83 at "
+                     "tau_1/10, 0.43 at tau_1/1000; L/lp = 10, N = 40: 0.46 and 0.24; "
+                     "docs/model.md section 10.7)"),
     "chain": ("its acceptance falls with L/lp, with N and with shear softness (2-D free, "
               "Rayleigh rotational drag, L/lp = 10, N = 40: 0.61 at tau_1/10, 0.12 at "
               "tau_1/1000; L/lp = 0.6, N = 40: 0.94 and 0.73; docs/model.md section 10.1, "
@@ -430,8 +435,8 @@ def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
     """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps (seed 0, from
     the run's initial state) at the point's dt that accepted the fraction ``accepted``
     (``failures``: the fraction without a factorisable step matrix or Newton root, where
-    known) with the ``proposal`` ('Newton': the hinged step in 2-D and 3-D; 'chain': the
-    free and grafted steps): refused where none was accepted (the records would repeat the
+    known) with the ``proposal`` ('Newton': the node-coordinate step; 'chain': the
+    free and grafted steps; 'hinged chain': the 2-D hinged step): refused where none was accepted (the records would repeat the
     initial state), a warning where the acceptance is below :data:`PILOT_WARN` (a rejected
     step is a step without motion, so the dynamics are slowed in proportion). ``known``:
     what is known of this proposal's acceptance (default :data:`_PILOT_KNOWN`; docs/model.md
@@ -476,7 +481,8 @@ def metropolis_pilot_advice(point: ScenePoint, model, initial: str):
     st = pilot(0)
     second = pilot(1).acceptance_rate if st.acceptance_rate < PILOT_REFUSE else None
     return pilot_advice(point, st.steps, st.acceptance_rate,
-                        proposal="chain" if model.strain_proposal else "Newton", second=second)
+                        proposal=("chain" if model.strain_proposal else "hinged chain"
+                                  if model.hinged_manifold else "Newton"), second=second)
 
 
 def refuse_or_warn(advice) -> None:

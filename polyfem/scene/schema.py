@@ -214,7 +214,7 @@ KEYS: Tuple[Key, ...] = (
        "flags as not sampling the model's equilibrium (a thermal kick above 0.5 element "
        "lengths on elements that turn by more than 0.03 rad thermally, ...) gets "
        "'equilibrium' where that is exact, and a scene with an MSD of a stiff shear-soft "
-       "filament (free or grafted, rms thermal shear angle above 0.03 rad, rotational drag "
+       "filament (free, grafted or hinged, rms thermal shear angle above 0.03 rad, rotational drag "
        "'auto') gets 'metropolis' with the physical drag instead of the theta step's "
        "dt-dependent thermalized rotations; the summary's step line says which ran and why), "
        "'theta' (2-D only: the one-step theta method, run.theta) or 'metropolis' (the "
