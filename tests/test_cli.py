@@ -238,7 +238,7 @@ def test_a_flexible_hinged_2d_metropolis_scene_now_moves(tmp_path, capsys):
     """Hinged actin, L = 2 lp, tau_c/1000: the Metropolis step's Newton proposal accepted
     none of the pilot's 50 steps, and `run` refused the scene (a run of it read <R^2> at
     z = +1082, acceptance 0.0000, before the pilot existed). Hinged ends now take the chain
-    proposal projected onto the hinged states (docs/model.md 10.7): `check` passes it
+    proposal projected onto the hinged states (docs/model.md 10.5): `check` passes it
     without a pilot warning, and its 200 steps accept most proposals and move the chain."""
     from polyfem.scene import build_task, parse_scene
 

@@ -1,5 +1,5 @@
 """The hinged planar step on its constraint manifold (polyfem.kernels.hinged_manifold,
-docs/model.md section 10.7): the compiled kernel against its dense numpy twin, and the
+docs/model.md section 10.5): the compiled kernel against its dense numpy twin, and the
 equilibrium it samples against the exact hinged chain (the free chain weighted by 1/R,
 polyfem.theory.hinged_chain_statistics, docs/THEORY.md section 10.6) in the flexible
 regime, where the theta step is off (docs/model.md section 10.4) and the Newton proposal

@@ -167,7 +167,7 @@ class BrownianFilament:
         chain = self.metropolis and getattr(self.integrator, "proposal", "auto") != "cartesian"
         self.strain_proposal = bool(chain and np.all(fixed < 3))
         #: hinged ends (y_0, y_N held): the chain proposal projected back onto the hinged
-        #: states by turning the rotations (polyfem.kernels.hinged_manifold, docs/model.md 10.7)
+        #: states by turning the rotations (polyfem.kernels.hinged_manifold, docs/model.md 10.5)
         self.hinged_manifold = bool(chain and hinged_manifold.held_dofs_hinged(filament.free_mask))
         #: the hinged step places the chain's abscissa by its friction-weighted centroid
         self.hinged_anchor = np.zeros(filament.element_lengths.size + 1)

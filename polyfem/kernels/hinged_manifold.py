@@ -6,7 +6,7 @@ proposal rebuilds the chain from node 0, and the rebuilt last node leaves the ax
 step keeps the chain proposal and puts the last node back on the axis by turning the
 section rotations, in the way of the 3-D rod's manifold step (docs/model3d.md section 3.4;
 projection steps on manifolds: Zappa, Holmes-Cerfon & Goodman, Commun. Pure Appl. Math.
-71, 2609 (2018)). The derivation is docs/model.md section 10.7.
+71, 2609 (2018)). The derivation is docs/model.md section 10.5.
 
 Chain coordinates zeta = (r_0, psi_0..psi_N, a_e, b_e) (node 0's position, the section
 rotations, every element's chord components in the frame of its mean rotation psibar_e,

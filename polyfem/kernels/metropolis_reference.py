@@ -210,7 +210,7 @@ def chain_jacobian(zeta, l0, anchor=None):
 def hinged_manifold_step(filament, drag_matrix, loads, kT, h, q, z, end_weight=1.0,
                          centroid=True):
     """One step of the hinged manifold kernel (:mod:`polyfem.kernels.hinged_manifold`,
-    docs/model.md 10.7) from q with the noise row z, in dense chain coordinates: the chain
+    docs/model.md 10.5) from q with the noise row z, in dense chain coordinates: the chain
     proposal's increment, projected back to y_N = y_0 along B dc^T (B = w_i on the
     rotations), the reverse increment's tangent part, and
 

@@ -155,7 +155,7 @@ def _thermalized_rotations_avoided(point: ScenePoint):
     short-lag dynamics with it. The Metropolis step keeps the physical (Rayleigh) drag and
     samples the exact equilibrium; it is taken where its chain proposal applies and accepts
     most proposals: free, grafted or hinged ends (hinged: the chain proposal projected
-    onto the hinged states, docs/model.md 10.7), a stiff filament (L/lp below
+    onto the hinged states, docs/model.md 10.5), a stiff filament (L/lp below
     :data:`RIGID_MEASURE_ADVICE_RATIO`), a constant step, a built-in linear law."""
     v, ph = point.values, point.physics
     angle = _rotations_thermalized(point)
@@ -421,7 +421,7 @@ _PILOT_KNOWN = {
     "hinged chain": ("its acceptance falls with L/lp and N (2-D hinged, Rayleigh rotational "
                      "drag: L/lp = 0.002, N = 40: 0.99-1.00; L/lp = 2, N = 40: 0.83 at "
                      "tau_1/10, 0.43 at tau_1/1000; L/lp = 10, N = 40: 0.46 and 0.24; "
-                     "docs/model.md section 10.7)"),
+                     "docs/model.md section 10.5)"),
     "chain": ("its acceptance falls with L/lp, with N and with shear softness (2-D free, "
               "Rayleigh rotational drag, L/lp = 10, N = 40: 0.61 at tau_1/10, 0.12 at "
               "tau_1/1000; L/lp = 0.6, N = 40: 0.94 and 0.73; docs/model.md section 10.1, "
