@@ -10,7 +10,11 @@ budget. Measured against the exact discrete Reissner chain (polyfem.theory):
 
 * free ends: <R^2> (end-to-end) and <kappa^2> (mean over the elements);
 * grafted ends: the tip <y^2> (theory.reissner_chain_tip_moments);
-* both (``msd``): the MSD of the end-to-end vector (free) or of the tip y (grafted) at
+* hinged ends (``--boundaries hinged``): <R^2>, <kappa^2> and the midpoint <y^2> of the
+  exact hinged chain (theory.hinged_chain_statistics, ``HINGED_SAMPLES`` weighted draws per
+  point; its SE is added to the run's in quadrature);
+* all (``msd``): the MSD of the end-to-end vector (free), of the tip y (grafted) or of the
+  midpoint y (hinged) at
   lags 0.1, 0.3 and 1 tau, against the run of the same point (boundary, L/lp, chi, N,
   step) at the finest dt that was run (no extrapolation; the finest run itself has none).
 
@@ -60,7 +64,10 @@ SE_TARGET = 0.003
 Z_LIMIT = 4.0
 REALIZATIONS = 4
 STEPS = ("theta", "fixman", "metropolis", "recommended")
-OBSERVABLES = ("R2", "kappa2", "tip_y2", "msd")
+OBSERVABLES = ("R2", "kappa2", "tip_y2", "mid_y2", "msd")
+BOUNDARIES = ("free", "grafted", "hinged")
+#: weighted draws of the exact hinged chain per (L/lp, chi, N)
+HINGED_SAMPLES = 1_000_000
 FULL = {"ratios": (1e-3, 0.1, 0.6, 2.0, 4.0, 10.0), "chis": ("0", "3", "6"),
         "ns": (10, 20, 40), "dts": (10, 100, 1000), "steps": ("recommended",),
         "observables": OBSERVABLES}
@@ -116,10 +123,24 @@ def estimate(series):
     return float(e.value), float(e.standard_error), bad
 
 
-def _observable_row(name, series, exact):
+def _observable_row(name, series, exact, exact_se=0.0):
     value, se, bad = estimate(series)
     return {f"{name}": value, f"{name}_exact": exact, f"{name}_bias": value / exact - 1,
-            f"{name}_se": se / exact, f"{name}_unreliable": bad}
+            f"{name}_se": float(np.hypot(se, value * exact_se / exact)) / exact,
+            f"{name}_unreliable": bad}
+
+
+_HINGED = {}
+
+
+def hinged_exact(ratio, chi, elements, fil):
+    """theory.hinged_chain_statistics of the point (cached; HINGED_SAMPLES draws, seed 1)."""
+    key = (ratio, chi, elements)
+    if key not in _HINGED:
+        _HINGED[key] = theory.hinged_chain_statistics(
+            LENGTH, elements, fil.axial_stiffness, fil.shear_stiffness, fil.bending_stiffness,
+            KT, samples=HINGED_SAMPLES, rng=1)
+    return _HINGED[key]
 
 
 def run_point(ratio, elements, per_tau, step, budget, seed=17, chi="iso", boundary="free",
@@ -130,17 +151,19 @@ def run_point(ratio, elements, per_tau, step, budget, seed=17, chi="iso", bounda
     dt = tau / per_tau
     model, used, why = build_model(fil, step, dt)
     n = elements
-    key = [seed, int(boundary == "grafted"), int(round(ratio * 1e4)),
+    key = [seed, BOUNDARIES.index(boundary), int(round(ratio * 1e4)),
            999 if chi == "iso" else int(float(chi) * 10), n, per_tau]
     rs = [model.new_realization(s, initial="equilibrium")
           for s in np.random.SeedSequence(key).spawn(REALIZATIONS)]
     every = max(1, per_tau // 50)
     if boundary == "free":
         dofs = np.concatenate([[0, 1, 3 * n, 3 * n + 1], np.arange(2, 3 * n + 3, 3)])
+    elif boundary == "hinged":
+        dofs = np.concatenate([[0, 3 * n, 3 * (n // 2) + 1], np.arange(2, 3 * n + 3, 3)])
     else:
         dofs = np.array([3 * n + 1])
     model.advance(rs, every, dt)  # compile and warm
-    series = {k: [] for k in ("r2", "k2", "ex", "ey", "y")}
+    series = {k: [] for k in ("r2", "k2", "ex", "ey", "y", "ym")}
     chunk = 200 * every
     steps = 0
     c0 = time.process_time()
@@ -155,6 +178,11 @@ def run_point(ratio, elements, per_tau, step, budget, seed=17, chi="iso", bounda
             series["ey"].append(ey)
             series["r2"].append(ex ** 2 + ey ** 2)
             kappa = np.diff(rec[:, :, 4:], axis=2) / fil.element_lengths[0]
+            series["k2"].append((kappa ** 2).mean(axis=2))
+        elif boundary == "hinged":
+            series["r2"].append((rec[:, :, 1] - rec[:, :, 0]) ** 2)
+            series["ym"].append(rec[:, :, 2])
+            kappa = np.diff(rec[:, :, 3:], axis=2) / fil.element_lengths[0]
             series["k2"].append((kappa ** 2).mean(axis=2))
         else:
             series["y"].append(rec[:, :, 0])
@@ -179,6 +207,14 @@ def run_point(ratio, elements, per_tau, step, budget, seed=17, chi="iso", bounda
         if "kappa2" in observables:
             row.update(_observable_row("kappa2", data["k2"], theory.chain_mean_square_curvature(
                 l0, fil.bending_stiffness, KT)))
+    elif boundary == "hinged":
+        exact = hinged_exact(ratio, chi, n, fil)
+        for name, key_, data_key in (("R2", "mean_square", "r2"),
+                                     ("kappa2", "mean_square_curvature", "k2"),
+                                     ("mid_y2", "mean_square_midpoint", "ym")):
+            if name in observables:
+                series_ = data[data_key] ** 2 if name == "mid_y2" else data[data_key]
+                row.update(_observable_row(name, series_, *exact[key_]))
     elif "tip_y2" in observables:
         exact = theory.reissner_chain_tip_moments(
             LENGTH, n, fil.bending_stiffness, KT, shear_stiffness=fil.shear_stiffness,
@@ -191,7 +227,7 @@ def run_point(ratio, elements, per_tau, step, budget, seed=17, chi="iso", bounda
                 ex, ey = data["ex"], data["ey"]
                 d = (ex[:, k:] - ex[:, :-k]) ** 2 + (ey[:, k:] - ey[:, :-k]) ** 2
             else:
-                y = data["y"]
+                y = data["y" if boundary == "grafted" else "ym"]
                 d = (y[:, k:] - y[:, :-k]) ** 2
             if d.shape[1] < 2:
                 continue
@@ -239,7 +275,7 @@ def _cell(bias, se, unreliable=False):
 
 
 HEADER = (f"{'bc':>4} {'L/lp':>5} {'chi':>3} {'N':>3} {'dt/tau':>6} {'step':>10} {'acc':>5} "
-          f"{'<R^2> %':>21} {'<kappa^2> %':>21} {'<y_tip^2> %':>21} "
+          f"{'<R^2> %':>21} {'<kappa^2> %':>21} {'<y_tip^2>|<y_mid^2> %':>21} "
           + " ".join(f"{'MSD(' + str(g) + ') %':>21}" for g in LAGS)
           + f" {'tau/run':>7} {'wall s':>6} {'cpu s':>6}")
 
@@ -256,7 +292,7 @@ def summary(rows, skipped):
     for r in rows:
         if "error" in r:
             continue
-        names = [(n, n + "_se") for n in ("R2", "kappa2", "tip_y2")]
+        names = [(n, n + "_se") for n in ("R2", "kappa2", "tip_y2", "mid_y2")]
         names += [(f"msd_{g}", f"msd_{g}_bias_se") for g in LAGS]
         for name, se_name in names:
             bias = r.get(name + "_bias")
@@ -286,6 +322,8 @@ def format_row(r):
                 f"{1 / r['per_tau']:6.0e} {r['step']:>10} failed: {r['error']}")
     cells = []
     for name in ("R2", "kappa2", "tip_y2"):
+        if name == "tip_y2" and r["boundary"] == "hinged":
+            name = "mid_y2"
         cells.append(_cell(r.get(name + "_bias"), r.get(name + "_se", 0.0),
                            r.get(name + "_unreliable", False)))
     for lag in LAGS:
@@ -330,8 +368,11 @@ def parse(argv=None):
     ap.add_argument("--dts", help="comma-separated k of dt = tau/k")
     ap.add_argument("--ns-fine", help="element counts run at the finest dt of --dts "
                                       "(default: all of --ns)")
-    ap.add_argument("--observables", help="comma-separated of R2, kappa2 (free ends), "
-                                          "tip_y2 (grafted), msd (both)")
+    ap.add_argument("--observables", help="comma-separated of R2, kappa2 (free, hinged "
+                                          "ends), tip_y2 (grafted), mid_y2 (hinged), msd "
+                                          "(all)")
+    ap.add_argument("--boundaries", help="comma-separated of free, grafted, hinged (default: "
+                                         "free and grafted, as the observables need)")
     ap.add_argument("--name", help="file stem of the results (default regime_map[_tag])")
     ap.add_argument("--docs", action="store_true",
                     help="also write docs/benchmarks/<name>.txt and .json")
@@ -351,6 +392,8 @@ def parse(argv=None):
     if a.observables:
         grid["observables"] = _names(a.observables, OBSERVABLES)
     grid["ns_fine"] = _ints(a.ns_fine) if a.ns_fine else grid["ns"]
+    if a.boundaries:
+        grid["boundaries"] = _names(a.boundaries, BOUNDARIES)
     if a.name:
         name = a.name
     elif a.full:
@@ -365,8 +408,9 @@ def parse(argv=None):
 def points(grid):
     """(boundary, ratio, chi, N, k, step) in run order, and what was left out."""
     obs = grid["observables"]
-    boundaries = [b for b, need in (("free", {"R2", "kappa2", "msd"}),
-                                    ("grafted", {"tip_y2", "msd"})) if need & set(obs)]
+    boundaries = grid.get("boundaries") or [
+        b for b, need in (("free", {"R2", "kappa2", "msd"}), ("grafted", {"tip_y2", "msd"}))
+        if need & set(obs)]
     finest = max(grid["dts"])
     out, skipped = [], []
     # coarse steps first: a run cut short leaves whole dt levels
