@@ -14,8 +14,12 @@ from polyfem.dynamics.drag import Drag
 from polyfem.dynamics.integrator import MetropolisAdjusted
 from polyfem.dynamics.model import BrownianFilament
 from polyfem.kernels import hinged_manifold, metropolis
-from polyfem.kernels.metropolis_reference import (chain_coordinates, chain_jacobian,
-                                                  chain_state, hinged_manifold_step)
+from polyfem.kernels.metropolis_reference import (
+    chain_coordinates,
+    chain_jacobian,
+    chain_state,
+    hinged_manifold_step,
+)
 from polyfem.material import make_material
 from polyfem.section import HollowCircle
 from polyfem.statistics import mean

@@ -46,10 +46,25 @@ from numba import njit, prange
 from .banded import cholesky_solve_block3 as cholesky_solve
 from .banded import symmetric_matvec
 from .element import beam_force, mean_rotation_trig
-from .metropolis import (C_NEWTON, C_NEWTON_FAIL, C_REJECT, C_REVERSE, C_STEPS, C_INDEF,
-                         STATUS_FAILED, STATUS_OK, _jacobian, _noise_covariance, _potential,
-                         _quadratic, _record, _scratch, _take_state, factor_impulse,
-                         material_band)
+from .metropolis import (
+    C_INDEF,
+    C_NEWTON,
+    C_NEWTON_FAIL,
+    C_REJECT,
+    C_REVERSE,
+    C_STEPS,
+    STATUS_FAILED,
+    STATUS_OK,
+    _jacobian,
+    _noise_covariance,
+    _potential,
+    _quadratic,
+    _record,
+    _scratch,
+    _take_state,
+    factor_impulse,
+    material_band,
+)
 from .stepper import _anisotropic_drag
 from .trig import cos_sin
 

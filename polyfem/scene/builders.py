@@ -435,15 +435,15 @@ def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
     """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps (seed 0, from
     the run's initial state) at the point's dt that accepted the fraction ``accepted``
     (``failures``: the fraction without a factorisable step matrix or Newton root, where
-    known) with the ``proposal`` ('Newton': the node-coordinate step; 'chain': the
-    free and grafted steps; 'hinged chain': the 2-D hinged step): refused where none was accepted (the records would repeat the
-    initial state), a warning where the acceptance is below :data:`PILOT_WARN` (a rejected
-    step is a step without motion, so the dynamics are slowed in proportion). ``known``:
-    what is known of this proposal's acceptance (default :data:`_PILOT_KNOWN`; docs/model.md
-    section 10.1, docs/model3d.md section 3). ``second``: the acceptance of a second pilot
-    of ``steps`` steps from another equilibrium state (seed 1), taken where the first
-    accepted none (the acceptance depends on the state): the point is refused only if
-    neither moved, else warned about with both numbers."""
+    known) with the ``proposal`` ('Newton': the node-coordinate step; 'chain': the free and
+    grafted steps; 'hinged chain': the 2-D hinged step): refused where none was accepted
+    (the records would repeat the initial state), a warning where the acceptance is below
+    :data:`PILOT_WARN` (a rejected step is a step without motion, so the dynamics are slowed
+    in proportion). ``known``: what is known of this proposal's acceptance (default
+    :data:`_PILOT_KNOWN`; docs/model.md section 10.1, docs/model3d.md section 3).
+    ``second``: the acceptance of a second pilot of ``steps`` steps from another equilibrium
+    state (seed 1), taken where the first accepted none (the acceptance depends on the
+    state): the point is refused only if neither moved, else warned about with both numbers."""
     if accepted >= PILOT_WARN:
         return None
     dt, tau = point.seconds["run.dt"], point.tau_c
