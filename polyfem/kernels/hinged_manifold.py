@@ -43,9 +43,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .banded import cholesky_solve_block3 as cholesky_solve
-from .banded import symmetric_matvec
-from .element import beam_force, mean_rotation_trig
+from .element import mean_rotation_trig
 from .metropolis import (
     C_INDEF,
     C_NEWTON,
@@ -55,17 +53,13 @@ from .metropolis import (
     C_STEPS,
     STATUS_FAILED,
     STATUS_OK,
-    _jacobian,
-    _noise_covariance,
-    _potential,
-    _quadratic,
     _record,
     _scratch,
     _take_state,
-    factor_impulse,
-    material_band,
+    chain_increment_draw,
+    chain_state_factors,
+    reverse_quadratic,
 )
-from .stepper import _anisotropic_drag
 from .trig import cos_sin
 
 #: weight w_i of the end nodes' rotations in the metric B, relative to the interior ones
@@ -225,7 +219,6 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
     nn = n // 3
     nsteps = noise.shape[1]
     nel = l0.shape[0]
-    anisotropic = aniso.shape[0] > 0
     (work, km_x, km_y, sig_x, sig_y, jac_x, cx, cy, nodefac_x, nodefac_y, eta, xi, y, fy, phi,
      tmp, tmp2, grad, stiff, channels, cpb, spb, cn, sn) = _scratch(n, nel, cband)
     jac_y = np.zeros((6, n))
@@ -253,27 +246,19 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
     x = q[b]
     fx = fq[b]
     mean_rotation_trig(x, cpb, spb)
-    ux = _potential(beam_force(x, l0, params, response, measure, fx, work), x, fext, free)
-    if anisotropic:
-        _anisotropic_drag(x, l0, aniso, cband, cx, nodefac_x)
-    material_band(x, l0, params, response, measure, km_x, work, grad, stiff)
-    ok_s, ldsx = _noise_covariance(cx, km_x, kT, h, free, sig_x)
+    ux, ok_s, ldsx, ok_j, ldjx = chain_state_factors(x, fx, l0, params, response, measure,
+                                                     fext, free, aniso, cband, cx, nodefac_x,
+                                                     km_x, sig_x, jac_x, work, grad, stiff,
+                                                     kT, h)
     gx = rotation_direction(x, weight_end, dir_x)
     if not ok_s or not gx > 0.0:
         # Sigma(x) not positive definite, or the tip cannot be moved by the rotations
         status[b] = STATUS_FAILED
         return
-    ok_j, ldjx = _jacobian(cx, km_x, h, free, jac_x)
     chord_components(x, l0, cpb, spb, ax, bx)
     rec = 0
     for k in range(nsteps):
-        qf = factor_impulse(sig_x, noise[b, k], free, eta)
-        for i in range(n):
-            dq[i] = h * (fext[i] - fx[i]) + eta[i] if free[i] else 0.0
-        cholesky_solve(jac_x, dq)
-        for i in range(n):
-            if not free[i]:
-                dq[i] = 0.0
+        qf = chain_increment_draw(sig_x, noise[b, k], free, eta, fext, fx, h, jac_x, dq)
         # ---- the chain increment v of dq, then the projection along B dc_x^T
         chain_increment(dq, l0, cpb, spb, ax, bx, dpsi, da, db)
         ok_p, _alpha, its = project(x, l0, ax, bx, dpsi, da, db, dq[0], 0.0, dir_x, tol,
@@ -284,12 +269,11 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
             counters[b, C_NEWTON_FAIL] += 1
         else:
             translate_x(y, anchor, x, dq, 1.0)
-            uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
-            if anisotropic:
-                _anisotropic_drag(y, l0, aniso, cband, cy, nodefac_y)
-            material_band(y, l0, params, response, measure, km_y, work, grad, stiff)
-            ok_sy, ldsy = _noise_covariance(cy, km_y, kT, h, free, sig_y)
-            ok_jy, ldjy = _jacobian(cy, km_y, h, free, jac_y)
+            uy, ok_sy, ldsy, ok_jy, ldjy = chain_state_factors(y, fy, l0, params, response,
+                                                               measure, fext, free, aniso,
+                                                               cband, cy, nodefac_y, km_y,
+                                                               sig_y, jac_y, work, grad, stiff,
+                                                               kT, h)
             gy = rotation_direction(y, weight_end, dir_y)
             if ok_sy and ok_jy and math.isfinite(uy) and gy > 0.0:
                 # ---- reverse: w = zeta(x) - zeta(y), its tangent part v' at y
@@ -305,15 +289,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
                     dpsi[i] -= beta * dir_y[i]
                 node_increment(l0, cn, sn, ay, by, dpsi, da, db, x[0] - y[0], 0.0, tmp2)
                 translate_x(tmp2, anchor, x, y, -1.0)
-                for i in range(n):
-                    if not free[i]:
-                        tmp2[i] = 0.0
-                # Phi' = J(y) dq' + h (f(y) - F)
-                symmetric_matvec(cy, tmp2, phi)
-                symmetric_matvec(km_y, tmp2, tmp)
-                for i in range(n):
-                    phi[i] = phi[i] + h * tmp[i] + h * (fy[i] - fext[i]) if free[i] else 0.0
-                qr = _quadratic(sig_y, phi, tmp)
+                qr = reverse_quadratic(cy, km_y, tmp2, fy, fext, h, free, sig_y, phi, tmp)
                 log_a = (-(uy - ux) / kT - 0.5 * qr - 0.5 * ldsy + ldjy
                          + 0.5 * qf + 0.5 * ldsx - ldjx + math.log(gx) - math.log(gy))
                 if math.isfinite(log_a):

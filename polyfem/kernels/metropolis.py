@@ -587,6 +587,54 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso,
 
 
 @njit(cache=True, nogil=True)
+def chain_state_factors(x, fx, l0, params, response, measure, fext, free, aniso, cband, c_out,
+                        nodefac, km, sig, jac, work, grad, stiff, kT, h):
+    """Everything the chain step needs of a state x: f(x) into fx, the drag C(x) into
+    c_out with anisotropic friction (rebuilt about the directors; isotropic: c_out must
+    hold the constant band already, as :func:`_scratch` gives it), K_m(x) into km, the
+    factors of Sigma(x) and J(x) = C(x) + h K_m(x) into sig and jac. Returns (U(x),
+    Sigma factorisable, log det Sigma, J factorisable, log det J); a failed factor's log
+    det is 0."""
+    u = _potential(beam_force(x, l0, params, response, measure, fx, work), x, fext, free)
+    if aniso.shape[0] > 0:
+        _anisotropic_drag(x, l0, aniso, cband, c_out, nodefac)
+    material_band(x, l0, params, response, measure, km, work, grad, stiff)
+    ok_s, lds = _noise_covariance(c_out, km, kT, h, free, sig)
+    ok_j, ldj = _jacobian(c_out, km, h, free, jac)
+    return u, ok_s, lds, ok_j, ldj
+
+
+@njit(cache=True, nogil=True)
+def chain_increment_draw(sig_x, z, free, eta, fext, fx, h, jac_x, dq):
+    """dq = J(x)^-1 [h (F - f(x)) + eta] on the free DOFs (0 on the held ones), with
+    eta = L_x z (:func:`factor_impulse`). Returns eta^T Sigma(x)^-1 eta."""
+    qf = factor_impulse(sig_x, z, free, eta)
+    n = dq.shape[0]
+    for i in range(n):
+        dq[i] = h * (fext[i] - fx[i]) + eta[i] if free[i] else 0.0
+    cholesky_solve(jac_x, dq)
+    for i in range(n):
+        if not free[i]:
+            dq[i] = 0.0
+    return qf
+
+
+@njit(cache=True, nogil=True)
+def reverse_quadratic(cy, km_y, back, fy, fext, h, free, sig_y, phi, tmp):
+    """eta'^T Sigma(y)^-1 eta' of the reverse noise eta' = J(y) dq' + h (f(y) - F) of the
+    reverse increment dq' = ``back`` (held entries zeroed in place; eta' into phi)."""
+    n = back.shape[0]
+    for i in range(n):
+        if not free[i]:
+            back[i] = 0.0
+    symmetric_matvec(cy, back, phi)
+    symmetric_matvec(km_y, back, tmp)
+    for i in range(n):
+        phi[i] = phi[i] + h * tmp[i] + h * (fy[i] - fext[i]) if free[i] else 0.0
+    return _quadratic(sig_y, phi, tmp)
+
+
+@njit(cache=True, nogil=True)
 def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, aniso, free,
                     l0, params, response, measure, record_every, record_dofs, records, status):
     """Metropolis-adjusted steps with the chain-coordinate proposal (no Newton solve).
@@ -608,7 +656,6 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     n = q.shape[1]
     nsteps = noise.shape[1]
     nel = l0.shape[0]
-    anisotropic = aniso.shape[0] > 0
     (work, km_x, km_y, sig_x, sig_y, jac_x, cx, cy, nodefac_x, nodefac_y, eta, xi, y, fy, phi,
      tmp, tmp2, grad, stiff, channels, cpb, spb, cn, sn) = _scratch(n, nel, cband)
     jac_y = np.zeros((6, n))
@@ -622,26 +669,18 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     x = q[b]
     fx = fq[b]
     mean_rotation_trig(x, cpb, spb)
-    ux = _potential(beam_force(x, l0, params, response, measure, fx, work), x, fext, free)
-    if anisotropic:
-        _anisotropic_drag(x, l0, aniso, cband, cx, nodefac_x)
-    material_band(x, l0, params, response, measure, km_x, work, grad, stiff)
-    ok_s, ldsx = _noise_covariance(cx, km_x, kT, h, free, sig_x)
+    ux, ok_s, ldsx, ok_j, ldjx = chain_state_factors(x, fx, l0, params, response, measure,
+                                                     fext, free, aniso, cband, cx, nodefac_x,
+                                                     km_x, sig_x, jac_x, work, grad, stiff,
+                                                     kT, h)
     if not ok_s:
         # Sigma(x) not positive definite (an indefinite section tangent): no proposal
         status[b] = STATUS_FAILED
         return
-    ok_j, ldjx = _jacobian(cx, km_x, h, free, jac_x)
     logj_x = _polar_log_jacobian(x, l0) if POLAR else 0.0
     rec = 0
     for k in range(nsteps):
-        qf = factor_impulse(sig_x, noise[b, k], free, eta)
-        for i in range(n):
-            dq[i] = h * (fext[i] - fx[i]) + eta[i] if free[i] else 0.0
-        cholesky_solve(jac_x, dq)
-        for i in range(n):
-            if not free[i]:
-                dq[i] = 0.0
+        qf = chain_increment_draw(sig_x, noise[b, k], free, eta, fext, fx, h, jac_x, dq)
         if POLAR:
             logj_y = polar_update(x, dq, l0, y)
             mean_rotation_trig(y, cn, sn)
@@ -652,12 +691,10 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
             translate_to_anchor(y, anchor, x, dq, 1.0)
         counters[b, C_NEWTON] += 1
         accept = False
-        uy = _potential(beam_force(y, l0, params, response, measure, fy, work), y, fext, free)
-        if anisotropic:
-            _anisotropic_drag(y, l0, aniso, cband, cy, nodefac_y)
-        material_band(y, l0, params, response, measure, km_y, work, grad, stiff)
-        ok_sy, ldsy = _noise_covariance(cy, km_y, kT, h, free, sig_y)
-        ok_jy, ldjy = _jacobian(cy, km_y, h, free, jac_y)
+        uy, ok_sy, ldsy, ok_jy, ldjy = chain_state_factors(y, fy, l0, params, response,
+                                                           measure, fext, free, aniso, cband,
+                                                           cy, nodefac_y, km_y, sig_y, jac_y,
+                                                           work, grad, stiff, kT, h)
         if ok_sy and ok_jy and math.isfinite(uy):
             # reverse increment and its residual Phi' = J(y) dq' + h (f(y) - F)
             if POLAR:
@@ -666,14 +703,7 @@ def _run_one_strain(b, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                 strain_increment(y, x, l0, cn, sn, cpb, spb, tmp2)
             if anchored:
                 translate_to_anchor(tmp2, anchor, x, y, -1.0)
-            for i in range(n):
-                if not free[i]:
-                    tmp2[i] = 0.0
-            symmetric_matvec(cy, tmp2, phi)
-            symmetric_matvec(km_y, tmp2, tmp)
-            for i in range(n):
-                phi[i] = phi[i] + h * tmp[i] + h * (fy[i] - fext[i]) if free[i] else 0.0
-            qr = _quadratic(sig_y, phi, tmp)
+            qr = reverse_quadratic(cy, km_y, tmp2, fy, fext, h, free, sig_y, phi, tmp)
             log_a = (-(uy - ux) / kT - 0.5 * qr - 0.5 * ldsy + ldjy
                      + 0.5 * qf + 0.5 * ldsx - ldjx + 2.0 * (logj_y - logj_x))
             if math.isfinite(log_a):
