@@ -140,8 +140,9 @@ def test_hinged_manifold_samples_the_exact_hinged_chain(ratio, tau1_run, realiza
 
 @pytest.mark.long
 def test_hinged_manifold_midpoint_at_L_2_lp():
-    """L/lp = 2, N = 10, tau_1/10, 32 x 10000 tau_1: the midpoint <y^2> to 4 SE at SE <=
-    0.25 % (with <R^2> and <kappa^2> at ~0.07 %)."""
+    """L/lp = 2, N = 10, tau_1/10, 32 x 10000 tau_1 (~1 min): the midpoint <y^2> to 4 SE at
+    SE <= 0.25 %, with <R^2> and <kappa^2> (measured: 0.99795 +- 0.00202, 1.00091 +- 0.00061,
+    0.99916 +- 0.00059 of the exact hinged chain, acceptance 0.873)."""
     r2, k2, ym2, exact, acc = _run(2.0, 10, 10, 10000, seed=32, realizations=32)
     _check(r2, exact["mean_square"], 0.0025)
     _check(k2, exact["mean_square_curvature"], 0.0025)
