@@ -124,6 +124,8 @@ class Simulation:
             "rejected_solves": sum(int(r.get("stats.rejected_solves", 0)) for r in results),
             "integrator": type(self.model.integrator).__name__,
             "integrator_settings": {**self.model.integrator.describe(),
+                                    **({"proposal_used": self.model.proposal_used}
+                                       if self.model.proposal_used else {}),
                                     **({"chain_anchor": self.model.chain_anchor}
                                        if self.model.chain_anchor else {})},
             "drag": self.model.drag.describe(),

@@ -252,6 +252,14 @@ def test_a_flexible_hinged_2d_metropolis_scene_now_moves(tmp_path, capsys):
     assert int(r["stats.steps"]) == 200
     assert int(r["stats.metropolis_rejections"]) < 0.5 * 200
     assert np.all(r["end_to_end_msd.msd"][1:] > 0.0)
+    # the results file and the summary name the proposal that ran and its anchor
+    out = tmp_path / "hinged2d.h5"
+    assert main(["run", str(path), "-o", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["summary", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "proposal_used hinged-manifold" in text, text
+    assert "projected onto y_N = y_0 along the section rotations" in text, text
 
 
 def test_a_failing_run_keeps_its_finished_realizations_and_says_how_to_resume(tmp_path, capsys,

@@ -169,6 +169,9 @@ class BrownianFilament:
         #: hinged ends (y_0, y_N held): the chain proposal projected back onto the hinged
         #: states by turning the rotations (polyfem.kernels.hinged_manifold, docs/model.md 10.5)
         self.hinged_manifold = bool(chain and hinged_manifold.held_dofs_hinged(filament.free_mask))
+        #: the proposal the Metropolis step runs: 'chain', 'hinged-manifold' or 'newton'
+        self.proposal_used = (None if not self.metropolis else "chain" if self.strain_proposal
+                              else "hinged-manifold" if self.hinged_manifold else "newton")
         #: the hinged step places the chain's abscissa by its friction-weighted centroid
         self.hinged_anchor = np.zeros(filament.element_lengths.size + 1)
         metropolis.anchor_weights(filament.element_lengths, self.hinged_anchor)
