@@ -268,7 +268,8 @@ def test_auto_runs_the_metropolis_step_where_the_theta_step_would_thermalize_the
     changes with dt, so 'auto' runs the Metropolis step with the physical Rayleigh drag
     and says why. Without the MSD (equilibrium only: thermalized rotations leave the
     Boltzmann distribution unchanged), with the paper's schedule, or with a rotational
-    drag named, the theta step stays; an isotropic microtubule with an MSD keeps it too."""
+    drag named, the theta step stays; an isotropic microtubule with an MSD keeps it too.
+    Hinged ends take the Metropolis step as well (since 2026-12-25)."""
     from polyfem.scene import build_simulation, parse_scene
 
     scene = parse_scene(SHEAR_SOFT_MSD.format(duration=1, k=1000))
@@ -288,14 +289,20 @@ def test_auto_runs_the_metropolis_step_where_the_theta_step_would_thermalize_the
         other = parse_scene(text)
         assert other.points[0].values["run"]["integrator"] == "theta", change
         assert other.data["run"]["integrator"] == "theta", change
-    # where 'auto' keeps the thermalized theta step with an MSD (hinged ends), check says so
-    from polyfem.scene.builders import step_advice
-
+    # hinged ends take it too (the chain proposal on the hinged states, docs/model.md 10.5)
     hinged = parse_scene(SHEAR_SOFT_MSD.format(duration=1, k=1000).replace(
         'kind = "grafted"', 'kind = "hinged"')).points[0]
-    assert hinged.values["run"]["integrator"] == "theta"
+    assert hinged.values["run"]["integrator"] == "metropolis"
+    assert build_simulation(hinged).model.proposal_used == "hinged-manifold"
+    # where 'auto' keeps the thermalized theta step with an MSD (the paper's schedule),
+    # check says so
+    from polyfem.scene.builders import step_advice
+
+    paper = parse_scene(SHEAR_SOFT_MSD.format(duration=1, k=1000).replace(
+        "[run]\n", "[run]\nschedule = 'paper'\n").replace('dt = "tau/1000"\n', "")).points[0]
+    assert paper.values["run"]["integrator"] == "theta"
     assert any("thermalizes the rotations" in a and "depends on dt" in a
-               for a in step_advice(hinged))
+               for a in step_advice(paper))
     assert not any("thermalizes" in a for a in step_advice(parse_scene(
         SHEAR_SOFT_MSD.format(duration=1, k=1000).replace("end_to_end_msd = {}", "tip = {}")
     ).points[0]))
