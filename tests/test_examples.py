@@ -142,3 +142,21 @@ def test_custom_material_example(tmp_path):
     from polyfem.material import available_materials, unregister_material
     assert "sliding-protofilaments" in available_materials()
     unregister_material("sliding-protofilaments")  # leave the registry as the session found it
+
+
+def test_hinged_actin_metropolis_holds_the_exact_hinged_chain(tmp_path):
+    """examples/ex10: hinged actin, L = 0.6 lp, the Metropolis step on the hinged states
+    (docs/model.md 10.5), 8 x 250 tau_c: <R^2>, <R> and Var R against the exact hinged
+    chain (THEORY.md 10.6) within 4 SE, <R^2> at SE <= 0.25 % (a 1 % error fails); the
+    continuum WLC value, 1 % lower, is rejected."""
+    s = run_example("ex10_hinged_actin_metropolis.toml", tmp_path, **{"run.duration": "250 tau"})
+    e, th = s["end_to_end"], s["theory"]["end_to_end"]
+    assert th["reference"].startswith("exact hinged chain")
+    assert s["work"]["acceptance_rate"] > 0.9
+    assert s["work"]["integrator_settings"]["proposal_used"] == "hinged-manifold"
+    assert e["mean_square_se"] / e["mean_square"] <= 0.0025
+    for key in ("mean_square", "mean", "var"):
+        se = math.hypot(e[key + "_se"], th[key + "_se"])
+        assert abs(e[key] - th[key]) <= 4 * se, (key, e[key], th[key], se)
+    se = math.hypot(e["mean_square_se"], th["mean_square_se"])
+    assert abs(e["mean_square"] - th["mean_square_continuum"]) > 4 * se
