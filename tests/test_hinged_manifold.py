@@ -147,3 +147,22 @@ def test_hinged_manifold_midpoint_at_L_2_lp():
     _check(r2, exact["mean_square"], 0.0025)
     _check(k2, exact["mean_square_curvature"], 0.0025)
     _check(ym2, exact["mean_square_midpoint"], 0.0025)
+
+
+def test_threads_give_the_serial_numbers():
+    """The hinged step on numba threads (BrownianFilament(threads=True)) gives bitwise the
+    states, records and counters of the serial kernel, realization by realization."""
+    outs = []
+    for threads in (False, True):
+        section = HollowCircle()
+        mat = make_material("isotropic", E=(LENGTH / 2.0) * KT / section.second_moment, nu=0.3)
+        fil = Filament(LENGTH, 10, mat, section=section, boundary="hinged")
+        model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT,
+                                 MetropolisAdjusted(), threads=threads)
+        rs = [model.new_realization(s, initial="equilibrium")
+              for s in np.random.SeedSequence(5).spawn(4)]
+        rec = model.advance(rs, 300, 0.05, record_every=10, record_dofs=np.arange(fil.n_dofs))
+        outs.append((rec, np.stack([r.q for r in rs]), np.stack([r.counters for r in rs])))
+    for a, b in zip(*outs):
+        assert np.array_equal(a, b)
+    assert 0 < outs[0][2][:, metropolis.C_REJECT].sum() < outs[0][2][:, metropolis.C_STEPS].sum()
