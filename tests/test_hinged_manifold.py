@@ -138,6 +138,18 @@ def test_hinged_manifold_samples_the_exact_hinged_chain(ratio, tau1_run, realiza
         _check(ym2, exact["mean_square_midpoint"], 0.01)
 
 
+@pytest.mark.slow
+def test_stiff_hinged_filament_at_a_coarse_step():
+    """The stiff regime: L/lp = 0.002 (a microtubule), N = 10, dt = tau_1 (every mode
+    relaxes by half or more per step), 20 x 30000 steps: the midpoint <y^2> and <kappa^2>
+    against the exact hinged chain to 4 SE at SE <= 0.25 % (measured 1.0008 +- 0.0024 and
+    0.9998 +- 0.0005 from another seed), acceptance 1.000."""
+    r2, k2, ym2, exact, acc = _run(0.002, 10, 1, 30000, seed=43, realizations=20)
+    assert acc > 0.999, acc
+    _check(k2, exact["mean_square_curvature"], 0.0025)
+    _check(ym2, exact["mean_square_midpoint"], 0.0025)
+
+
 @pytest.mark.long
 def test_hinged_manifold_midpoint_at_L_2_lp():
     """L/lp = 2, N = 10, tau_1/10, 32 x 10000 tau_1 (~1 min): the midpoint <y^2> to 4 SE at
