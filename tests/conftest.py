@@ -23,6 +23,28 @@ def tube():
                         inner_radius=units.MICROTUBULE_INNER_RADIUS)
 
 
+def hinged_microtubule_section_filament(length, length_over_lp, elements):
+    """A hinged filament of the microtubule section whose E gives L/lp = length_over_lp
+    (lp = EI/kT at KT; um, pN)."""
+    from polyfem.beam import Filament
+
+    section = HollowCircle()
+    mat = make_material("isotropic", E=(length / length_over_lp) * KT / section.second_moment,
+                        nu=0.3)
+    return Filament(length, elements, mat, section=section, boundary="hinged")
+
+
+def check_against(estimate, exact, power):
+    """Assert the estimate's relative SE is at most ``power`` and its value lies within 4 SE
+    of ``exact`` = (value, SE) (both SEs in quadrature)."""
+    import numpy as np
+
+    value, se = estimate.value, estimate.standard_error
+    ref, ref_se = exact
+    assert se / ref <= power, (se / ref, power)
+    assert abs(value - ref) < 4 * np.hypot(se, ref_se), (value, se, ref, ref_se)
+
+
 def microtubule_material(chi=None):
     """Isotropic MT (chi None) or transversely isotropic with E1/G12 = 10^chi."""
     if chi is None:

@@ -7,14 +7,12 @@ tau_1/100 <R^2> +0.9 % at z = 8 and the midpoint <y^2> -13 %; at L = 2 lp <R^2> 
 """
 import numpy as np
 import pytest
+from conftest import check_against, hinged_microtubule_section_filament
 
 from polyfem import theory
-from polyfem.beam import Filament
 from polyfem.dynamics.drag import Drag
 from polyfem.dynamics.integrator import ThetaMethod
 from polyfem.dynamics.model import BrownianFilament
-from polyfem.material import make_material
-from polyfem.section import HollowCircle
 from polyfem.statistics import mean
 
 KT = 4.045e-3   # pN um
@@ -23,9 +21,7 @@ LENGTH = 10.0   # um
 
 
 def _run(ratio, elements, per_tau, tau1_run, seed):
-    section = HollowCircle()
-    mat = make_material("isotropic", E=(LENGTH / ratio) * KT / section.second_moment, nu=0.3)
-    fil = Filament(LENGTH, elements, mat, section=section, boundary="hinged")
+    fil = hinged_microtubule_section_filament(LENGTH, ratio, elements)
     tau1 = ZETA * LENGTH ** 4 / (fil.bending_stiffness * np.pi ** 4)  # hinged mode 1
     dt = tau1 / per_tau
     model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT,
@@ -44,20 +40,14 @@ def _run(ratio, elements, per_tau, tau1_run, seed):
     return mean(list(r2)), mean(list(k2)), exact
 
 
-def _check(estimate, exact, power):
-    value, se = estimate.value, estimate.standard_error
-    ref, ref_se = exact
-    assert se / ref <= power, (se / ref, power)
-    assert abs(value - ref) < 4 * np.hypot(se, ref_se), (value, se, ref, ref_se)
-
 
 @pytest.mark.slow
 def test_fixman_hinged_mean_square_end_to_end_at_L_0_6_lp():
     """L = 0.6 lp, N = 10, dt = tau_1/100, 4 x 320 tau_1: <R^2> to 4 SE at SE <= 0.25 %
     (a 1 % error fails); <kappa^2> is held too, at the SE of this run (~0.6 %)."""
     r2, k2, exact = _run(0.6, 10, 100, 320, seed=21)
-    _check(r2, exact["mean_square"], 0.0025)
-    _check(k2, exact["mean_square_curvature"], 0.01)
+    check_against(r2, exact["mean_square"], 0.0025)
+    check_against(k2, exact["mean_square_curvature"], 0.01)
 
 
 @pytest.mark.long
@@ -72,5 +62,5 @@ def test_fixman_hinged_at_L_2_lp():
     (+0.73 +- 0.17 % with the Fixman second solve warm-started), -0.11 +- 0.30 % at
     tau_1/1000 (4 x 1200 tau_1)."""
     r2, k2, exact = _run(2.0, 10, 1000, 3600, seed=22)
-    _check(r2, exact["mean_square"], 0.0025)
-    _check(k2, exact["mean_square_curvature"], 0.0025)
+    check_against(r2, exact["mean_square"], 0.0025)
+    check_against(k2, exact["mean_square_curvature"], 0.0025)

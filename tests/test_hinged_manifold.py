@@ -6,7 +6,7 @@ regime, where the theta step is off (docs/model.md section 10.4) and the Newton 
 hardly moves (hinged actin, L = 2 lp, N = 10, tau_c/1000: 0 of 50 accepted)."""
 import numpy as np
 import pytest
-from conftest import KT, microtubule_material
+from conftest import KT, check_against, hinged_microtubule_section_filament, microtubule_material
 
 from polyfem import theory
 from polyfem.beam import Filament, band_to_dense
@@ -20,8 +20,6 @@ from polyfem.kernels.metropolis_reference import (
     chain_state,
     hinged_manifold_step,
 )
-from polyfem.material import make_material
-from polyfem.section import HollowCircle
 from polyfem.statistics import mean
 
 ZETA = 2e-3     # pN s/um^2
@@ -94,9 +92,7 @@ def test_compiled_hinged_step_follows_the_numpy_twin(length_over_lp, centroid):
 
 
 def _run(ratio, elements, per_tau, tau1_run, seed, realizations=4):
-    section = HollowCircle()
-    mat = make_material("isotropic", E=(LENGTH / ratio) * KT / section.second_moment, nu=0.3)
-    fil = Filament(LENGTH, elements, mat, section=section, boundary="hinged")
+    fil = hinged_microtubule_section_filament(LENGTH, ratio, elements)
     tau1 = ZETA * LENGTH ** 4 / (fil.bending_stiffness * np.pi ** 4)  # hinged mode 1
     model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT, MetropolisAdjusted())
     assert model.hinged_manifold
@@ -115,12 +111,6 @@ def _run(ratio, elements, per_tau, tau1_run, seed, realizations=4):
     return mean(list(r2)), mean(list(k2)), mean(list(ym2)), exact, acc
 
 
-def _check(estimate, exact, power):
-    value, se = estimate.value, estimate.standard_error
-    ref, ref_se = exact
-    assert se / ref <= power, (se / ref, power)
-    assert abs(value - ref) < 4 * np.hypot(se, ref_se), (value, se, ref, ref_se)
-
 
 @pytest.mark.slow
 @pytest.mark.parametrize("ratio,tau1_run,realizations", [(0.6, 500, 24), (2.0, 1000, 32)])
@@ -132,10 +122,10 @@ def test_hinged_manifold_samples_the_exact_hinged_chain(ratio, tau1_run, realiza
     series came out 1.5-2 times too small at L/lp = 2)."""
     r2, k2, ym2, exact, acc = _run(ratio, 10, 10, tau1_run, seed=31, realizations=realizations)
     assert acc > 0.8, acc
-    _check(r2, exact["mean_square"], 0.0025)
-    _check(k2, exact["mean_square_curvature"], 0.0025)
+    check_against(r2, exact["mean_square"], 0.0025)
+    check_against(k2, exact["mean_square_curvature"], 0.0025)
     if ratio > 1:
-        _check(ym2, exact["mean_square_midpoint"], 0.01)
+        check_against(ym2, exact["mean_square_midpoint"], 0.01)
 
 
 @pytest.mark.slow
@@ -146,8 +136,8 @@ def test_stiff_hinged_filament_at_a_coarse_step():
     0.9998 +- 0.0005 from another seed), acceptance 1.000."""
     r2, k2, ym2, exact, acc = _run(0.002, 10, 1, 30000, seed=43, realizations=20)
     assert acc > 0.999, acc
-    _check(k2, exact["mean_square_curvature"], 0.0025)
-    _check(ym2, exact["mean_square_midpoint"], 0.0025)
+    check_against(k2, exact["mean_square_curvature"], 0.0025)
+    check_against(ym2, exact["mean_square_midpoint"], 0.0025)
 
 
 @pytest.mark.long
@@ -156,9 +146,9 @@ def test_hinged_manifold_midpoint_at_L_2_lp():
     SE <= 0.25 %, with <R^2> and <kappa^2> (measured: 0.99795 +- 0.00202, 1.00091 +- 0.00061,
     0.99916 +- 0.00059 of the exact hinged chain, acceptance 0.873)."""
     r2, k2, ym2, exact, acc = _run(2.0, 10, 10, 10000, seed=32, realizations=32)
-    _check(r2, exact["mean_square"], 0.0025)
-    _check(k2, exact["mean_square_curvature"], 0.0025)
-    _check(ym2, exact["mean_square_midpoint"], 0.0025)
+    check_against(r2, exact["mean_square"], 0.0025)
+    check_against(k2, exact["mean_square_curvature"], 0.0025)
+    check_against(ym2, exact["mean_square_midpoint"], 0.0025)
 
 
 def test_threads_give_the_serial_numbers():
@@ -166,9 +156,7 @@ def test_threads_give_the_serial_numbers():
     states, records and counters of the serial kernel, realization by realization."""
     outs = []
     for threads in (False, True):
-        section = HollowCircle()
-        mat = make_material("isotropic", E=(LENGTH / 2.0) * KT / section.second_moment, nu=0.3)
-        fil = Filament(LENGTH, 10, mat, section=section, boundary="hinged")
+        fil = hinged_microtubule_section_filament(LENGTH, 2.0, 10)
         model = BrownianFilament(fil, Drag(ZETA, rotational="rayleigh"), KT,
                                  MetropolisAdjusted(), threads=threads)
         rs = [model.new_realization(s, initial="equilibrium")
