@@ -86,7 +86,10 @@ def msd_figure(points: Sequence[Mapping], path, title: str = "") -> Optional[Pat
             if th.get("F_discrete") is not None and np.size(th["F_discrete"]) == np.size(th["t"]):
                 ax.plot(tx[k], np.asarray(th["F_discrete"], float)[k], ":", color="k", lw=1.2,
                         label="discretised model, exact linear response")
-    ax.axhline(1.0, color="0.5", lw=0.6, ls=":")
+    # F = 1 is the small-deflection plateau: drawn only beside a valid theory (a flexible
+    # filament's plateau is 2 Var R of its exact chain, not this)
+    if any((p.get("theory") or {}).get("end_to_end_msd") for p in pts):
+        ax.axhline(1.0, color="0.5", lw=0.6, ls=":")
     ax.set_xscale("log")
     ax.set_yscale("log")
     conv = pts[0].get("tau_convention", "exact")
