@@ -173,8 +173,10 @@ class BrownianFilament:
         self.proposal_used = (None if not self.metropolis else "chain" if self.strain_proposal
                               else "hinged-manifold" if self.hinged_manifold else "newton")
         #: the hinged step places the chain's abscissa by its friction-weighted centroid
-        self.hinged_anchor = np.zeros(filament.element_lengths.size + 1)
-        metropolis.anchor_weights(filament.element_lengths, self.hinged_anchor)
+        self.hinged_anchor = None
+        if self.hinged_manifold:
+            self.hinged_anchor = np.zeros(filament.element_lengths.size + 1)
+            metropolis.anchor_weights(filament.element_lengths, self.hinged_anchor)
         #: where the chain proposal places the rebuilt chain (docs/model.md 10.1): the
         #: friction-weighted centroid for free ends, node 0 where node 0 is held
         self.chain_anchor = ("node 0 in y, the friction-weighted centroid (nodal lengths) in x; "
@@ -588,7 +590,7 @@ class BrownianFilament:
             if problem:
                 log.warning(problem)
         # the chain proposal and the sampler solve no Newton problem
-        kick = (0.0 if (self.sampler or self.strain_proposal or self.hinged_manifold)
+        kick = (0.0 if (self.sampler or self.proposal_used in ("chain", "hinged-manifold"))
                 else self.thermal_kick(dt))
         if kick > 0.5 and self.element_thermal_angle() > KICK_ANGLE_ADVICE \
                 and dt not in self._warned:

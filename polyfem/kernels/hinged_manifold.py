@@ -176,21 +176,21 @@ def rebuild(q, l0, a, b, dpsi, da, db, dr0x, dr0y, direction, alpha, out, cn, sn
 @njit(cache=True, nogil=True)
 def project(q, l0, a, b, dpsi, da, db, dr0x, dr0y, direction, tol, out, cn, sn):
     """Newton from alpha = 0 for c(rebuild(alpha)) = 0; the held y_N is then set to y_0's
-    value exactly (a move below ``tol``). Returns (converged, alpha, iterations)."""
+    value exactly (a move below ``tol``). Returns (converged, iterations)."""
     alpha = 0.0
     for it in range(PROJECTION_ITERATIONS):
         cval, slope = rebuild(q, l0, a, b, dpsi, da, db, dr0x, dr0y, direction, alpha,
                               out, cn, sn)
         if not math.isfinite(cval):
-            return False, alpha, it + 1
+            return False, it + 1
         if abs(cval) <= tol:
             n = out.shape[0]
             out[n - 2] = q[n - 2]
-            return True, alpha, it + 1
+            return True, it + 1
         if slope == 0.0 or not math.isfinite(slope):
-            return False, alpha, it + 1
+            return False, it + 1
         alpha -= cval / slope
-    return False, alpha, PROJECTION_ITERATIONS
+    return False, PROJECTION_ITERATIONS
 
 
 @njit(cache=True, nogil=True)
@@ -236,7 +236,6 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
     dir_x = np.zeros(nn)
     dir_y = np.zeros(nn)
     length = 0.0
-    mean_l0 = 0.0
     for e in range(nel):
         length += l0[e]
     mean_l0 = length / nel
@@ -261,7 +260,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
         qf = chain_increment_draw(sig_x, noise[b, k], free, eta, fext, fx, h, jac_x, dq)
         # ---- the chain increment v of dq, then the projection along B dc_x^T
         chain_increment(dq, l0, cpb, spb, ax, bx, dpsi, da, db)
-        ok_p, _alpha, its = project(x, l0, ax, bx, dpsi, da, db, dq[0], 0.0, dir_x, tol,
+        ok_p, its = project(x, l0, ax, bx, dpsi, da, db, dq[0], 0.0, dir_x, tol,
                                     y, cn, sn)
         counters[b, C_NEWTON] += its
         accept = False
@@ -297,7 +296,7 @@ def _run_one(b, q, fq, counters, noise, dt, kT, fext, cband, aniso, free, l0, pa
                     accept = u > 0.0 and math.log(u) < log_a
                 if accept:
                     # the reverse projection must return to x
-                    okr, _ar, itr = project(y, l0, ay, by, dpsi, da, db, x[0] - y[0], 0.0,
+                    okr, itr = project(y, l0, ay, by, dpsi, da, db, x[0] - y[0], 0.0,
                                             dir_y, tol, xr, cr, sr)
                     counters[b, C_NEWTON] += itr
                     translate_x(xr, anchor, y, tmp2, 1.0)

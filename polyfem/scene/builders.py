@@ -430,6 +430,10 @@ _PILOT_KNOWN = {
 }
 
 
+#: the pilot line's name of each proposal a 2-D model runs (``BrownianFilament.proposal_used``)
+_PILOT_NAMES = {"chain": "chain", "hinged-manifold": "hinged chain", "newton": "Newton"}
+
+
 def pilot_advice(point: ScenePoint, steps: int, accepted: float, failures=None,
                  proposal: str = "Newton", known: str = None, second=None):
     """None, or (refuse, one line) from a pilot of ``steps`` Metropolis steps (seed 0, from
@@ -481,8 +485,7 @@ def metropolis_pilot_advice(point: ScenePoint, model, initial: str):
     st = pilot(0)
     second = pilot(1).acceptance_rate if st.acceptance_rate < PILOT_REFUSE else None
     return pilot_advice(point, st.steps, st.acceptance_rate,
-                        proposal=("chain" if model.strain_proposal else "hinged chain"
-                                  if model.hinged_manifold else "Newton"), second=second)
+                        proposal=_PILOT_NAMES[model.proposal_used], second=second)
 
 
 def refuse_or_warn(advice) -> None:
