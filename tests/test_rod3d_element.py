@@ -177,13 +177,14 @@ def test_chain_coordinates_tangent_maps_and_exact_reverse_increment(anchored):
 
 
 def test_compiled_step_cache_is_keyed_by_every_source_it_compiles_in():
-    """The chain step compiles in the 3-D element and the banded Cholesky: its cache
-    directory is named after all three sources (an edited element is never served stale)."""
+    """The chain and manifold steps compile in the 3-D element and the banded Cholesky:
+    their cache directory is named after all four sources (an edited element is never
+    served stale)."""
     from polyfem.kernels._cache import source_fingerprint
     from polyfem.rod3d import stepper
 
     names = {p.name for p in stepper.SOURCES}
-    assert names == {"_compiled_step.py", "kernel.py", "banded.py"}
+    assert names == {"_compiled_step.py", "_compiled_hinged.py", "kernel.py", "banded.py"}
     assert all(p.is_file() for p in stepper.SOURCES)
-    path = stepper.chain_step._cache._cache_path
-    assert f"rod3d-{source_fingerprint(stepper.SOURCES)}" in path
+    for step in (stepper.chain_step, stepper.hinged_step):
+        assert f"rod3d-{source_fingerprint(stepper.SOURCES)}" in step._cache._cache_path

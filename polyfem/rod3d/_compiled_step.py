@@ -26,7 +26,7 @@ from .kernel import rod_force_kmat
 
 _HERE = Path(__file__).resolve().parent
 #: the sources compiled into the step: its cache directory is keyed by all of them
-SOURCES = [_HERE / "_compiled_step.py", _HERE / "kernel.py",
+SOURCES = [_HERE / "_compiled_step.py", _HERE / "_compiled_hinged.py", _HERE / "kernel.py",
            _HERE.parent / "kernels" / "banded.py"]
 
 
@@ -121,6 +121,8 @@ def chain_state(x, q, l0, triads, chords, mchords, spin):
     r1 = np.empty((3, 3))
     ja = np.empty((3, 3))
     jb = np.empty((3, 3))
+    tt = np.empty((3, 3))
+    ut = np.empty((3, 3))
     phi = np.empty(3)
     half = np.empty(3)
     for e in range(n_el):
@@ -157,12 +159,25 @@ def chain_state(x, q, l0, triads, chords, mchords, spin):
         _rotmat(q[e], r1)
         _jl(half, False, ja)
         _jl(phi, True, jb)
-        # M = 0.5 R1 ja jb R1^T
-        t = ja @ jb
-        mm = r1 @ t @ r1.T
+        # M = 0.5 R1 ja jb R1^T (explicit 3 x 3 products: numba's @ calls BLAS)
         for i in range(3):
             for j in range(3):
-                spin[e, i, j] = 0.5 * mm[i, j]
+                s = 0.0
+                for k in range(3):
+                    s += ja[i, k] * jb[k, j]
+                tt[i, j] = s
+        for i in range(3):
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += r1[i, k] * tt[k, j]
+                ut[i, j] = s
+        for i in range(3):
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += ut[i, k] * r1[j, k]
+                spin[e, i, j] = 0.5 * s
 
 
 @_jit

@@ -151,8 +151,8 @@ class BrownianRod3D:
         implicit equation in node coordinates (any boundary); "auto": "chain" or
         "hinged-manifold" where it applies, else "newton".
     compiled : bool
-        Chain proposal only: run the compiled step (:mod:`stepper`, default) or its
-        numpy twin (same random numbers, same result).
+        Chain and manifold proposals: run the compiled step (:mod:`stepper`, default)
+        or its numpy twin (same random numbers, same result).
     reverse_check : bool
         Also solve the reverse proposal from y and reject unless it returns to x
         (guards against a Newton root other than the one the reverse move would
@@ -255,6 +255,8 @@ class BrownianRod3D:
         self.roundoff_merit = 1e-6
         self.stats = StepStatistics()
         self._cache: Optional[_Cache] = None
+        #: the step runs compiled (:mod:`stepper`): the chain and the manifold proposals
+        self._runs_compiled = self.compiled and proposal in ("chain", "hinged-manifold")
 
     # -- pieces ----------------------------------------------------------------------------
     def potential(self, state: RodState, energy: float) -> float:
@@ -406,10 +408,12 @@ class BrownianRod3D:
     # -- the step ---------------------------------------------------------------------------
     def step(self, state: Optional[RodState] = None) -> RodState:
         """One Metropolis-adjusted step from ``state`` (default: the current state)."""
-        if self.proposal == "chain" and self.compiled:
+        if self._runs_compiled:
             if state is None:
                 state = self._compiled_state
-            return self._chain_step_compiled(state)
+            if self.proposal == "chain":
+                return self._chain_step_compiled(state)
+            return self._hinged_step_compiled(state)
         if state is not None and (self._cache is None or state is not self._cache.state):
             self._cache = self._evaluate(state)
         cx = self._cache
@@ -613,6 +617,8 @@ class BrownianRod3D:
 
     # -- compiled chain step -------------------------------------------------------------
     def _compiled_init(self, state: RodState):
+        if self.proposal == "hinged-manifold":
+            return self._hinged_init(state)
         from . import kernel, stepper
 
         rod = self.rod
@@ -688,13 +694,106 @@ class BrownianRod3D:
             return new
         return state
 
+    # -- compiled manifold step ------------------------------------------------------------
+    def _hinged_init(self, state: RodState):
+        from . import kernel, stepper
+
+        rod = self.rod
+        n, n_el = rod.n_nodes, rod.elements
+        m = self.free.size
+        if self._manifold is None:
+            self._manifold = HingedManifold(rod.element_lengths, state.positions[0],
+                                            chord_weight=self.manifold_chord_weight,
+                                            compiled=True, max_turn=self.max_turn)
+
+        def buffers():
+            return {"x": np.zeros((n, 3)), "q": np.zeros((n, 4)), "f": np.zeros(6 * n),
+                    "jmat": np.zeros((KL + 1, m)), "jchol": np.zeros((KL + 1, m)),
+                    "schol": np.zeros((KL + 1, m)),
+                    "geo": (np.zeros((n_el, 3, 3)), np.zeros((n_el, 3)), np.zeros((n_el, 3)),
+                            np.zeros((n_el, 3, 3))),
+                    "dc": np.zeros((2, 6 * n - 3)), "gram": np.zeros((2, 2)),
+                    "scal": np.zeros(4)}
+
+        bx, by = buffers(), buffers()
+        bx["x"][:] = state.positions
+        bx["q"][:] = state.quaternions
+        self._kmat = np.zeros((KL + 1, 6 * n))
+        self._strains = np.zeros((n_el, 6))
+        self._free_index = np.ascontiguousarray(self.free, dtype=np.int64)
+        en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
+                                   bx["f"], self._kmat, self._strains)
+        stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
+        # the friction in full band storage: the constant diagonal, or C(q) (three rows,
+        # rewritten by hinged_step at each y)
+        self._drag = np.array([self.translational_drag, self.parallel_drag,
+                               self.rotational_drag])
+        if self.anisotropic:
+            self._cfriction = np.zeros((3, 6 * n))
+            stepper.friction_band(bx["q"], self._node_lengths, self._drag, 0, self._cfriction)
+        else:
+            self._cfriction = np.ascontiguousarray(self.friction[None, :])
+        ok, lj, ls = stepper.restricted_step_matrices(
+            self._kmat, self._free_index, self._cfriction, self.h, self.kT, bx["jmat"],
+            bx["jchol"], bx["schol"])
+        if not ok:
+            raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "
+                                 "definite at the start state")
+        mf = self._manifold
+        lg = stepper.hinged_tip_gradient(rod.element_lengths, bx["geo"][0], bx["geo"][1],
+                                         bx["geo"][3], mf.b, bx["dc"], bx["gram"])
+        if not np.isfinite(lg):
+            raise ParameterError("the hinged start state has a singular G_B = dc B dc^T (no "
+                                 "node turn moves the tip off the axis)")
+        bx["scal"][:] = [self.potential(state, en), lj, ls, lg]
+        self._bufs = [bx, by]
+        self._compiled_state = state
+        self._out = np.zeros(1)
+
+    def _hinged_step_compiled(self, state: RodState) -> RodState:
+        """The compiled twin of :meth:`_manifold_step` (:func:`stepper.hinged_step`; same
+        draws, same decisions)."""
+        from . import stepper
+
+        if getattr(self, "_compiled_state", None) is not state:
+            self._compiled_init(state)
+        bx, by = self._bufs
+        rod = self.rod
+        mf = self._manifold
+        self.stats.steps += 1
+        xi = self.rng.standard_normal(self.free.size)
+        uniform = self.rng.random()
+        code = stepper.hinged_step(
+            bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction,
+            self._node_lengths, self._drag, self.loads, self.h, self.kT, self._free_index,
+            xi, uniform, mf.max_turn, mf.b, mf.origin, mf.tolerance, mf.return_tolerance,
+            mf.max_iterations,
+            bx["f"], bx["jchol"], bx["schol"], bx["geo"], bx["dc"], bx["gram"], bx["scal"],
+            by["x"], by["q"], by["f"], by["jmat"], by["jchol"], by["schol"], by["geo"],
+            by["dc"], by["gram"], by["scal"], self._kmat, self._strains, self._out)
+        if code == -1:
+            self.stats.chart_rejections += 1
+        elif code == -2:
+            self.stats.newton_failures += 1
+        elif code == -3:
+            self.stats.reverse_failures += 1
+        elif len(self.stats.log_accept) < 100000:
+            self.stats.log_accept.append(float(self._out[0]))
+        if code == 1:
+            self.stats.accepted += 1
+            self._bufs = [by, bx]
+            new = RodState(by["x"].copy(), by["q"].copy())
+            self._compiled_state = new
+            return new
+        return state
+
     def run(self, state: RodState, steps: int, observe: Optional[Callable] = None,
             every: int = 1):
         """Take ``steps`` steps from ``state``; returns (final state, stacked
         ``observe(state)`` every ``every`` steps, or None)."""
         out = []
         s = state
-        if self.proposal == "chain" and self.compiled:
+        if self._runs_compiled:
             if getattr(self, "_compiled_state", None) is not s:
                 self._compiled_init(s)
         elif self._cache is None or self._cache.state is not s:
