@@ -193,19 +193,16 @@ def test_auto_picks_the_manifold_step_for_hinged_twist_free_ends():
 @pytest.mark.long
 def test_manifold_step_samples_the_exact_hinged_chain_at_large_deflection():
     """The manifold step in the large-deflection case of tests/test_rod3d_hinged_chain.py
-    (L = 2 lp, N = 4, axial and shear strains rms 0.1, EI3 = 2 EI2, dt = tau_1/10; 64
-    chains x 6000 steps from exact draws, two processes) against the exact hinged chain
-    (1e6 weighted draws) within 4 SE: <R^2>, midpoint <y^2>, <z^2>, tip twist <phi^2>.
-    SE <= 1 % on <R^2>: a missing 1/R^2 weight (+11 %) is > 10 SE, and so is the step
-    without its -ln det G_B terms (it would sample the target times det G_B: +9.8 % in
-    <R^2> by reweighting 2e5 exact draws; half the term, +5.3 %). Measured (seed 23):
-    <R^2> 1.0030 +- 0.0047, midpoint <y^2> 0.982 +- 0.017, <z^2> 1.004 +- 0.016, tip twist
-    0.998 +- 0.011 of the exact chain, acceptance 0.881. The suite's 0.25 % is
-    benchmarks/hinged_chain_equilibrium_3d.py --proposal hinged-manifold (704 chains, seed
-    2201): <R^2> 0.9989 +- 0.0016 (docs/model3d.md section 3.4)."""
-    sums, acc, exact = _large_deflection_run(64, 6000, 23, workers=2,
+    (L = 2 lp, N = 4, axial and shear strains rms 0.1, EI3 = 2 EI2, dt = tau_1/10; 288
+    chains x 6000 steps from exact draws, two processes, the compiled step) against the
+    exact hinged chain (1e6 weighted draws) within 4 SE: <R^2>, midpoint <y^2>, <z^2>,
+    tip twist <phi^2>. SE <= 0.25 % on <R^2>, so a 1 % error in it fails; a missing 1/R^2
+    weight (+11 %) and the step without its -ln det G_B terms (it would sample the target
+    times det G_B: +9.8 % in <R^2> by reweighting 2e5 exact draws; half the term, +5.3 %)
+    are > 20 SE. Measured (seed 23): see docs/model3d.md section 3.4."""
+    sums, acc, exact = _large_deflection_run(288, 6000, 23, workers=2,
                                              proposal="hinged-manifold")
-    out = _check_large_deflection(sums, exact, 0.01)
+    out = _check_large_deflection(sums, exact, 0.0025)
     print("acceptance", acc, out)
     assert acc > 0.8
 
