@@ -122,11 +122,11 @@ SECONDS_PER_STEP_3D_NEWTON = 1.7e-3
 #: up to 3.7 ms with a second job on the other one; 2.3-4.9 ms at N = 20)
 SECONDS_PER_STEP_3D_HINGED_CHAIN = 1.0e-3
 SECONDS_PER_ELEMENT_STEP_3D_HINGED_CHAIN = 1.0e-4
-#: 3-D Metropolis step on the hinged level set (compiled geometry and projection, numpy
-#: state evaluation; the hinged default): s per step and per element-step (measured 0.33
-#: and 0.42 ms per step at N = 10 and 20, a microtubule, with a second job running)
-SECONDS_PER_STEP_3D_HINGED_MANIFOLD = 3.0e-4
-SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD = 1.0e-5
+#: 3-D Metropolis step on the hinged level set (compiled, the hinged default): s per step
+#: and per element-step (docs/model3d.md section 3.4, *The compiled step*: 0.054-0.061 ms
+#: per step at N = 10 and 0.100 ms at N = 20 on an idle machine, rounded up)
+SECONDS_PER_STEP_3D_HINGED_MANIFOLD = 2.0e-5
+SECONDS_PER_ELEMENT_STEP_3D_HINGED_MANIFOLD = 5.0e-6
 SECONDS_PER_ELEMENT_STEP_3D_NEWTON = 4.0e-5
 
 

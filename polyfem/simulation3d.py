@@ -251,8 +251,7 @@ class Simulation3D:
                      friction=self._friction_text(),
                      equilibration_dt=f"{self.equilibration_dt:.6g} s",
                      equilibration_steps=self.equilibration_steps,
-                     compiled={"chain": True, "hinged-manifold": "geometry and projection"}.get(
-                         self.resolved_proposal, False))
+                     compiled=self.resolved_proposal in ("chain", "hinged-manifold"))
             if self.resolved_proposal == "hinged-manifold":
                 d["projection"] = hinged_manifold.describe()
             if self.resolved_proposal == "chain":

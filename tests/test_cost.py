@@ -140,9 +140,9 @@ end_to_end_msd = {{}}
                                         (10, "hinged-manifold")])
 def test_3d_estimate_of_the_hinged_proposals_is_within_a_factor_3_of_a_measured_run(
         tmp_path, n, proposal):
-    """The hinged 3-D steps (numpy: the Newton proposal in node coordinates, the chain
-    proposal along the hinged chart, and the manifold step, the default, with a compiled
-    projection) cost ~5-35 x the compiled chain proposal per step; their own constants
+    """The hinged 3-D steps (numpy: the Newton proposal in node coordinates and the chain
+    proposal along the hinged chart, ~5-35 x the compiled chain proposal per step; and
+    the manifold step, the default, compiled); their own constants
     (SECONDS_PER_STEP_3D_NEWTON, ..._HINGED_CHAIN, ..._HINGED_MANIFOLD and the per-element
     ones) predict a hinged actin-like rod's wall time within a factor 3 (the
     compiled chain proposal's constants were 35 x low here)."""

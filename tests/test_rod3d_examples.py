@@ -76,3 +76,20 @@ def test_grafted_microtubule_3d_scene_tip_cloud_is_kT_times_compliance(tmp_path)
                and not (q.startswith("MSD ") and "largest lag" not in q))
     assert sum(q.startswith("MSD ") and "largest lag" in q for q in rows_of(s)) == 3
     assert s["work"]["acceptance_rate"] > 0.9
+
+
+def test_hinged_microtubule_3d_scene_end_to_end_matches_the_exact_hinged_chain(tmp_path):
+    """examples/ex11 (the compiled manifold step) at half its realizations: <R^2>, <R> and
+    Var R within 4 SE of the exact hinged 3-D chain. Power: the measured quantity is
+    the deficit L^2 - <R^2> (0.06 um^2 of 100): a 10 % error in it is > 4 SE (4.3
+    measured)."""
+    s = run_scene_example("ex11_hinged_microtubule_3d.toml", tmp_path, **{
+        "ensemble.realizations": 4})
+    assert s["work"]["integrator_settings"]["proposal"] == "hinged-manifold"
+    e2e, exact = s["end_to_end"], s["theory"]["end_to_end"]["mean_square"]
+    assert abs(e2e["mean_square"] - exact) < 4 * e2e["mean_square_se"]
+    assert 4 * e2e["mean_square_se"] < 0.1 * (s["physics"]["length"] ** 2 - exact)
+    rows = rows_of(s)
+    for q in ("<R^2>", "<R>", "Var R"):
+        assert abs(rows[q][0]["z"]) < 4 and "exact hinged 3-D chain" in rows[q][0]["note"], q
+    assert s["work"]["acceptance_rate"] > 0.9
