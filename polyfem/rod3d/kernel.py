@@ -153,26 +153,30 @@ def _element(x, q, e, l0, c, want, wk, gz, hz, f12, ks12, km12, strain):
         nk = 0.0
         for m in range(3):
             nk += rq[m, k] * d[m]
-        hN[:, :] = 0.0
         for a in range(4):
             s = 0.0
             for m in range(3):
                 s += d[m] * qp[m, k, a]
             dN[a] = 2.0 * s
+        for m in range(3):
+            dN[4 + m] = rq[m, k]
+        gam[k] = rho * nk / l0
+        for a in range(7):
+            drho_a = -2.0 * rho * rho * p[a] if a < 4 else 0.0
+            dn[k, a] = rho * dN[a] + nk * drho_a
+        if want != 2:
+            continue   # the strain Hessians enter the spatial tangent only
+        hN[:, :] = 0.0
+        for a in range(4):
             for b in range(4):
                 s2 = 0.0
                 for m in range(3):
                     s2 += d[m] * _QROT[m, k, a, b]
                 hN[a, b] = 2.0 * s2
         for m in range(3):
-            dN[4 + m] = rq[m, k]
             for a in range(4):
                 hN[a, 4 + m] = 2.0 * qp[m, k, a]
                 hN[4 + m, a] = 2.0 * qp[m, k, a]
-        gam[k] = rho * nk / l0
-        for a in range(7):
-            drho_a = -2.0 * rho * rho * p[a] if a < 4 else 0.0
-            dn[k, a] = rho * dN[a] + nk * drho_a
         for a in range(7):
             drho_a = -2.0 * rho * rho * p[a] if a < 4 else 0.0
             for b in range(7):
@@ -210,11 +214,16 @@ def _element(x, q, e, l0, c, want, wk, gz, hz, f12, ks12, km12, strain):
         vi = r[1 + ii]
         phi[ii] = 2.0 * beta * vi
         dphi_r[ii, 0] = 2.0 * b_w * vi
-        hphi_r[ii, 0, 0] = 2.0 * b_ww * vi
         for jj in range(3):
             vj = r[1 + jj]
             dij = 1.0 if ii == jj else 0.0
             dphi_r[ii, 1 + jj] = 2.0 * (beta * dij + 2.0 * b_u * vi * vj)
+        if want != 2:
+            continue
+        hphi_r[ii, 0, 0] = 2.0 * b_ww * vi
+        for jj in range(3):
+            vj = r[1 + jj]
+            dij = 1.0 if ii == jj else 0.0
             hv = 2.0 * (b_w * dij + 2.0 * b_wu * vi * vj)
             hphi_r[ii, 0, 1 + jj] = hv
             hphi_r[ii, 1 + jj, 0] = hv
@@ -296,18 +305,27 @@ def _element(x, q, e, l0, c, want, wk, gz, hz, f12, ks12, km12, strain):
     if want == 1:
         return en
     # -- B = dz P (6 x 12), K_mat = l0 B^T D B ------------------------------------------
+    # P has identity blocks on the translations and 4 x 3 blocks E(q)/2 on the rotations:
+    # the product runs over its nonzeros only
     for k in range(6):
-        for a in range(12):
-            s = 0.0
-            for b in range(14):
-                s += dz[k, b] * pm[b, a]
-            bm[k, a] = s
+        for m in range(3):
+            bm[k, m] = dz[k, m]
+            bm[k, 6 + m] = dz[k, 7 + m]
+        for node in range(2):
+            r0 = 3 + 7 * node
+            c0 = 3 + 6 * node
+            for m in range(3):
+                s = 0.0
+                for cc in range(4):
+                    s += dz[k, r0 + cc] * pm[r0 + cc, c0 + m]
+                bm[k, c0 + m] = s
     for a in range(12):
-        for b in range(12):
+        for b in range(a, 12):
             s = 0.0
             for k in range(6):
                 s += bm[k, a] * c[k] * bm[k, b]
             km12[a, b] = l0 * s
+            km12[b, a] = l0 * s
     if want == 3:
         return en
     # -- Hessian in z: material part + stress times strain Hessians --------------------
