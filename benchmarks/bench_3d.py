@@ -15,7 +15,8 @@ With ``--accuracy``: error against run time for the grafted 3-D microtubule (N =
 dt = tau_1/20): <y^2>, <z^2> and the tip twist <phi^2> against kBT x the static
 compliance, with the batch-means SE and the wall time, for growing run lengths. With
 ``--regime``: the regime map of the chain proposal, acceptance over L/lp and dt/tau_1
-(grafted tube, N = 20; lp varied through E).
+(grafted tube, N = 20; lp varied through E; >turn: the fraction of steps rejected for
+turning a node by more than the proposal's bound, 0.9 pi).
 
 Medians of repeats, one run; the machine is shared, so compare ratios from one run.
 
@@ -149,7 +150,7 @@ def main(argv=None):
                 for n in ("y2", "z2", "twist2")))
     if args.regime:
         out["regime"] = reg = regime_rows()
-        print(f"\n{'L/lp':>7} {'dt/tau1':>8} {'accept':>7} {'>pi/2':>6}")
+        print(f"\n{'L/lp':>7} {'dt/tau1':>8} {'accept':>7} {'>turn':>6}")
         for r in reg:
             print(f"{r['L_over_lp']:>7.0e} {r['dt_over_tau1']:>8.0e} {r['acceptance']:>7.3f} "
                   f"{r['chart_rejections']:>6.3f}")

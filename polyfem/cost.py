@@ -102,13 +102,13 @@ INTEGRATOR_FACTOR = {"theta": 1.0, "theta+fixman": 2.0, "metropolis": 1.7, "equi
 
 
 #: 3-D (polyfem.rod3d): s per step and per element-step of the compiled chain-proposal
-#: Metropolis step (docs/model3d.md section 6: 233 us at N = 20, 1979 us at N = 200 on the
-#: development machine, rounded up), and s per element of one exact equilibrium draw
+#: Metropolis step (docs/model3d.md section 6: 73 us at N = 20, 681 us at N = 200 on an
+#: idle machine, rounded up), and s per element of one exact equilibrium draw
 #: (polyfem.rod3d.equilibrium, taken per recorded step: 0.5-0.8 us per element-draw for
 #: the sampler alone, 0.9 us in a scene with its observables, rounded up; it was 2 us
 #: until tests/test_cost.py measured it)
-SECONDS_PER_STEP_3D = 2.0e-5
-SECONDS_PER_ELEMENT_STEP_3D = 1.0e-5
+SECONDS_PER_STEP_3D = 1.0e-5
+SECONDS_PER_ELEMENT_STEP_3D = 4.0e-6
 SECONDS_PER_ELEMENT_DRAW_3D = 1.0e-6
 #: 3-D Metropolis step with the Newton proposal (node coordinates, numpy; held-twist
 #: hinged ends): s per step and per element-step (4 ms + 0.1 ms N before the banded

@@ -108,10 +108,10 @@ def test_3d_estimate_is_within_a_factor_3_of_a_measured_3d_run(tmp_path, n, inte
     """The 3-D constants (SECONDS_PER_STEP_3D + SECONDS_PER_ELEMENT_STEP_3D N for the compiled
     chain-proposal step, SECONDS_PER_ELEMENT_DRAW_3D N per exact draw) predict a grafted
     microtubule scene's measured wall time within a factor 3 (the machine is shared: no
-    tighter bound is timing-safe); constants 10 x off would fail. Measured on the shared
-    2-core machine: predicted/measured 1.16-1.28 (N = 20), 1.15-1.27 (N = 100), 1.13
-    (equilibrium draws, after the draw constant was lowered from 2 to 1 us per element:
-    it was 2.2)."""
+    tighter bound is timing-safe); constants 10 x off would fail. Measured on the
+    2-core machine (2026-12-25, after the step's constants were lowered to the compiled
+    step's cost of that day): predicted/measured 1.17 (N = 20), 1.14 (N = 100), 1.97
+    (equilibrium draws; 1.13 before the chain geometry got faster)."""
     predicted, measured, steps = _measured_3d(tmp_path, n, integrator, duration)
     assert 1 / 3 < predicted / measured < 3, (predicted, measured, steps)
 
@@ -159,9 +159,10 @@ def test_3d_estimate_of_the_hinged_proposals_is_within_a_factor_3_of_a_measured_
 
 def test_3d_cost_grows_with_the_elements_as_measured():
     """The measured cost of the compiled 3-D step between N = 20 and N = 160 grows by the
-    predicted ratio (20 + 10 N us: 7.4 x) within a factor 2 (measured 155 and 1181 us,
-    7.6 x). This checks the form (linear in N, the per-element part dominating); the
-    scale of the constants is checked by the scene runs above. A step cost flat in N (1 x)
+    predicted ratio (10 + 4 N us: 7.2 x) within a factor 2 (measured 155 and 1181 us,
+    7.6 x, before the element's K_mat-only path). This checks the form (linear in N, the
+    per-element part dominating); the scale of the constants is checked by the scene runs
+    above. A step cost flat in N (1 x)
     or growing as N^2 (64 x) would fail."""
     import time
 
