@@ -6,7 +6,7 @@ import shutil
 from numba.core import config
 
 import polyfem.kernels as kernels
-from polyfem.kernels import _cache, element, stepper
+from polyfem.kernels import _cache, element, hinged_batched, hinged_manifold, stepper
 
 
 def test_fingerprint_changes_with_any_kernel_source(tmp_path):
@@ -25,7 +25,8 @@ def test_fingerprint_changes_with_any_kernel_source(tmp_path):
 def test_kernels_are_cached_under_the_fingerprinted_directory():
     directory = _cache.cache_directory()
     assert _cache.source_fingerprint() in directory
-    for fn in (element.beam_force_tangent, stepper.fill_normals, kernels.cholesky):
+    for fn in (element.beam_force_tangent, stepper.fill_normals, kernels.cholesky,
+               hinged_manifold.run_block, hinged_batched._run_serial):
         cache = getattr(fn, "_cache", None)
         path = getattr(cache, "_cache_path", None)
         if path is None:  # NUMBA_DISABLE_JIT or an unwritable cache directory

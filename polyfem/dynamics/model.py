@@ -22,7 +22,7 @@ import numpy as np
 
 from ..beam import Filament
 from ..errors import ConvergenceError, ParameterError, check_choice, check_integer, check_real
-from ..kernels import hinged_manifold, metropolis, metropolis_batched, stepper
+from ..kernels import hinged_batched, hinged_manifold, metropolis, metropolis_batched, stepper
 from ..seeding import child_seed
 from .drag import (
     KICK_ANGLE_ADVICE,
@@ -642,8 +642,10 @@ class BrownianFilament:
                 recs = np.zeros((b, nrec, rec_dofs.size))
                 before = counters[:, steps_counter].copy()
                 if self.hinged_manifold:
-                    kernel = (hinged_manifold.run_block_parallel if (self.threads and b > 1)
-                              else hinged_manifold.run_block)
+                    # realizations as SIMD lanes (bitwise the one-realization kernel's
+                    # numbers; falls back to it where the lanes do not apply)
+                    kernel = (hinged_batched.run_block_batched_parallel
+                              if (self.threads and b > 1) else hinged_batched.run_block_batched)
                     kernel(q, fq, counters, noise, dt, self.kT, self.loads, self.drag_band,
                            self.anisotropy, self.free, fil.element_lengths, fil.params,
                            fil.law.response, fil.measure_code, hinged_manifold.END_WEIGHT,

@@ -13,7 +13,17 @@ from ._cache import fingerprinted_cache
 
 # every kernel module is compiled into a cache keyed by all kernel sources (see _cache)
 with fingerprinted_cache():
-    from . import drag, fixman, metropolis, metropolis_batched, noise, rng, stepper  # noqa: F401  (cached alike)
+    from . import (  # noqa: F401  (cached alike)
+        drag,
+        fixman,
+        hinged_batched,
+        hinged_manifold,
+        metropolis,
+        metropolis_batched,
+        noise,
+        rng,
+        stepper,
+    )
     from .banded import (
         cholesky,
         cholesky_block3,
