@@ -52,6 +52,7 @@ from .metropolis_batched import (
     _elements,
     _factor_impulse,
     _quadratic,
+    _store_lanes,
     _symmetric_matvec,
     _symmetric_matvec_shared,
 )
@@ -60,6 +61,23 @@ from .trig import REDUCE_LIMIT, cos_sin_reduced
 __all__ = ["LANES", "batchable", "run_block_batched", "run_block_batched_parallel"]
 
 _opts = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_opts)
+def _element_trig(q, er, e, nl):
+    """cos, sin of element e's mean section rotation of q into er's E_C, E_S, as
+    trig.cos_sin (element.mean_rotation_trig): the reduced polynomial in a lane loop,
+    libm for any lane beyond trig.REDUCE_LIMIT."""
+    o = U(NF * W * e)
+    xo = U(3 * W * e)
+    for ln in range(U(nl)):
+        er[o + E_C + ln], er[o + E_S + ln] = cos_sin_reduced(
+            0.5 * (q[xo + U(2 * W) + ln] + q[xo + U(5 * W) + ln]))
+    for ln in range(U(nl)):
+        p = 0.5 * (q[xo + U(2 * W) + ln] + q[xo + U(5 * W) + ln])
+        if not abs(p) <= REDUCE_LIMIT:
+            er[o + E_C + ln] = math.cos(p)
+            er[o + E_S + ln] = math.sin(p)
 
 
 @njit(**_opts)
@@ -166,14 +184,7 @@ def _rebuild(q, l0, a, b, dpsi, da, db, dr0x, direction, alpha, n, nn, nl, out, 
         xo = U(3 * W * e)
         oe = U(W * e)
         le = l0[e]
-        for ln in range(U(nl)):
-            er[o + E_C + ln], er[o + E_S + ln] = cos_sin_reduced(
-                0.5 * (out[xo + U(2 * W) + ln] + out[xo + U(5 * W) + ln]))
-        for ln in range(U(nl)):
-            p = 0.5 * (out[xo + U(2 * W) + ln] + out[xo + U(5 * W) + ln])
-            if not abs(p) <= REDUCE_LIMIT:
-                er[o + E_C + ln] = math.cos(p)
-                er[o + E_S + ln] = math.sin(p)
+        _element_trig(out, er, e, nl)
         for ln in range(U(nl)):
             cc = er[o + E_C + ln]
             ss = er[o + E_S + ln]
@@ -344,16 +355,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, free, l0, pa
             x[W * i + ln] = q[b0 + ln, i]
     # the current state: trig, f, U, K_m, factors, G_B and its direction, chords
     for e in range(nel):
-        o = U(NF * W * e)
-        xo = U(3 * W * e)
-        for ln in range(U(nl)):
-            ex[o + E_C + ln], ex[o + E_S + ln] = cos_sin_reduced(
-                0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln]))
-        for ln in range(U(nl)):
-            p = 0.5 * (x[xo + U(2 * W) + ln] + x[xo + U(5 * W) + ln])
-            if not abs(p) <= REDUCE_LIMIT:
-                ex[o + E_C + ln] = math.cos(p)
-                ex[o + E_S + ln] = math.sin(p)
+        _element_trig(x, ex, e, nl)
     _elements(x, ex, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fx, km, en, sig_x,
               jac_x, ok_s, ok_j, ldw, ldsx, ldjx)
     _potential(en, x, fext, free, n, nl, ux)
@@ -512,12 +514,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, free, l0, pa
                 for j in range(record_dofs.shape[0]):
                     records[b0 + ln, rec, j] = x[W * record_dofs[j] + ln]
             rec += 1
-    for ln in range(nl):
-        for i in range(n):
-            q[b0 + ln, i] = x[W * i + ln]
-            fq[b0 + ln, i] = fx[W * i + ln]
-        for c in range(N_COUNTERS):
-            counters[b0 + ln, c] += cnt[ln, c]
+    _store_lanes(b0, nl, x, fx, cnt, q, fq, counters)
 
 
 @njit(**_opts)

@@ -674,6 +674,19 @@ def _blend(dst, src, mask):
 
 
 @njit(**_opts)
+def _store_lanes(b0, nl, x, fx, cnt, q, fq, counters):
+    """Lanes 0 .. nl - 1 of the state x and force fx back into rows b0 .. of q, fq (B, n),
+    their counters cnt (W, N_COUNTERS) added to counters."""
+    n = q.shape[1]
+    for ln in range(nl):
+        for i in range(n):
+            q[b0 + ln, i] = x[W * i + ln]
+            fq[b0 + ln, i] = fx[W * i + ln]
+        for c in range(N_COUNTERS):
+            counters[b0 + ln, c] += cnt[ln, c]
+
+
+@njit(**_opts)
 def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac, free, l0, params,
                record_every, record_dofs, records, status):
     """Advance realizations b0 .. b0 + nl - 1 (nl <= W) together (arguments:
@@ -844,12 +857,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
                 for j in range(record_dofs.shape[0]):
                     records[b0 + ln, rec, j] = x[W * record_dofs[j] + ln]
             rec += 1
-    for ln in range(nl):
-        for i in range(n):
-            q[b0 + ln, i] = x[W * i + ln]
-            fq[b0 + ln, i] = fx[W * i + ln]
-        for c in range(N_COUNTERS):
-            counters[b0 + ln, c] += cnt[ln, c]
+    _store_lanes(b0, nl, x, fx, cnt, q, fq, counters)
 
 
 @njit(**_opts)

@@ -19,11 +19,13 @@ import numpy as np
 
 from ..kernels.banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
 from ._compiled_step import (
-    _cross,
     _jit,
     chain_state,
     friction_band,
+    max_turn_exceeded,
     project_to_hinged,
+    to_chain,
+    to_nodes,
 )
 from .kernel import rod_force_kmat
 
@@ -107,67 +109,6 @@ def hinged_tip_gradient(l0, triads, chords, spin, b, dc, gram):
 
 
 @_jit
-def _to_chain(dq, tri, ch, sp, l0, theta, dg):
-    """T^-1 with node 0 as anchor (its increment is zero): node increments dq (6 n) ->
-    theta (n, 3), dg (N, 3) (:meth:`ChainGeometry.to_chain`)."""
-    n = theta.shape[0]
-    om = np.empty(3)
-    dd = np.empty(3)
-    cr = np.empty(3)
-    for i in range(n):
-        for k in range(3):
-            theta[i, k] = dq[6 * i + 3 + k]
-    for e in range(n - 1):
-        for i in range(3):
-            s = theta[e, i]
-            for j in range(3):
-                s += sp[e, i, j] * (theta[e + 1, j] - theta[e, j])
-            om[i] = s
-        _cross(ch[e], om, cr)
-        for i in range(3):
-            dd[i] = dq[6 * (e + 1) + i] - dq[6 * e + i] + cr[i]
-        for k in range(3):
-            s = 0.0
-            for i in range(3):
-                s += tri[e, i, k] * dd[i]
-            dg[e, k] = s / l0[e]
-
-
-@_jit
-def _to_nodes(theta, dg, tri, ch, sp, l0, dq):
-    """T with node 0 as anchor and u_0 = 0: theta (n, 3), dg (N, 3) -> node increments
-    dq (6 n) (:meth:`ChainGeometry.to_nodes`)."""
-    n = theta.shape[0]
-    om = np.empty(3)
-    cr = np.empty(3)
-    for k in range(3):
-        dq[k] = 0.0
-    for i in range(n):
-        for k in range(3):
-            dq[6 * i + 3 + k] = theta[i, k]
-    for e in range(n - 1):
-        for i in range(3):
-            s = theta[e, i]
-            for j in range(3):
-                s += sp[e, i, j] * (theta[e + 1, j] - theta[e, j])
-            om[i] = s
-        _cross(om, ch[e], cr)
-        for i in range(3):
-            s = 0.0
-            for k in range(3):
-                s += tri[e, i, k] * dg[e, k]
-            dq[6 * (e + 1) + i] = dq[6 * e + i] + cr[i] + l0[e] * s
-
-
-@_jit
-def _max_turn_exceeded(theta, max_turn):
-    for i in range(theta.shape[0]):
-        if theta[i, 0] ** 2 + theta[i, 1] ** 2 + theta[i, 2] ** 2 > max_turn * max_turn:
-            return True
-    return False
-
-
-@_jit
 def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn, b,
                 origin, tol, return_tol, max_iter,
                 fx, jchol_x, schol_x, geo_x, dc_x, gram_x, scal_x,
@@ -205,8 +146,8 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
     # v = T(x)^-1 dq, tangent to the hinged states
     theta = np.empty((n, 3))
     dg = np.empty((n_el, 3))
-    _to_chain(dq, tri_x, ch_x, sp_x, l0, theta, dg)
-    if _max_turn_exceeded(theta, max_turn):
+    to_chain(dq, tri_x, ch_x, sp_x, l0, theta, dg)
+    if max_turn_exceeded(theta, max_turn):
         return -1
     normal_x = np.empty((mc, 2))
     for j in range(mc):
@@ -230,7 +171,7 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
         for k in range(3):
             r = 3 * n + 3 * e + k
             full_g[e, k] = dg[e, k] + normal_x[r, 0] * a[0] + normal_x[r, 1] * a[1]
-    if _max_turn_exceeded(full_t, max_turn):
+    if max_turn_exceeded(full_t, max_turn):
         return -1
     # evaluate y
     if c.shape[0] > 1:
@@ -284,7 +225,7 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
         for k in range(3):
             r = 3 * n + 3 * e + k
             wg[e, k] -= normal_y[r, 0] * a0 + normal_y[r, 1] * a1
-    if _max_turn_exceeded(wt, max_turn):
+    if max_turn_exceeded(wt, max_turn):
         return -1
     # the reverse check: the projection of v' from y must return to x
     ar = np.empty(2)
@@ -306,7 +247,7 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
             return -3
     # the reverse node increment T(y) v' on the free DOFs and the chain log ratio
     back = np.empty(6 * n)
-    _to_nodes(wt, wg, tri_y, ch_y, sp_y, l0, back)
+    to_nodes(wt, wg, tri_y, ch_y, sp_y, l0, back)
     bf = np.empty(m)
     for j in range(m):
         bf[j] = back[free[j]]

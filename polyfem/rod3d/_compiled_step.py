@@ -337,6 +337,80 @@ def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
 
 
 @_jit
+def to_chain(dq, tri, ch, sp, l0, theta, dg):
+    """T^-1 with node 0 as anchor (its increment is zero): node increments dq (6 n) ->
+    theta (n, 3), dg (N, 3) (:meth:`ChainGeometry.to_chain`)."""
+    n = theta.shape[0]
+    om = np.empty(3)
+    dd = np.empty(3)
+    cr = np.empty(3)
+    for i in range(n):
+        for k in range(3):
+            theta[i, k] = dq[6 * i + 3 + k]
+    for e in range(n - 1):
+        for i in range(3):
+            s = theta[e, i]
+            for j in range(3):
+                s += sp[e, i, j] * (theta[e + 1, j] - theta[e, j])
+            om[i] = s
+        _cross(ch[e], om, cr)
+        for i in range(3):
+            dd[i] = dq[6 * (e + 1) + i] - dq[6 * e + i] + cr[i]
+        for k in range(3):
+            s = 0.0
+            for i in range(3):
+                s += tri[e, i, k] * dd[i]
+            dg[e, k] = s / l0[e]
+
+
+@_jit
+def to_nodes(theta, dg, tri, ch, sp, l0, dq):
+    """T with node 0 as anchor and u_0 = 0: theta (n, 3), dg (N, 3) -> node increments
+    dq (6 n) (:meth:`ChainGeometry.to_nodes`)."""
+    n = theta.shape[0]
+    om = np.empty(3)
+    cr = np.empty(3)
+    for k in range(3):
+        dq[k] = 0.0
+    for i in range(n):
+        for k in range(3):
+            dq[6 * i + 3 + k] = theta[i, k]
+    for e in range(n - 1):
+        for i in range(3):
+            s = theta[e, i]
+            for j in range(3):
+                s += sp[e, i, j] * (theta[e + 1, j] - theta[e, j])
+            om[i] = s
+        _cross(om, ch[e], cr)
+        for i in range(3):
+            s = 0.0
+            for k in range(3):
+                s += tri[e, i, k] * dg[e, k]
+            dq[6 * (e + 1) + i] = dq[6 * e + i] + cr[i] + l0[e] * s
+
+
+@_jit
+def max_turn_exceeded(theta, max_turn):
+    for i in range(theta.shape[0]):
+        if theta[i, 0] ** 2 + theta[i, 1] ** 2 + theta[i, 2] ** 2 > max_turn * max_turn:
+            return True
+    return False
+
+
+@_jit
+def _max_turn_exceeded_dq(dq, n, max_turn):
+    """Whether a node's rotation increment in the node increments dq (6 n) exceeds
+    ``max_turn`` (rad)."""
+    for i in range(n):
+        tn = 0.0
+        for k in range(3):
+            tn += dq[6 * i + 3 + k] ** 2
+        if tn > max_turn * max_turn:
+            return True
+    return False
+
+
+@_jit
 def _place_anchor(x, xy, anchor, ua):
     """Translate xy (n, 3) so that sum a_i xy_i = sum a_i x_i + u_a (``anchor`` = a)."""
     n = x.shape[0]
@@ -380,32 +454,13 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u, anchor, max
         dq[s0 + j] = rhs[j]
     # to chain coordinates
     theta = np.empty((n, 3))
-    for i in range(n):
-        tn = 0.0
-        for k in range(3):
-            theta[i, k] = dq[6 * i + 3 + k]
-            tn += theta[i, k] ** 2
-        if tn > max_turn * max_turn:
-            out[0] = -np.inf
-            return -1
+    if _max_turn_exceeded_dq(dq, n, max_turn):
+        out[0] = -np.inf
+        return -1
     dg = np.empty((n_el, 3))
+    to_chain(dq, tri_x, ch_x, sp_x, l0, theta, dg)
     om = np.empty(3)
-    dd = np.empty(3)
     cr = np.empty(3)
-    for e in range(n_el):
-        for i in range(3):
-            s = theta[e, i]
-            for j in range(3):
-                s += sp_x[e, i, j] * (theta[e + 1, j] - theta[e, j])
-            om[i] = s
-        _cross(ch_x[e], om, cr)
-        for i in range(3):
-            dd[i] = dq[6 * (e + 1) + i] - dq[6 * e + i] + cr[i]
-        for k in range(3):
-            s = 0.0
-            for i in range(3):
-                s += tri_x[e, i, k] * dd[i]
-            dg[e, k] = s / l0[e]
     # the anchor's increment u_a = sum_i a_i u_i
     ua = np.zeros(3)
     for i in range(n):

@@ -110,6 +110,24 @@ class _Cache:
                  "chart_lu", "logdet_chart", "chart_tangent", "manifold_point")
 
 
+def _step_buffers(n: int, m: int, hinged: bool = False) -> dict:
+    """One state's arrays of the compiled steps (:mod:`stepper`) for n nodes and m free
+    DOFs: positions, quaternions, force, the J band and the factors of J and Sigma, the
+    chain geometry (triads, chords, material chords, spin maps) and the scalars
+    [U, log det J, log det Sigma] (hinged: also dc, G_B and ln det G_B)."""
+    n_el = n - 1
+    out = {"x": np.zeros((n, 3)), "q": np.zeros((n, 4)), "f": np.zeros(6 * n),
+           "jmat": np.zeros((KL + 1, m)), "jchol": np.zeros((KL + 1, m)),
+           "schol": np.zeros((KL + 1, m)),
+           "geo": (np.zeros((n_el, 3, 3)), np.zeros((n_el, 3)), np.zeros((n_el, 3)),
+                   np.zeros((n_el, 3, 3))),
+           "scal": np.zeros(4 if hinged else 3)}
+    if hinged:
+        out["dc"] = np.zeros((2, 6 * n - 3))
+        out["gram"] = np.zeros((2, 2))
+    return out
+
+
 class BrownianRod3D:
     """Metropolis-adjusted implicit Brownian dynamics of a :class:`Rod3D`.
 
@@ -626,15 +644,7 @@ class BrownianRod3D:
         m = self.free.size
         s0 = int(self.free[0]) if m else 0
 
-        def buffers():
-            return {"x": np.zeros((n, 3)), "q": np.zeros((n, 4)), "f": np.zeros(6 * n),
-                    "jmat": np.zeros((KL + 1, m)), "jchol": np.zeros((KL + 1, m)),
-                    "schol": np.zeros((KL + 1, m)),
-                    "geo": (np.zeros((n_el, 3, 3)), np.zeros((n_el, 3)), np.zeros((n_el, 3)),
-                            np.zeros((n_el, 3, 3))),
-                    "scal": np.zeros(3)}
-
-        bx, by = buffers(), buffers()
+        bx, by = _step_buffers(n, m), _step_buffers(n, m)
         bx["x"][:] = state.positions
         bx["q"][:] = state.quaternions
         self._kmat = np.zeros((KL + 1, 6 * n))
@@ -680,10 +690,20 @@ class BrownianRod3D:
             bx["jchol"], bx["schol"], bx["geo"], bx["scal"], by["x"], by["q"], by["f"],
             by["jmat"], by["jchol"], by["schol"], by["geo"], by["scal"], self._kmat,
             self._strains, self._out)
+        return self._compiled_outcome(code, state)
+
+    def _compiled_outcome(self, code, state: RodState) -> RodState:
+        """Count the compiled step's result ``code`` (1 accepted, 0 rejected, -1 a node
+        turned beyond the bound, -2 no projection or a failed factorisation, -3 the reverse
+        check failed) and return the new state (the proposal buffers become the current
+        ones) or ``state``."""
+        bx, by = self._bufs
         if code == -1:
             self.stats.chart_rejections += 1
         elif code == -2:
             self.stats.newton_failures += 1
+        elif code == -3:
+            self.stats.reverse_failures += 1
         elif len(self.stats.log_accept) < 100000:
             self.stats.log_accept.append(float(self._out[0]))
         if code == 1:
@@ -706,16 +726,7 @@ class BrownianRod3D:
                                             chord_weight=self.manifold_chord_weight,
                                             compiled=True, max_turn=self.max_turn)
 
-        def buffers():
-            return {"x": np.zeros((n, 3)), "q": np.zeros((n, 4)), "f": np.zeros(6 * n),
-                    "jmat": np.zeros((KL + 1, m)), "jchol": np.zeros((KL + 1, m)),
-                    "schol": np.zeros((KL + 1, m)),
-                    "geo": (np.zeros((n_el, 3, 3)), np.zeros((n_el, 3)), np.zeros((n_el, 3)),
-                            np.zeros((n_el, 3, 3))),
-                    "dc": np.zeros((2, 6 * n - 3)), "gram": np.zeros((2, 2)),
-                    "scal": np.zeros(4)}
-
-        bx, by = buffers(), buffers()
+        bx, by = _step_buffers(n, m, hinged=True), _step_buffers(n, m, hinged=True)
         bx["x"][:] = state.positions
         bx["q"][:] = state.quaternions
         self._kmat = np.zeros((KL + 1, 6 * n))
@@ -771,21 +782,7 @@ class BrownianRod3D:
             bx["f"], bx["jchol"], bx["schol"], bx["geo"], bx["dc"], bx["gram"], bx["scal"],
             by["x"], by["q"], by["f"], by["jmat"], by["jchol"], by["schol"], by["geo"],
             by["dc"], by["gram"], by["scal"], self._kmat, self._strains, self._out)
-        if code == -1:
-            self.stats.chart_rejections += 1
-        elif code == -2:
-            self.stats.newton_failures += 1
-        elif code == -3:
-            self.stats.reverse_failures += 1
-        elif len(self.stats.log_accept) < 100000:
-            self.stats.log_accept.append(float(self._out[0]))
-        if code == 1:
-            self.stats.accepted += 1
-            self._bufs = [by, bx]
-            new = RodState(by["x"].copy(), by["q"].copy())
-            self._compiled_state = new
-            return new
-        return state
+        return self._compiled_outcome(code, state)
 
     def run(self, state: RodState, steps: int, observe: Optional[Callable] = None,
             every: int = 1):
