@@ -9,7 +9,8 @@ draw). Microseconds per realization-step:
 
 * against the batch size (1, 4, 8, 16) at L/lp = 0.002, N = 20, dt = tau_1/100 on one
   core (serial kernels) and two numba threads (parallel kernels);
-* against N (20, 40, 200) and L/lp (0.002, 0.6) for a batch of 8 on one core.
+* against N (20, 40, 200) and L/lp (0.002, 0.6) for a batch of 8 on one core, and
+  N = 2000 at L/lp = 0.002.
 
 "before" is ``hinged_manifold.run_block`` (one realization after the other), "after" is
 ``hinged_batched.run_block_batched``. Both get the same initial states and noise rows in
@@ -109,6 +110,7 @@ def main():
     for ratio in (0.002, 0.6):
         for elements in (20, 40, 200):
             rows.append(measure(ratio, elements, 8, False, a.repeats, 10 * a.work))
+    rows.append(measure(0.002, 2000, 8, False, a.repeats, 10 * a.work))
     print(f"{'L/lp':>6} {'N':>4} {'batch':>5} {'cores':>5} {'before us':>10} {'after us':>9} "
           f"{'x':>5} {'draw us':>8} {'total us':>9} {'accept':>7} bitwise")
     for r in rows:
