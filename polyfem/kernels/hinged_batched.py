@@ -51,6 +51,8 @@ from .metropolis_batched import (
     _block3_solve,
     _elements,
     _factor_impulse,
+    _load_dofs,
+    _potential,
     _quadratic,
     _store_lanes,
     _symmetric_matvec,
@@ -265,19 +267,6 @@ def _translate_x(v, anchor, p, s, sign, nl):
 
 
 @njit(**_opts)
-def _potential(energy, q, fext, free, n, nl, out):
-    """metropolis._potential per lane: U = E - sum over the free DOFs of F_i q_i."""
-    for ln in range(nl):
-        out[ln] = energy[ln]
-    for i in range(n):
-        if free[i]:
-            f = fext[i]
-            o = U(W * i)
-            for ln in range(U(nl)):
-                out[ln] -= f * q[o + ln]
-
-
-@njit(**_opts)
 def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, free, l0, params,
                weight_end, anchor, record_every, record_dofs, records, status):
     """Advance realizations b0 .. b0 + nl - 1 (nl <= W) together (arguments:
@@ -298,6 +287,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, free, l0, pa
         length += l0[e]
     mean_l0 = length / nel
     tol = PROJECTION_TOL * length
+    load_dofs = _load_dofs(free, fext)
     x = np.zeros(n * W)
     fx = np.zeros(n * W)
     ex = np.zeros(nel * NF * W)
@@ -358,7 +348,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, free, l0, pa
         _element_trig(x, ex, e, nl)
     _elements(x, ex, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fx, km, en, sig_x,
               jac_x, ok_s, ok_j, ldw, ldsx, ldjx)
-    _potential(en, x, fext, free, n, nl, ux)
+    _potential(en, x, load_dofs, fext, nl, ux)
     _rotation_direction(x, weight_end, nn, nl, dir_x, gx)
     failed = False
     for ln in range(nl):
@@ -405,7 +395,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, free, l0, pa
         _translate_x(y, anchor, x, dq, 1.0, nl)
         _elements(y, ey, l0, inv_l0, params, cband, c2, h, kth, free, n, nl, fy, km, en,
                   sig_y, jac_y, ok_s, ok_j, ldw, ldsy, ldjy)
-        _potential(en, y, fext, free, n, nl, uy)
+        _potential(en, y, load_dofs, fext, nl, uy)
         _rotation_direction(y, weight_end, nn, nl, dir_y, gy)
         # ---- the reverse increment: w = zeta(x) - zeta(y), its tangent part v' at y
         _chord_components(y, ey, l0, nl, ay, by)

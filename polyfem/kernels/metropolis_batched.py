@@ -651,6 +651,24 @@ def _translate_to_anchor(v, a, p, s, sign, nl):
 
 
 @njit(**_opts)
+def _load_dofs(free, fext):
+    """The free DOFs with a nonzero dead load (the only terms of F.q that
+    :func:`_potential` needs)."""
+    n = free.shape[0]
+    nload = 0
+    for i in range(n):
+        if free[i] and fext[i] != 0.0:
+            nload += 1
+    out = np.empty(nload, np.int64)
+    nload = 0
+    for i in range(n):
+        if free[i] and fext[i] != 0.0:
+            out[nload] = i
+            nload += 1
+    return out
+
+
+@njit(**_opts)
 def _potential(energy, q, load_dofs, fext, nl, out):
     """U = E - F.q per lane (metropolis._potential; only the free DOFs with a load)."""
     for ln in range(nl):
@@ -706,16 +724,7 @@ def _run_lanes(b0, nl, q, fq, counters, noise, dt, kT, fext, cband, sband, efac,
     anchored = free_ends(free)
     anchor = np.zeros(nel + 1)
     anchor_weights(l0, anchor)
-    nload = 0
-    for i in range(n):
-        if free[i] and fext[i] != 0.0:
-            nload += 1
-    load_dofs = np.empty(nload, np.int64)
-    nload = 0
-    for i in range(n):
-        if free[i] and fext[i] != 0.0:
-            load_dofs[nload] = i
-            nload += 1
+    load_dofs = _load_dofs(free, fext)
     # state at x (kept) and proposal y; swapped as a whole when every lane accepts
     x = np.zeros(n * W)
     fx = np.zeros(n * W)

@@ -17,10 +17,11 @@ import math
 
 import numpy as np
 
-from ..kernels.banded import cholesky, cholesky_solve, lower_matvec, symmetric_matvec
+from ..kernels.banded import cholesky_solve, lower_matvec, symmetric_matvec
 from ._compiled_step import (
     _jit,
     chain_state,
+    factor_pair,
     friction_band,
     max_turn_exceeded,
     project_to_hinged,
@@ -60,14 +61,7 @@ def restricted_step_matrices(kmat, free, c, h, kT, jmat, jchol, schol):
             jmat[k, j] = v + cc
             jchol[k, j] = v + cc
             schol[k, j] = kT * h * (v + 2.0 * cc)
-    if not cholesky(jchol) or not cholesky(schol):
-        return False, 0.0, 0.0
-    lj = 0.0
-    ls = 0.0
-    for j in range(m):
-        lj += 2.0 * math.log(jchol[0, j])
-        ls += 2.0 * math.log(schol[0, j])
-    return True, lj, ls
+    return factor_pair(jchol, schol)
 
 
 @_jit
@@ -109,6 +103,16 @@ def hinged_tip_gradient(l0, triads, chords, spin, b, dc, gram):
 
 
 @_jit
+def _normal(b, dc):
+    """B dc^T (6 n - 3, 2): the directions of the projection (B = diag(b))."""
+    out = np.empty((dc.shape[1], 2))
+    for j in range(dc.shape[1]):
+        out[j, 0] = b[j] * dc[0, j]
+        out[j, 1] = b[j] * dc[1, j]
+    return out
+
+
+@_jit
 def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn, b,
                 origin, tol, return_tol, max_iter,
                 fx, jchol_x, schol_x, geo_x, dc_x, gram_x, scal_x,
@@ -129,7 +133,6 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
     n = x.shape[0]
     n_el = n - 1
     m = xi.shape[0]
-    mc = 6 * n - 3
     tri_x, ch_x, mc_x, sp_x = geo_x
     tri_y, ch_y, mc_y, sp_y = geo_y
     out[0] = -np.inf
@@ -149,10 +152,7 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
     to_chain(dq, tri_x, ch_x, sp_x, l0, theta, dg)
     if max_turn_exceeded(theta, max_turn):
         return -1
-    normal_x = np.empty((mc, 2))
-    for j in range(mc):
-        normal_x[j, 0] = b[j] * dc_x[0, j]
-        normal_x[j, 1] = b[j] * dc_x[1, j]
+    normal_x = _normal(b, dc_x)
     a = np.empty(2)
     target = np.empty(2)
     target[0] = origin[1]
@@ -213,10 +213,7 @@ def hinged_step(x, q, l0, stiff, c, w, drag, loads, h, kT, free, xi, u, max_turn
     det = gram_y[0, 0] * gram_y[1, 1] - gram_y[0, 1] * gram_y[1, 0]
     a0 = (gram_y[1, 1] * c0 - gram_y[0, 1] * c1) / det
     a1 = (-gram_y[1, 0] * c0 + gram_y[0, 0] * c1) / det
-    normal_y = np.empty((mc, 2))
-    for j in range(mc):
-        normal_y[j, 0] = b[j] * dc_y[0, j]
-        normal_y[j, 1] = b[j] * dc_y[1, j]
+    normal_y = _normal(b, dc_y)
     for i in range(n):
         for k in range(3):
             r = 3 * i + k

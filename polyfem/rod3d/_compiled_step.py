@@ -309,6 +309,20 @@ def friction_band(q, w, drag, s0, out):
 
 
 @_jit
+def factor_pair(jchol, schol):
+    """Factor J and Sigma in place (lower band storage, their matrices on entry). Returns
+    (ok, log det J, log det Sigma); log dets 0 where a factorisation failed."""
+    if not cholesky(jchol) or not cholesky(schol):
+        return False, 0.0, 0.0
+    lj = 0.0
+    ls = 0.0
+    for j in range(jchol.shape[1]):
+        lj += 2.0 * math.log(jchol[0, j])
+        ls += 2.0 * math.log(schol[0, j])
+    return True, lj, ls
+
+
+@_jit
 def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
     """J = C + h K and Sigma = kT h (2C + h K) on the DOFs from s0; their Cholesky
     factors; C in lower band storage c (rows, m), rows <= the band's. Returns (ok,
@@ -326,20 +340,14 @@ def factor_step_matrices(kmat, s0, c, h, kT, jmat, jchol, schol):
     for k in range(w1):
         for j in range(m):
             jchol[k, j] = jmat[k, j]
-    if not cholesky(jchol) or not cholesky(schol):
-        return False, 0.0, 0.0
-    lj = 0.0
-    ls = 0.0
-    for j in range(m):
-        lj += 2.0 * math.log(jchol[0, j])
-        ls += 2.0 * math.log(schol[0, j])
-    return True, lj, ls
+    return factor_pair(jchol, schol)
 
 
 @_jit
 def to_chain(dq, tri, ch, sp, l0, theta, dg):
-    """T^-1 with node 0 as anchor (its increment is zero): node increments dq (6 n) ->
-    theta (n, 3), dg (N, 3) (:meth:`ChainGeometry.to_chain`)."""
+    """T^-1 without the anchor's increment (the caller's): node increments dq (6 n) ->
+    theta (n, 3), dg (N, 3) (:meth:`ChainGeometry.to_chain`; dg depends only on the
+    differences of the node increments)."""
     n = theta.shape[0]
     om = np.empty(3)
     dd = np.empty(3)
@@ -391,21 +399,9 @@ def to_nodes(theta, dg, tri, ch, sp, l0, dq):
 
 @_jit
 def max_turn_exceeded(theta, max_turn):
+    """Whether a node's turn |theta_i| (theta (n, 3), rad) exceeds ``max_turn``."""
     for i in range(theta.shape[0]):
         if theta[i, 0] ** 2 + theta[i, 1] ** 2 + theta[i, 2] ** 2 > max_turn * max_turn:
-            return True
-    return False
-
-
-@_jit
-def _max_turn_exceeded_dq(dq, n, max_turn):
-    """Whether a node's rotation increment in the node increments dq (6 n) exceeds
-    ``max_turn`` (rad)."""
-    for i in range(n):
-        tn = 0.0
-        for k in range(3):
-            tn += dq[6 * i + 3 + k] ** 2
-        if tn > max_turn * max_turn:
             return True
     return False
 
@@ -454,11 +450,11 @@ def chain_step(x, q, l0, stiff, c, w, drag, loads, h, kT, s0, xi, u, anchor, max
         dq[s0 + j] = rhs[j]
     # to chain coordinates
     theta = np.empty((n, 3))
-    if _max_turn_exceeded_dq(dq, n, max_turn):
-        out[0] = -np.inf
-        return -1
     dg = np.empty((n_el, 3))
     to_chain(dq, tri_x, ch_x, sp_x, l0, theta, dg)
+    if max_turn_exceeded(theta, max_turn):
+        out[0] = -np.inf
+        return -1
     om = np.empty(3)
     cr = np.empty(3)
     # the anchor's increment u_a = sum_i a_i u_i

@@ -110,6 +110,13 @@ class _Cache:
                  "chart_lu", "logdet_chart", "chart_tangent", "manifold_point")
 
 
+def _require_factors(ok: bool):
+    """Refuse a start state at which the compiled step cannot factor its matrices."""
+    if not ok:
+        raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "
+                             "definite at the start state")
+
+
 def _step_buffers(n: int, m: int, hinged: bool = False) -> dict:
     """One state's arrays of the compiled steps (:mod:`stepper`) for n nodes and m free
     DOFs: positions, quaternions, force, the J band and the factors of J and Sigma, the
@@ -637,26 +644,15 @@ class BrownianRod3D:
     def _compiled_init(self, state: RodState):
         if self.proposal == "hinged-manifold":
             return self._hinged_init(state)
-        from . import kernel, stepper
+        from . import stepper
 
-        rod = self.rod
-        n, n_el = rod.n_nodes, rod.elements
+        n = self.rod.n_nodes
         m = self.free.size
         s0 = int(self.free[0]) if m else 0
-
-        bx, by = _step_buffers(n, m), _step_buffers(n, m)
-        bx["x"][:] = state.positions
-        bx["q"][:] = state.quaternions
-        self._kmat = np.zeros((KL + 1, 6 * n))
-        self._strains = np.zeros((n_el, 6))
-        en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
-                                   bx["f"], self._kmat, self._strains)
-        stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
+        bx, by, en = self._compiled_buffers(state)
         # the friction buffer: constant (one row) or C at the current proposal (three rows,
         # rewritten by chain_step at each y)
         self._cfriction = np.ascontiguousarray(self.friction_band(state))
-        self._drag = np.array([self.translational_drag, self.parallel_drag,
-                               self.rotational_drag])
         if self.anchor_weights is None:
             self._anchor = np.zeros(n)
             self._anchor[0] = 1.0
@@ -664,25 +660,54 @@ class BrownianRod3D:
             self._anchor = np.ascontiguousarray(self.anchor_weights)
         ok, lj, ls = stepper.factor_step_matrices(self._kmat, s0, self._cfriction, self.h,
                                                   self.kT, bx["jmat"], bx["jchol"], bx["schol"])
-        if not ok:
-            raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "
-                                 "definite at the start state")
+        _require_factors(ok)
         bx["scal"][:] = [self.potential(state, en), lj, ls]
-        self._bufs = [bx, by]
         self._s0 = s0
+        self._compiled_ready(state, bx, by)
+
+    def _compiled_buffers(self, state: RodState, hinged: bool = False):
+        """The compiled steps' buffers (:func:`_step_buffers`) with ``state``, its force,
+        K_mat (self._kmat) and chain geometry in the current ones, and the drag array;
+        returns (current, proposal, elastic energy)."""
+        from . import kernel, stepper
+
+        rod = self.rod
+        n = rod.n_nodes
+        bx = _step_buffers(n, self.free.size, hinged)
+        by = _step_buffers(n, self.free.size, hinged)
+        bx["x"][:] = state.positions
+        bx["q"][:] = state.quaternions
+        self._kmat = np.zeros((KL + 1, 6 * n))
+        self._strains = np.zeros((rod.elements, 6))
+        en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
+                                   bx["f"], self._kmat, self._strains)
+        stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
+        self._drag = np.array([self.translational_drag, self.parallel_drag,
+                               self.rotational_drag])
+        return bx, by, en
+
+    def _compiled_ready(self, state: RodState, bx, by):
+        """Make the initialised buffers the compiled step's, at ``state``."""
+        self._bufs = [bx, by]
         self._compiled_state = state
         self._out = np.zeros(1)
+
+    def _compiled_draw(self, state: RodState):
+        """The compiled step's start: buffers at ``state`` (initialised if it is not the
+        current one), the step counted, the draws (standard normals, uniform variate);
+        returns (current buffers, proposal buffers, normals, uniform)."""
+        if getattr(self, "_compiled_state", None) is not state:
+            self._compiled_init(state)
+        bx, by = self._bufs
+        self.stats.steps += 1
+        xi = self.rng.standard_normal(self.free.size)
+        return bx, by, xi, self.rng.random()
 
     def _chain_step_compiled(self, state: RodState) -> RodState:
         from . import stepper
 
-        if getattr(self, "_compiled_state", None) is not state:
-            self._compiled_init(state)
-        bx, by = self._bufs
+        bx, by, xi, uniform = self._compiled_draw(state)
         rod = self.rod
-        self.stats.steps += 1
-        xi = self.rng.standard_normal(self.free.size)
-        uniform = self.rng.random()
         code = stepper.chain_step(
             bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction,
             self._node_lengths, self._drag, self.loads,
@@ -716,29 +741,18 @@ class BrownianRod3D:
 
     # -- compiled manifold step ------------------------------------------------------------
     def _hinged_init(self, state: RodState):
-        from . import kernel, stepper
+        from . import stepper
 
         rod = self.rod
-        n, n_el = rod.n_nodes, rod.elements
-        m = self.free.size
+        n = rod.n_nodes
         if self._manifold is None:
             self._manifold = HingedManifold(rod.element_lengths, state.positions[0],
                                             chord_weight=self.manifold_chord_weight,
                                             compiled=True, max_turn=self.max_turn)
-
-        bx, by = _step_buffers(n, m, hinged=True), _step_buffers(n, m, hinged=True)
-        bx["x"][:] = state.positions
-        bx["q"][:] = state.quaternions
-        self._kmat = np.zeros((KL + 1, 6 * n))
-        self._strains = np.zeros((n_el, 6))
+        bx, by, en = self._compiled_buffers(state, hinged=True)
         self._free_index = np.ascontiguousarray(self.free, dtype=np.int64)
-        en = kernel.rod_force_kmat(bx["x"], bx["q"], rod.element_lengths, rod.stiffness,
-                                   bx["f"], self._kmat, self._strains)
-        stepper.chain_state(bx["x"], bx["q"], rod.element_lengths, *bx["geo"])
         # the friction in full band storage: the constant diagonal, or C(q) (three rows,
         # rewritten by hinged_step at each y)
-        self._drag = np.array([self.translational_drag, self.parallel_drag,
-                               self.rotational_drag])
         if self.anisotropic:
             self._cfriction = np.zeros((3, 6 * n))
             stepper.friction_band(bx["q"], self._node_lengths, self._drag, 0, self._cfriction)
@@ -747,9 +761,7 @@ class BrownianRod3D:
         ok, lj, ls = stepper.restricted_step_matrices(
             self._kmat, self._free_index, self._cfriction, self.h, self.kT, bx["jmat"],
             bx["jchol"], bx["schol"])
-        if not ok:
-            raise ParameterError("the step's matrices C + h K and 2C + h K are not positive "
-                                 "definite at the start state")
+        _require_factors(ok)
         mf = self._manifold
         lg = stepper.hinged_tip_gradient(rod.element_lengths, bx["geo"][0], bx["geo"][1],
                                          bx["geo"][3], mf.b, bx["dc"], bx["gram"])
@@ -757,23 +769,16 @@ class BrownianRod3D:
             raise ParameterError("the hinged start state has a singular G_B = dc B dc^T (no "
                                  "node turn moves the tip off the axis)")
         bx["scal"][:] = [self.potential(state, en), lj, ls, lg]
-        self._bufs = [bx, by]
-        self._compiled_state = state
-        self._out = np.zeros(1)
+        self._compiled_ready(state, bx, by)
 
     def _hinged_step_compiled(self, state: RodState) -> RodState:
         """The compiled twin of :meth:`_manifold_step` (:func:`stepper.hinged_step`; same
         draws, same decisions)."""
         from . import stepper
 
-        if getattr(self, "_compiled_state", None) is not state:
-            self._compiled_init(state)
-        bx, by = self._bufs
+        bx, by, xi, uniform = self._compiled_draw(state)
         rod = self.rod
         mf = self._manifold
-        self.stats.steps += 1
-        xi = self.rng.standard_normal(self.free.size)
-        uniform = self.rng.random()
         code = stepper.hinged_step(
             bx["x"], bx["q"], rod.element_lengths, rod.stiffness, self._cfriction,
             self._node_lengths, self._drag, self.loads, self.h, self.kT, self._free_index,
